@@ -1,0 +1,3 @@
+from pacerplus.pipeline.cli import main
+
+raise SystemExit(main())

@@ -1,0 +1,1 @@
+"""The frame shared by every stage: CLI, config, artefacts, skeleton, geometry, Waymo I/O."""

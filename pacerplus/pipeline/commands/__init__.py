@@ -1,0 +1,1 @@
+"""Sub-commands of the `pacerplus` CLI, one module each."""

@@ -1,0 +1,1 @@
+"""Pipeline stages; each depends on pacerplus.pipeline, never on another stage."""
