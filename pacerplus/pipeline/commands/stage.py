@@ -1,0 +1,35 @@
+"""`pacerplus stage NAME`: run one stage alone from its inputs (what each Snakemake rule calls)."""
+
+from __future__ import annotations
+
+import argparse
+from pathlib import Path
+
+from pacerplus.pipeline.config import load_config
+from pacerplus.pipeline.stage import STAGES, StageContext, run_stage
+
+NAME = "stage"
+HELP = "run one pipeline stage alone (used by the Snakefile's rules)"
+
+
+def add_arguments(p: argparse.ArgumentParser) -> None:
+    p.add_argument("name", choices=STAGES, help="stage to run")
+    p.add_argument("--log", type=Path, required=True, help="log root folder (Waymo v2 layout)")
+    p.add_argument("--run", type=Path, required=True, help="run folder (RUN)")
+    p.add_argument("--segment", required=True, help="segment context name")
+    p.add_argument("--pedestrian", default=None, help="pedestrian id (per-pedestrian stages)")
+    p.add_argument("--config", type=Path, default=None, help="user config merged over the defaults")
+
+
+def run(args: argparse.Namespace) -> int:
+    config = load_config(args.config)
+    ctx = StageContext(
+        name=args.name,
+        config=config,
+        log_dir=args.log,
+        run_dir=args.run,
+        segment=args.segment,
+        pedestrian=args.pedestrian,
+    )
+    run_stage(ctx)
+    return 0

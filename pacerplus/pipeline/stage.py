@@ -1,0 +1,64 @@
+"""What every stage gets: a typed context naming its inputs and where it writes.
+
+A stage module under `pacerplus.stages` exposes ``PER_PEDESTRIAN: bool`` and
+``run(ctx: StageContext) -> None``. It reads other stages' artefacts through `ctx.stage_dir`,
+writes only under its own `ctx.out_dir`, atomically (pacerplus.pipeline.artefacts).
+"""
+
+from __future__ import annotations
+
+import importlib
+from dataclasses import dataclass
+from pathlib import Path
+from types import ModuleType
+from typing import Any
+
+from pacerplus.pipeline.errors import PacerError
+
+STAGES: tuple[str, ...] = (
+    "ingest",
+    "terrain",
+    "keypoints",
+    "pose3d",
+    "masks",
+    "simulate",
+    "evaluate",
+    "report",
+)
+
+
+@dataclass(frozen=True)
+class StageContext:
+    name: str  # stage name, one of STAGES
+    config: dict[str, Any]  # the merged, validated config
+    log_dir: Path  # the Waymo-format log root (<root>/<component>/<segment>.parquet)
+    run_dir: Path  # RUN (the --out of `pacerplus run`)
+    segment: str  # segment context name
+    pedestrian: str | None = None  # pedestrian id for per-pedestrian stages
+
+    def stage_dir(self, stage: str, pedestrian: str | None = None) -> Path:
+        """RUN/<segment>/<stage>[/<pedestrian>]: where `stage` writes (for this pedestrian)."""
+        base = self.run_dir / self.segment / stage
+        return base / pedestrian if pedestrian is not None else base
+
+    @property
+    def out_dir(self) -> Path:
+        return self.stage_dir(self.name, self.pedestrian)
+
+    @property
+    def seed(self) -> int:
+        return int(self.config["run"]["seed"])
+
+
+def stage_module(name: str) -> ModuleType:
+    if name not in STAGES:
+        raise PacerError(f"unknown stage '{name}' (stages: {', '.join(STAGES)})")
+    return importlib.import_module(f"pacerplus.stages.{name}")
+
+
+def run_stage(ctx: StageContext) -> None:
+    mod = stage_module(ctx.name)
+    if getattr(mod, "PER_PEDESTRIAN", False) and ctx.pedestrian is None:
+        raise PacerError(f"stage '{ctx.name}' runs per pedestrian: give --pedestrian")
+    ctx.out_dir.mkdir(parents=True, exist_ok=True)
+    mod.run(ctx)
