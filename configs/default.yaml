@@ -21,7 +21,13 @@ pose3d:
   smoothing: 1.0       # temporal smoothing strength of the fitted joint rotations
 
 masks:
-  threshold: 0.5       # per-joint confidence above which a joint is trusted
+  threshold_on: 0.5          # a joint becomes trusted when its confidence reaches this
+  threshold_off: 0.35        # ... and stays trusted until it drops below this (hysteresis)
+  whole_body_fraction: 1.0   # frames with at least this share of trusted joints track the whole body
+  min_run_frames: 5          # trusted runs shorter than this (30 Hz frames) are dropped
+  fill_gap_frames: 0         # untrusted gaps shorter than this between trusted runs are filled
+  edits: []                  # on-demand edits: [{part: lower|upper|left_arm|right_arm|whole|<joint>, action: force|drop, start: s, end: s}]
+  edits_file: null           # optional YAML file with more edits (same form), applied after `edits`
 
 simulate:
   controller: samcon   # controller name
