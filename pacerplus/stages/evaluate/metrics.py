@@ -1,0 +1,189 @@
+"""The metrics of CONVENTIONS.md ("Metrics") as small pure numpy functions.
+
+Inputs are world-frame joint positions `[T, J, 3]` in metres at one frame rate (30 Hz in the
+pipeline); results are in SI units (m, m/frame, m/frame^2). Tables convert to millimetres.
+
+`select [T, J] bool` picks which joint-frames are averaged (e.g. the tracked mask = 1 joints);
+a difference over frames t..t+k counts only where every frame it spans is selected. A mean over
+nothing is NaN (the table shows "n/a"), never 0.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+from scipy.spatial.transform import Rotation
+
+CONTACT_HEIGHT = 0.02  # m: a foot point within this height of the terrain is in contact
+FALL_HEIGHT = 0.5  # m: a pelvis below this height above the terrain is a fall
+
+
+def _select(shape: tuple[int, ...], select: np.ndarray | None) -> np.ndarray:
+    if select is None:
+        return np.ones(shape, dtype=bool)
+    select = np.asarray(select, dtype=bool)
+    if select.shape != shape:
+        raise ValueError(f"select has shape {select.shape}, expected {shape}")
+    return select
+
+
+def _masked_mean(values: np.ndarray, select: np.ndarray) -> float:
+    """Mean of `values` where `select`; NaN where nothing is selected."""
+    n = int(select.sum())
+    return float(values[select].sum() / n) if n else float("nan")
+
+
+def root_relative(joints: np.ndarray, root: np.ndarray | None = None) -> np.ndarray:
+    """Joints minus the root ([T, 3]; default joint 0 = Pelvis)."""
+    root = joints[:, 0] if root is None else root
+    return joints - root[:, None, :]
+
+
+def g_mpjpe(pred: np.ndarray, ref: np.ndarray, select: np.ndarray | None = None) -> float:
+    """Global MPJPE (m): mean ||J - G|| in the world frame, no alignment."""
+    err = np.linalg.norm(pred - ref, axis=-1)
+    return _masked_mean(err, _select(err.shape, select))
+
+
+def mpjpe(
+    pred: np.ndarray,
+    ref: np.ndarray,
+    select: np.ndarray | None = None,
+    pred_root: np.ndarray | None = None,
+    ref_root: np.ndarray | None = None,
+) -> float:
+    """MPJPE (m): mean ||(J - J_root) - (G - G_root)||; the root defaults to the Pelvis."""
+    err = np.linalg.norm(root_relative(pred, pred_root) - root_relative(ref, ref_root), axis=-1)
+    return _masked_mean(err, _select(err.shape, select))
+
+
+def procrustes_align(source: np.ndarray, target: np.ndarray) -> np.ndarray:
+    """`source` [N, 3] moved by the similarity (scale, rotation, translation) best fitting `target`."""
+    mu_s, mu_t = source.mean(axis=0), target.mean(axis=0)
+    s0, t0 = source - mu_s, target - mu_t
+    rot, _ = Rotation.align_vectors(t0, s0)  # rotation taking source onto target
+    rotated = rot.apply(s0)
+    denom = float((s0**2).sum())
+    scale = float((rotated * t0).sum()) / denom if denom > 0 else 1.0
+    return scale * rotated + mu_t
+
+
+def pa_mpjpe(
+    pred: np.ndarray,
+    ref: np.ndarray,
+    select: np.ndarray | None = None,
+    align_on: np.ndarray | None = None,
+) -> float:
+    """PA-MPJPE (m): per-frame similarity alignment of `pred` onto `ref`, then mean joint error.
+
+    The alignment of frame t uses the joints `align_on[t]` (default all, at least 3 needed);
+    the error averages `select` (default all). Frames with fewer than 3 alignment joints are skipped.
+    """
+    sel = _select(pred.shape[:2], select)
+    align = _select(pred.shape[:2], align_on)
+    err = np.zeros(pred.shape[:2])
+    usable = np.zeros(pred.shape[:2], dtype=bool)
+    for t in range(pred.shape[0]):
+        on = align[t]
+        if on.sum() < 3:
+            continue
+        aligned = procrustes_align(pred[t, on], ref[t, on])
+        full = np.zeros_like(pred[t])
+        full[on] = aligned
+        err[t] = np.linalg.norm(full - ref[t], axis=-1)
+        usable[t] = on
+    return _masked_mean(err, sel & usable)
+
+
+def _diff_select(select: np.ndarray, span: int) -> np.ndarray:
+    """[T - span, J]: True where every frame t..t+span is selected."""
+    out = select[: len(select) - span].copy()
+    for k in range(1, span + 1):
+        out &= select[k : len(select) - span + k]
+    return out
+
+
+def velocity_error(pred: np.ndarray, ref: np.ndarray, select: np.ndarray | None = None) -> float:
+    """Vel error (m/frame): mean ||(J[t+1]-J[t]) - (G[t+1]-G[t])||."""
+    sel = _select(pred.shape[:2], select)
+    err = np.linalg.norm(np.diff(pred, axis=0) - np.diff(ref, axis=0), axis=-1)
+    return _masked_mean(err, _diff_select(sel, 1))
+
+
+def second_difference(joints: np.ndarray) -> np.ndarray:
+    """[T-2, J, 3]: J[t-1] - 2 J[t] + J[t+1] for t = 1..T-2."""
+    return joints[:-2] - 2.0 * joints[1:-1] + joints[2:]
+
+
+def accel_error(pred: np.ndarray, ref: np.ndarray, select: np.ndarray | None = None) -> float:
+    """Accel error (m/frame^2): mean norm of the difference of second differences."""
+    sel = _select(pred.shape[:2], select)
+    err = np.linalg.norm(second_difference(pred) - second_difference(ref), axis=-1)
+    return _masked_mean(err, _diff_select(sel, 2))
+
+
+def jitter(pred: np.ndarray, select: np.ndarray | None = None) -> float:
+    """Jitter (m/frame^2): mean norm of the second difference of the prediction alone."""
+    sel = _select(pred.shape[:2], select)
+    return _masked_mean(np.linalg.norm(second_difference(pred), axis=-1), _diff_select(sel, 2))
+
+
+def foot_heights(foot_points: np.ndarray, ground: np.ndarray) -> np.ndarray:
+    """[T, F] height (m) of each foot's lowest point above the terrain below it."""
+    return foot_points[..., 2] - ground
+
+
+def foot_contact(foot_points: np.ndarray, ground: np.ndarray, contact_height: float = CONTACT_HEIGHT) -> np.ndarray:
+    """[T, F] bool: the foot's lowest point is within `contact_height` of the terrain (or below it)."""
+    return foot_heights(foot_points, ground) <= contact_height
+
+
+def foot_sliding(foot_points: np.ndarray, ground: np.ndarray, contact_height: float = CONTACT_HEIGHT) -> float:
+    """FS (m/frame): mean horizontal displacement of a foot between t and t+1 where it is in
+    contact at both frames; `foot_points [T, F, 3]` are the lowest points of the foot bodies."""
+    contact = foot_contact(foot_points, ground, contact_height)
+    events = contact[:-1] & contact[1:]
+    step = np.linalg.norm(np.diff(foot_points[..., :2], axis=0), axis=-1)
+    return _masked_mean(step, events)
+
+
+def foot_penetration(foot_points: np.ndarray, ground: np.ndarray) -> float:
+    """FL (m): mean over frames of the depth of the lowest foot point below the terrain (0 above)."""
+    if len(foot_points) == 0:
+        return float("nan")
+    lowest = foot_heights(foot_points, ground).min(axis=1)
+    return float(np.maximum(-lowest, 0.0).mean())
+
+
+def foot_float(foot_points: np.ndarray, ground: np.ndarray, ref_contact: np.ndarray) -> float:
+    """Float (m): mean height above the terrain of each foot's lowest point on the frames where
+    the reference has that foot in contact (`ref_contact [T, F]`); depth below counts as 0."""
+    heights = np.maximum(foot_heights(foot_points, ground), 0.0)
+    return _masked_mean(heights, np.asarray(ref_contact, dtype=bool))
+
+
+def trajectory_error(root_xy: np.ndarray, target_xy: np.ndarray) -> float:
+    """Trajectory error (m): mean xy distance between the root and the target trajectory."""
+    if len(root_xy) == 0:
+        return float("nan")
+    return float(np.linalg.norm(root_xy[..., :2] - target_xy[..., :2], axis=-1).mean())
+
+
+def fall_frames(
+    pelvis_height: np.ndarray, declared: np.ndarray | None = None, min_height: float = FALL_HEIGHT
+) -> np.ndarray:
+    """[T] bool: the pelvis is below `min_height` above the terrain, or the controller declared a fall."""
+    fallen = np.asarray(pelvis_height) < min_height
+    if declared is not None:
+        fallen = fallen | np.asarray(declared, dtype=bool)
+    return fallen
+
+
+def per_frame_error(pred: np.ndarray, ref: np.ndarray, select: np.ndarray | None = None, relative: bool = False) -> np.ndarray:
+    """[T] mean joint error per frame (m), world (G-MPJPE) or root-relative (MPJPE); NaN where
+    a frame has no selected joint. For error-over-time plots."""
+    a, b = (root_relative(pred), root_relative(ref)) if relative else (pred, ref)
+    err = np.linalg.norm(a - b, axis=-1)
+    sel = _select(err.shape, select)
+    n = sel.sum(axis=1)
+    total = np.where(sel, err, 0.0).sum(axis=1)
+    return np.divide(total, n, out=np.full(len(err), np.nan), where=n > 0)
