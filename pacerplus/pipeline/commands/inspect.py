@@ -1,0 +1,26 @@
+"""`pacerplus inspect LOG`: summary of a Waymo v2 log; one clear line and exit 2 on a bad log."""
+
+from __future__ import annotations
+
+import argparse
+import json
+from pathlib import Path
+
+from pacerplus.pipeline.waymo.summary import format_summary, summarise_log
+
+NAME = "inspect"
+HELP = "summarise a Waymo v2 log (segments, frames, cameras, LiDAR, pedestrians) and check it"
+
+
+def add_arguments(p: argparse.ArgumentParser) -> None:
+    p.add_argument("log", type=Path, help="log root folder (<root>/<component>/<segment>.parquet)")
+    p.add_argument("--json", action="store_true", help="print the summary as JSON")
+
+
+def run(args: argparse.Namespace) -> int:
+    summaries = summarise_log(args.log)
+    if args.json:
+        print(json.dumps(summaries, indent=2, sort_keys=True))
+    else:
+        print("\n\n".join(format_summary(s) for s in summaries))
+    return 0
