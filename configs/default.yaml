@@ -33,7 +33,10 @@ simulate:
   controller: samcon   # controller name
 
 evaluate:
-  baselines: [kinematic, interpolated, physics_full, physics_masked]  # rows of the main table
+  baselines: [kinematic, interpolated, physics_full, physics_masked]  # rows of the tables, in this order
+  reference: auto      # auto (ground_truth, else lidar_hkp, else tracked) or force one of those
+  contact_height: 0.02 # m: a foot point this close to the terrain (or below) is in contact (FS, Float)
+  fall_height: 0.5     # m: a pelvis lower than this above the terrain counts as a fall frame
 
 report:
   video: true          # render the side-by-side MP4 per pedestrian

@@ -1,0 +1,109 @@
+"""The `evaluate` stage (per segment): score every pedestrian's rows against its reference.
+
+Writes under RUN/<segment>/evaluate/:
+- `metrics.parquet`: one row per pedestrian x row x joint set (columns in scoring.METRIC_COLUMNS,
+  millimetres as named), metadata with provenance;
+- `table.md`, `table.csv`, `table.tex`: the main and the tracked/infilled tables;
+- `<ped>/curves.npz`: per-frame G-MPJPE and MPJPE of every row (m), for the report;
+- `evaluate.json`: what was scored against what, which rows were left out and why.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+from typing import Any
+
+import pyarrow as pa
+
+from pacerplus.pipeline.artefacts import provenance, write_bytes, write_json, write_npz, write_parquet
+from pacerplus.pipeline.errors import InputError
+from pacerplus.pipeline.stage import StageContext
+from pacerplus.stages.evaluate.baselines import ROWS
+from pacerplus.stages.evaluate.inputs import list_pedestrians, read_pedestrian, read_terrain
+from pacerplus.stages.evaluate.scoring import FootContext, score_pedestrian
+from pacerplus.stages.evaluate.tables import build_tables, to_csv, to_latex, to_markdown
+
+PER_PEDESTRIAN = False
+SUMMARY_SCHEMA = "artefacts/evaluate.schema.json"
+
+PARQUET_SCHEMA = pa.schema(
+    [
+        ("segment", pa.string()),
+        ("pedestrian", pa.string()),
+        ("row", pa.string()),
+        ("joints", pa.string()),
+        ("reference", pa.string()),
+        ("reference_joints", pa.string()),
+        ("fps", pa.float64()),
+        ("n_frames", pa.int64()),
+        ("n_joint_frames", pa.int64()),
+        *[(c, pa.float64()) for c in ("mpjpe_mm", "g_mpjpe_mm", "pa_mpjpe_mm", "vel_mm", "accel_mm", "jitter_mm")],
+        *[(c, pa.float64()) for c in ("fs_mm", "fl_mm", "float_mm", "traj_m")],
+        ("fall_frames", pa.int64()),
+        ("fell", pa.bool_()),
+    ]
+)
+
+
+@dataclass(frozen=True)
+class EvaluateConfig:
+    rows: tuple[str, ...]
+    reference: str
+    contact_height: float
+    fall_height: float
+
+    @classmethod
+    def from_config(cls, config: dict[str, Any]) -> "EvaluateConfig":
+        sec = config["evaluate"]
+        return cls(tuple(sec["baselines"]), sec["reference"], float(sec["contact_height"]), float(sec["fall_height"]))
+
+
+def table_rows(records: list[dict[str, Any]], wanted: tuple[str, ...], peds: list[str]) -> list[str]:
+    """Rows every scored pedestrian has (so a table compares like with like)."""
+    return [row for row in wanted if all(any(r["row"] == row and r["pedestrian"] == p for r in records) for p in peds)]
+
+
+def run(ctx: StageContext) -> None:
+    cfg = EvaluateConfig.from_config(ctx.config)
+    seg_dir = ctx.run_dir / ctx.segment
+    peds = list_pedestrians(seg_dir, ctx.config["run"].get("pedestrians") or None)
+    if not peds:
+        raise InputError(f"{seg_dir / 'pose3d'}: no pedestrian has a reference.npz to evaluate")
+    terrain, terrain_label = read_terrain(seg_dir, ctx.log_dir, ctx.segment)
+    feet = FootContext(terrain, cfg.contact_height, cfg.fall_height)
+    prov = provenance(ctx.config, ctx.seed)
+    records: list[dict[str, Any]] = []
+    summary_peds: dict[str, Any] = {}
+    for ped in peds:
+        data = read_pedestrian(seg_dir, ctx.log_dir, ctx.segment, ped)
+        score = score_pedestrian(data, seg_dir, [r for r in ROWS if r in cfg.rows], feet, cfg.reference)
+        records += [{"segment": ctx.segment, **r} for r in score.records]
+        write_npz(ctx.out_dir / ped / "curves.npz", meta={**prov, "pedestrian": ped, "fps": 30.0, "units": "m"}, **score.curves)
+        summary_peds[ped] = {
+            "reference": score.reference.kind,
+            "reference_joints": score.reference.joints_label,
+            "n_frames": score.n_frames,
+            "missing_rows": score.missing_rows,
+        }
+    rows = table_rows(records, cfg.rows, peds)
+    tables = build_tables(records, rows)
+    title = f"pacerplus evaluation: segment {ctx.segment}"
+    write_parquet(ctx.out_dir / "metrics.parquet", pa.Table.from_pylist(records, schema=PARQUET_SCHEMA), meta=prov)
+    write_bytes(ctx.out_dir / "table.md", to_markdown(tables, title).encode())
+    write_bytes(ctx.out_dir / "table.csv", to_csv(tables).encode())
+    write_bytes(ctx.out_dir / "table.tex", to_latex(tables).encode())
+    summary = {
+        **prov,
+        "segment": ctx.segment,
+        "fps": 30.0,
+        "terrain": terrain_label,
+        "rows": rows,
+        "rows_left_out": [r for r in cfg.rows if r not in rows],
+        "pedestrians": summary_peds,
+        "contact_height_m": cfg.contact_height,
+        "fall_height_m": cfg.fall_height,
+    }
+    write_json(ctx.out_dir / "evaluate.json", summary, schema=SUMMARY_SCHEMA)
+
+
+__all__ = ["PER_PEDESTRIAN", "EvaluateConfig", "run"]

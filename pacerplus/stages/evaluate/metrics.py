@@ -178,10 +178,17 @@ def fall_frames(
     return fallen
 
 
-def per_frame_error(pred: np.ndarray, ref: np.ndarray, select: np.ndarray | None = None, relative: bool = False) -> np.ndarray:
-    """[T] mean joint error per frame (m), world (G-MPJPE) or root-relative (MPJPE); NaN where
-    a frame has no selected joint. For error-over-time plots."""
-    a, b = (root_relative(pred), root_relative(ref)) if relative else (pred, ref)
+def per_frame_error(
+    pred: np.ndarray,
+    ref: np.ndarray,
+    select: np.ndarray | None = None,
+    relative: bool = False,
+    pred_root: np.ndarray | None = None,
+    ref_root: np.ndarray | None = None,
+) -> np.ndarray:
+    """[T] mean joint error per frame (m), world (G-MPJPE) or root-relative (MPJPE, roots as in
+    `mpjpe`); NaN where a frame has no selected joint. For error-over-time plots."""
+    a, b = (root_relative(pred, pred_root), root_relative(ref, ref_root)) if relative else (pred, ref)
     err = np.linalg.norm(a - b, axis=-1)
     sel = _select(err.shape, select)
     n = sel.sum(axis=1)

@@ -1,0 +1,125 @@
+"""Read what evaluate scores: per pedestrian the pose3d reference, its mask, the simulated
+variants, plus the run's terrain and the log's ground truth (docs/INTERFACES.md, "Run directory"
+and "Synthetic logs"). Every track carries its 30 Hz times; `frame_keys` turns them into
+integers so tracks can be intersected exactly.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+from pathlib import Path
+
+import numpy as np
+
+from pacerplus.pipeline.artefacts import read_npz
+from pacerplus.pipeline.errors import InputError
+from pacerplus.pipeline.heightgrid import HeightGrid
+from pacerplus.pipeline.motion.clip import MotionClip
+from pacerplus.pipeline.skeleton import SKELETON
+
+FPS = 30.0
+SIM_VARIANTS = ("full", "masked")
+
+
+def frame_keys(t: np.ndarray, origin: float, fps: float = FPS) -> np.ndarray:
+    """Integer frame numbers of times on the shared 30 Hz time base, counted from `origin`
+    (a time on that base, so every key is an exact integer before rounding)."""
+    return np.round((np.asarray(t, dtype=float) - origin) * fps).astype(np.int64)
+
+
+@dataclass(frozen=True)
+class Track:
+    """World joint positions on a time base, with optional per-joint validity and fall flags."""
+
+    t: np.ndarray  # [T] s
+    joints: np.ndarray  # [T, 24, 3] m
+    valid: np.ndarray | None = None  # [T, 24] bool: joint-frames that hold a value
+    fall: np.ndarray | None = None  # [T] bool: the controller declared a fall
+
+
+@dataclass(frozen=True)
+class PedestrianData:
+    pedestrian: str
+    reference: Track  # pose3d kinematic reference
+    conf: np.ndarray | None  # [T, 24] pose3d confidences on the reference frames
+    mask: np.ndarray | None  # [T, 24] bool on the reference frames (masks stage)
+    sims: dict[str, Track] = field(default_factory=dict)  # variant -> simulated track
+    ground_truth: Track | None = None
+
+
+def clip_track(path: Path) -> Track:
+    clip = MotionClip.load(path)
+    if abs(clip.fps - FPS) > 1e-6:
+        clip = clip.resample(FPS)
+    return Track(clip.times, clip.joint_positions())
+
+
+def _on_reference_frames(path: Path, t: np.ndarray, values: np.ndarray, ref_t: np.ndarray, name: str) -> np.ndarray:
+    """`values` (per frame) picked on the reference's frames; frames it lacks raise."""
+    keys, ref_keys = frame_keys(t, ref_t[0]), frame_keys(ref_t, ref_t[0])
+    idx = np.searchsorted(keys, ref_keys)
+    idx = np.minimum(idx, len(keys) - 1)
+    if len(keys) == 0 or np.any(keys[idx] != ref_keys):
+        raise InputError(f"{path}: '{name}' does not cover the reference's frames {ref_t[0]:.3f}..{ref_t[-1]:.3f} s")
+    return values[idx]
+
+
+def read_mask(path: Path, ref_t: np.ndarray) -> np.ndarray:
+    arrays, _ = read_npz(path)
+    if "mask" not in arrays or "t" not in arrays:
+        raise InputError(f"{path}: expected arrays 'mask' [T,24] and 't' [T]")
+    mask = np.asarray(arrays["mask"], dtype=bool)
+    if mask.ndim != 2 or mask.shape != (len(arrays["t"]), SKELETON.num_joints):
+        raise InputError(f"{path}: 'mask' has shape {mask.shape}, expected [T,24] matching 't'")
+    return _on_reference_frames(path, arrays["t"], mask, ref_t, "mask")
+
+
+def read_sim(path: Path) -> Track:
+    arrays, _ = read_npz(path)
+    for key in ("joint_pos", "t"):
+        if key not in arrays:
+            raise InputError(f"{path}: missing array '{key}' (simulate/<ped>/<variant>/sim.npz)")
+    joints = np.asarray(arrays["joint_pos"], dtype=float)
+    if joints.shape != (len(arrays["t"]), SKELETON.num_joints, 3):
+        raise InputError(f"{path}: 'joint_pos' has shape {joints.shape}, expected [T,24,3] matching 't'")
+    fall = np.asarray(arrays["fall"], dtype=bool) if "fall" in arrays else None
+    return Track(np.asarray(arrays["t"], dtype=float), joints, fall=fall)
+
+
+def read_pedestrian(seg_dir: Path, log_dir: Path, segment: str, ped: str) -> PedestrianData:
+    """All of one pedestrian's inputs; a missing pose3d reference is an error, the rest optional."""
+    ref_path = seg_dir / "pose3d" / ped / "reference.npz"
+    reference = clip_track(ref_path)
+    arrays, _ = read_npz(ref_path)
+    conf = None
+    if "conf" in arrays:
+        conf = np.asarray(arrays["conf"], dtype=float)
+        if conf.shape != reference.joints.shape[:2]:
+            raise InputError(f"{ref_path}: 'conf' has shape {conf.shape}, expected {reference.joints.shape[:2]}")
+    mask_path = seg_dir / "masks" / ped / "mask.npz"
+    mask = read_mask(mask_path, reference.t) if mask_path.exists() else None
+    sims = {}
+    for variant in SIM_VARIANTS:
+        sim_path = seg_dir / "simulate" / ped / variant / "sim.npz"
+        if sim_path.exists():
+            sims[variant] = read_sim(sim_path)
+    gt_path = log_dir / "ground_truth" / segment / "pedestrians" / f"{ped}.npz"
+    ground_truth = clip_track(gt_path) if gt_path.exists() else None
+    return PedestrianData(ped, reference, conf, mask, sims, ground_truth)
+
+
+def list_pedestrians(seg_dir: Path, only: list[str] | None = None) -> list[str]:
+    """Pedestrians with a pose3d reference (sorted), restricted to `only` when given."""
+    found = sorted(p.parent.name for p in (seg_dir / "pose3d").glob("*/reference.npz"))
+    return [p for p in found if not only or p in only]
+
+
+def read_terrain(seg_dir: Path, log_dir: Path, segment: str) -> tuple[HeightGrid, str]:
+    """The run's terrain (what the simulator stood on), else the log's ground-truth terrain."""
+    for path, label in (
+        (seg_dir / "terrain" / "heightgrid.npz", "terrain/heightgrid.npz"),
+        (log_dir / "ground_truth" / segment / "terrain.npz", "ground_truth terrain.npz"),
+    ):
+        if path.exists():
+            return HeightGrid.load(path), label
+    raise InputError(f"{seg_dir / 'terrain' / 'heightgrid.npz'}: file not found (and no ground-truth terrain)")

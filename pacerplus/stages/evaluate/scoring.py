@@ -1,0 +1,163 @@
+"""Score one pedestrian: every row against one reference on the same frames, per joint set.
+
+Joint sets: `all` (every joint-frame the reference holds), `tracked` (those with mask = 1) and
+`infilled` (mask = 0). Foot, trajectory and fall metrics are whole-body and only on `all`.
+Foot points are the lowest points of the ankle and toe bodies, from the joint positions and the
+skeleton's foot boxes at rest (orientation of the foot ignored).
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from pacerplus.pipeline.heightgrid import HeightGrid
+from pacerplus.pipeline.skeleton import SKELETON
+from pacerplus.stages.evaluate import metrics as M
+from pacerplus.stages.evaluate.baselines import build_rows
+from pacerplus.stages.evaluate.inputs import FPS, PedestrianData, Track
+from pacerplus.stages.evaluate.references import (
+    HIPS,
+    Reference,
+    common_frames,
+    on_frames,
+    reference_root,
+    select_reference,
+)
+
+FOOT_JOINTS = ("L_Ankle", "L_Toe", "R_Ankle", "R_Toe")
+JOINT_SETS = ("all", "tracked", "infilled")
+METRIC_COLUMNS = (
+    "mpjpe_mm", "g_mpjpe_mm", "pa_mpjpe_mm", "vel_mm", "accel_mm", "jitter_mm",
+    "fs_mm", "fl_mm", "float_mm", "traj_m", "fall_frames", "fell",
+)
+
+
+def sole_offsets() -> np.ndarray:
+    """[4] z of each foot body's lowest box point relative to its joint, at rest (m)."""
+    out = []
+    for name in FOOT_JOINTS:
+        box = SKELETON.geoms[SKELETON.index(name)]["box"]
+        out.append(float(box["pos"][2]) - float(box["size"][2]))
+    return np.array(out)
+
+
+def foot_points(joints: np.ndarray) -> np.ndarray:
+    """[T, 4, 3] lowest points of the ankle and toe bodies (order FOOT_JOINTS)."""
+    pts = joints[:, SKELETON.indices(FOOT_JOINTS)].copy()
+    pts[..., 2] += sole_offsets()
+    return pts
+
+
+@dataclass(frozen=True)
+class FootContext:
+    terrain: HeightGrid
+    contact_height: float
+    fall_height: float
+
+
+@dataclass(frozen=True)
+class PedestrianScore:
+    records: list[dict[str, Any]]  # one per (row, joint set)
+    curves: dict[str, np.ndarray]  # per-frame errors for the report: t, <row>_g_mpjpe, <row>_mpjpe (m)
+    reference: Reference
+    missing_rows: dict[str, str]
+    n_frames: int
+
+
+def _whole_body(row: Track, ref: Track, target_xy: np.ndarray, feet: FootContext) -> dict[str, Any]:
+    pts = foot_points(row.joints)
+    ground = feet.terrain.height_at(pts[..., :2])
+    ref_pts = foot_points(ref.joints)
+    ref_ground = feet.terrain.height_at(ref_pts[..., :2])
+    ref_valid = ref.valid[:, SKELETON.indices(FOOT_JOINTS)]
+    ref_contact = M.foot_contact(ref_pts, ref_ground, feet.contact_height) & ref_valid
+    pelvis_h = row.joints[:, 0, 2] - feet.terrain.height_at(row.joints[:, 0, :2])
+    fallen = M.fall_frames(pelvis_h, row.fall, feet.fall_height)
+    return {
+        "fs_mm": 1000 * M.foot_sliding(pts, ground, feet.contact_height),
+        "fl_mm": 1000 * M.foot_penetration(pts, ground),
+        "float_mm": 1000 * M.foot_float(pts, ground, ref_contact),
+        "traj_m": M.trajectory_error(row.joints[:, 0, :2], target_xy),
+        "fall_frames": int(fallen.sum()),
+        "fell": bool(fallen.any()),
+    }
+
+
+def _root_known(ref: Reference, ref_track: Track) -> np.ndarray:
+    """[T, 1] bool: frames where the reference's root is known (Pelvis, or both hips labelled)."""
+    if ref.root == "mid_hips":
+        return ref_track.valid[:, list(HIPS)].all(axis=1, keepdims=True)
+    return ref_track.valid[:, :1]
+
+
+def _joint_errors(row: Track, ref: Reference, ref_track: Track, select: np.ndarray) -> dict[str, float]:
+    align_on = ref_track.valid
+    pred_root = reference_root(row.joints, ref.root)
+    ref_root = reference_root(ref_track.joints, ref.root)
+    rel_select = select & _root_known(ref, ref_track)
+    return {
+        "mpjpe_mm": 1000 * M.mpjpe(row.joints, ref_track.joints, rel_select, pred_root, ref_root),
+        "g_mpjpe_mm": 1000 * M.g_mpjpe(row.joints, ref_track.joints, select),
+        "pa_mpjpe_mm": 1000 * M.pa_mpjpe(row.joints, ref_track.joints, select, align_on),
+        "vel_mm": 1000 * M.velocity_error(row.joints, ref_track.joints, select),
+        "accel_mm": 1000 * M.accel_error(row.joints, ref_track.joints, select),
+        "jitter_mm": 1000 * M.jitter(row.joints, select),
+    }
+
+
+def score_pedestrian(
+    data: PedestrianData,
+    seg_dir: Path,
+    rows_wanted: tuple[str, ...] | list[str],
+    feet: FootContext,
+    prefer_reference: str = "auto",
+) -> PedestrianScore:
+    """Metrics of every available row of one pedestrian on their common frames."""
+    reference = select_reference(data, seg_dir, prefer_reference)
+    rows, missing = build_rows(data, rows_wanted)
+    origin = float(data.reference.t[0])
+    keys = common_frames([data.reference, *rows.values()], origin)
+    ref_track = on_frames(reference.track, keys, origin)
+    rows = {name: on_frames(tr, keys, origin) for name, tr in rows.items()}
+    mask = on_frames(Track(data.reference.t, data.reference.joints, data.mask), keys, origin).valid if data.mask is not None else None
+    target_xy = on_frames(data.reference, keys, origin).joints[:, 0, :2]
+    selects = {"all": ref_track.valid}
+    if mask is not None:
+        selects["tracked"] = ref_track.valid & mask
+        selects["infilled"] = ref_track.valid & ~mask
+    records: list[dict[str, Any]] = []
+    curves: dict[str, np.ndarray] = {"t": ref_track.t}
+    for name, row in rows.items():
+        whole = _whole_body(row, ref_track, target_xy, feet)
+        for joint_set, select in selects.items():
+            rec: dict[str, Any] = {
+                "pedestrian": data.pedestrian,
+                "row": name,
+                "joints": joint_set,
+                "reference": reference.kind,
+                "reference_joints": reference.joints_label,
+                "fps": FPS,
+                "n_frames": int(len(keys)),
+                "n_joint_frames": int(select.sum()),
+                **_joint_errors(row, reference, ref_track, select),
+            }
+            if joint_set == "all":
+                rec.update(whole)
+            else:
+                rec.update({k: float("nan") for k in ("fs_mm", "fl_mm", "float_mm", "traj_m")})
+                rec.update({"fall_frames": -1, "fell": None})
+            records.append(rec)
+        curves[f"{name}_g_mpjpe"] = M.per_frame_error(row.joints, ref_track.joints, ref_track.valid)
+        curves[f"{name}_mpjpe"] = M.per_frame_error(
+            row.joints,
+            ref_track.joints,
+            ref_track.valid & _root_known(reference, ref_track),
+            relative=True,
+            pred_root=reference_root(row.joints, reference.root),
+            ref_root=reference_root(ref_track.joints, reference.root),
+        )
+    return PedestrianScore(records, curves, reference, missing, int(len(keys)))
