@@ -13,6 +13,27 @@ ingest:
 
 terrain:
   cell_size: 0.05      # heightfield cell size (m)
+  corridor_radius: 3.0 # keep LiDAR returns within this xy distance (m) of any pedestrian's path
+  grid_margin: 0.5     # extra border (m) of the height grid beyond the corridor's bounding box
+  box_margin: 0.3      # grow every labelled object box by this much (m) on each side before dropping its returns
+  max_range: 75.0      # ignore returns farther than this (m, xy) from the vehicle at their frame
+  voxel_size: 0.03     # open3d voxel downsampling size (m) before ground extraction
+  outlier_neighbors: 16      # open3d statistical outlier removal: neighbours per point
+  outlier_std_ratio: 3.0     # ... and the std-dev multiple beyond which a return is dropped
+  normal_radius: 0.2         # open3d normal estimation search radius (m)
+  normal_max_neighbors: 30   # ... and its neighbour cap
+  max_normal_tilt_deg: 35.0  # a ground return's normal is within this angle of vertical (walls, poles, curb faces fail)
+  envelope_cell: 0.25        # cell (m) of the lower-envelope grid used to classify ground
+  envelope_window: 3.0       # morphological opening window (m): wider than a car, so roofs and bonnets are erased
+  max_height_above_envelope: 0.35  # a ground return lies at most this high (m) above the envelope (keeps curbs)
+  min_points_per_cell: 1     # ground returns a cell needs to count as observed
+  fill_radius: 0.25          # gaps up to this far (m) from observed cells take their neighbours' median; larger holes are interpolated
+  pedestrian_check_radius: 1.0         # radius (m) around each path where ground returns are counted
+  min_ground_points_per_pedestrian: 20 # fewer ground returns than this around a pedestrian's path is an error
+  on_missing_lidar: flat     # log without a lidar component: 'flat' (ground at the pedestrians' feet, said in terrain.json) or 'error'
+  fallback_size: 10.0        # border (m) around the pedestrians' paths of the flat fallback grid
+  mesh_stride: 1             # terrain.ply uses every n-th grid vertex (1 = full resolution)
+  png_max_side: 2048         # height.png is downscaled to at most this many pixels per side
 
 keypoints:
   model: blazepose_full   # keypoint model preset (see models/NOTICE)

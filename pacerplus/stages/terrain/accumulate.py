@@ -1,0 +1,121 @@
+"""Gather LiDAR returns in the world frame: drop labelled objects, keep a corridor around pedestrians.
+
+Pure functions over numpy arrays: points are [N, 3] world-frame metres (after the segment's
+origin shift), boxes are `Boxes` (centre, size = length/width/height, heading about +z).
+"""
+
+from __future__ import annotations
+
+from collections.abc import Iterable
+from dataclasses import dataclass
+
+import numpy as np
+from scipy.spatial import cKDTree
+from scipy.spatial.transform import Rotation
+
+
+@dataclass(frozen=True)
+class Boxes:
+    """Oriented 3D boxes: centre [B,3], size [B,3] (length along heading, width, height), heading [B]."""
+
+    centre: np.ndarray
+    size: np.ndarray
+    heading: np.ndarray
+
+    @classmethod
+    def empty(cls) -> "Boxes":
+        return cls(np.zeros((0, 3)), np.zeros((0, 3)), np.zeros(0))
+
+    def __len__(self) -> int:
+        return int(self.centre.shape[0])
+
+
+@dataclass(frozen=True)
+class LidarSweep:
+    """One frame's returns in the world frame and the labelled boxes of that frame (world frame)."""
+
+    points: np.ndarray  # [N, 3] world (origin-shifted)
+    sensor_xyz: np.ndarray  # [3] world position of the vehicle at that frame
+    boxes: Boxes
+
+
+def to_world(points_vehicle: np.ndarray, world_from_vehicle: np.ndarray, origin_shift: np.ndarray) -> np.ndarray:
+    """Vehicle-frame points [N,3] -> world frame minus the segment's origin shift."""
+    rot = world_from_vehicle[:3, :3]
+    trans = world_from_vehicle[:3, 3] - np.asarray(origin_shift, dtype=float)
+    return points_vehicle @ rot.T + trans
+
+
+def inside_boxes(points: np.ndarray, boxes: Boxes, margin: float) -> np.ndarray:
+    """[N] bool: the point lies inside at least one box grown by `margin` on every side."""
+    inside = np.zeros(len(points), dtype=bool)
+    if len(boxes) == 0 or len(points) == 0:
+        return inside
+    tree = cKDTree(points[:, :2])
+    half = boxes.size / 2.0 + margin
+    radii = np.hypot(half[:, 0], half[:, 1])
+    for b in range(len(boxes)):
+        idx = np.asarray(tree.query_ball_point(boxes.centre[b, :2], radii[b]), dtype=np.int64)
+        if idx.size == 0:
+            continue
+        local = Rotation.from_euler("z", -boxes.heading[b]).apply(points[idx] - boxes.centre[b])
+        hit = np.all(np.abs(local) <= half[b], axis=1)
+        inside[idx[hit]] = True
+    return inside
+
+
+def trajectory_samples(trajectories: Iterable[np.ndarray], spacing: float) -> np.ndarray:
+    """xy points [M,2] along each trajectory polyline ([T,2] world xy), at most `spacing` apart."""
+    out = []
+    for traj in trajectories:
+        traj = np.asarray(traj, dtype=float)[:, :2]
+        if len(traj) == 0:
+            continue
+        out.append(traj[:1])
+        for a, b in zip(traj[:-1], traj[1:]):
+            n = int(np.ceil(np.linalg.norm(b - a) / spacing))
+            if n > 0:
+                t = (np.arange(1, n + 1) / n)[:, None]
+                out.append(a + t * (b - a))
+    return np.concatenate(out) if out else np.zeros((0, 2))
+
+
+def in_corridor(points_xy: np.ndarray, samples_xy: np.ndarray, radius: float) -> np.ndarray:
+    """[N] bool: within `radius` (xy) of a trajectory sample (samples denser than radius/4)."""
+    if len(samples_xy) == 0:
+        return np.zeros(len(points_xy), dtype=bool)
+    dist, _ = cKDTree(samples_xy).query(points_xy, k=1, distance_upper_bound=radius)
+    return np.isfinite(dist)
+
+
+@dataclass(frozen=True)
+class AccumulationStats:
+    frames: int
+    returns: int
+    in_corridor: int
+    in_boxes: int
+    kept: int
+
+
+def accumulate(
+    sweeps: Iterable[LidarSweep],
+    corridor_xy: np.ndarray,
+    corridor_radius: float,
+    box_margin: float,
+    max_range: float,
+) -> tuple[np.ndarray, AccumulationStats]:
+    """All sweeps' returns inside the corridor, within range, outside their frame's boxes."""
+    kept, frames, returns, n_corr, n_box = [], 0, 0, 0, 0
+    for sweep in sweeps:
+        frames += 1
+        pts = np.asarray(sweep.points, dtype=float)
+        returns += len(pts)
+        near = np.linalg.norm(pts[:, :2] - sweep.sensor_xyz[:2], axis=1) <= max_range
+        pts = pts[near & in_corridor(pts[:, :2], corridor_xy, corridor_radius)]
+        n_corr += len(pts)
+        boxed = inside_boxes(pts, sweep.boxes, box_margin)
+        n_box += int(boxed.sum())
+        kept.append(pts[~boxed])
+    points = np.concatenate(kept) if kept else np.zeros((0, 3))
+    stats = AccumulationStats(frames, returns, n_corr, n_box, len(points))
+    return points, stats

@@ -1,0 +1,95 @@
+"""Accuracy of a HeightGrid against a ground-truth one: cell errors and step (curb) heights."""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+from pacerplus.pipeline.heightgrid import HeightGrid
+
+
+@dataclass(frozen=True)
+class Accuracy:
+    mean_abs_error: float  # m, over observed cells inside the truth's area
+    p95_abs_error: float  # m
+    observed_cells: int
+    curb_error: float | None  # m, mean |estimated step - true step| across true step edges
+    curb_true_height: float | None  # m, mean true step height there
+    curb_edges: int
+
+
+def _inside(grid: HeightGrid, xy: np.ndarray, pad: float = 0.0) -> np.ndarray:
+    x0, x1, y0, y1 = grid.extent
+    return (xy[..., 0] >= x0 + pad) & (xy[..., 0] <= x1 - pad) & (xy[..., 1] >= y0 + pad) & (xy[..., 1] <= y1 - pad)
+
+
+def cell_errors(estimate: HeightGrid, truth: HeightGrid, exclude_steps: float = 0.0) -> np.ndarray:
+    """|estimate - truth| at the estimate's observed cell centres inside the truth's area.
+
+    Cells within `exclude_steps` m of a true step edge are left out (a 5 cm cell straddling a
+    curb has no single true height).
+    """
+    xs, ys = estimate.cell_centres()
+    xy = np.stack(np.meshgrid(xs, ys), axis=-1)
+    sel = _inside(truth, xy, pad=truth.cell)
+    if estimate.observed is not None:
+        sel &= estimate.observed
+    if exclude_steps > 0:
+        edges = step_edges(truth)
+        if len(edges):
+            from scipy.spatial import cKDTree
+
+            d, _ = cKDTree(edges[:, :2]).query(xy[sel], k=1)
+            keep = np.zeros_like(sel)
+            keep[sel] = d > exclude_steps
+            sel = keep
+    return np.abs(estimate.height_at(xy[sel]) - truth.height_at(xy[sel]))
+
+
+def step_edges(truth: HeightGrid, min_step: float = 0.05) -> np.ndarray:
+    """[E,4] rows (x, y, nx, ny): midpoints between neighbouring truth cells whose heights jump
+    by more than `min_step`, and the unit xy direction towards the higher side."""
+    h = truth.heights
+    xs, ys = truth.cell_centres()
+    rows = []
+    dx = h[:, 1:] - h[:, :-1]
+    iy, ix = np.nonzero(np.abs(dx) > min_step)
+    for a, b in zip(iy, ix):
+        rows.append((0.5 * (xs[b] + xs[b + 1]), ys[a], np.sign(dx[a, b]), 0.0))
+    dy = h[1:, :] - h[:-1, :]
+    iy, ix = np.nonzero(np.abs(dy) > min_step)
+    for a, b in zip(iy, ix):
+        rows.append((xs[b], 0.5 * (ys[a] + ys[a + 1]), 0.0, np.sign(dy[a, b])))
+    return np.array(rows, dtype=float).reshape(-1, 4)
+
+
+def step_heights(grid: HeightGrid, edges: np.ndarray, offset: float) -> np.ndarray:
+    """Height difference of `grid` between `offset` m on the high side and on the low side."""
+    p, n = edges[:, :2], edges[:, 2:]
+    return grid.height_at(p + offset * n) - grid.height_at(p - offset * n)
+
+
+def evaluate(estimate: HeightGrid, truth: HeightGrid, step_offset: float = 0.15) -> Accuracy:
+    """Mean / 95th percentile cell error on observed cells and the curb height error."""
+    err = cell_errors(estimate, truth, exclude_steps=estimate.cell)
+    edges = step_edges(truth)
+    if len(edges):
+        inside = _inside(estimate, edges[:, :2], pad=step_offset + estimate.cell) & _inside(
+            truth, edges[:, :2], pad=step_offset + truth.cell
+        )
+        edges = edges[inside]
+    curb_err = curb_true = None
+    if len(edges):
+        true_steps = step_heights(truth, edges, step_offset)
+        est_steps = step_heights(estimate, edges, step_offset)
+        curb_err = float(np.mean(np.abs(est_steps - true_steps)))
+        curb_true = float(np.mean(true_steps))
+    return Accuracy(
+        mean_abs_error=float(err.mean()) if err.size else float("nan"),
+        p95_abs_error=float(np.percentile(err, 95)) if err.size else float("nan"),
+        observed_cells=int(err.size),
+        curb_error=curb_err,
+        curb_true_height=curb_true,
+        curb_edges=int(len(edges)),
+    )

@@ -1,0 +1,83 @@
+"""The terrain stage's core: accumulated returns + pedestrian paths -> HeightGrid (no file I/O)."""
+
+from __future__ import annotations
+
+from dataclasses import asdict, dataclass
+from typing import Any
+
+import numpy as np
+from scipy.spatial import cKDTree
+
+from pacerplus.pipeline.errors import InputError
+from pacerplus.pipeline.heightgrid import HeightGrid
+from pacerplus.stages.terrain.accumulate import in_corridor, trajectory_samples
+from pacerplus.stages.terrain.ground import GroundStats, extract_ground
+from pacerplus.stages.terrain.raster import grid_frame, rasterise
+from pacerplus.stages.terrain.settings import TerrainSettings
+
+
+@dataclass(frozen=True)
+class TerrainResult:
+    grid: HeightGrid
+    ground_points: np.ndarray  # [M,3] returns classified as ground
+    ground_stats: GroundStats
+    ground_points_per_pedestrian: dict[str, int]
+
+    def summary(self) -> dict[str, Any]:
+        obs = self.grid.observed
+        return {
+            "ground": asdict(self.ground_stats),
+            "observed_fraction": float(obs.mean()) if obs is not None else 1.0,
+            "ground_points_per_pedestrian": dict(self.ground_points_per_pedestrian),
+        }
+
+
+def corridor_samples(trajectories: dict[str, np.ndarray], s: TerrainSettings) -> np.ndarray:
+    """xy samples along every pedestrian's path, dense enough for the corridor test."""
+    return trajectory_samples(trajectories.values(), spacing=min(s.corridor_radius, s.pedestrian_check_radius) / 4)
+
+
+def ground_near_pedestrians(ground: np.ndarray, trajectories: dict[str, np.ndarray], radius: float) -> dict[str, int]:
+    """Per pedestrian: ground returns within `radius` (xy) of its path."""
+    tree = cKDTree(ground[:, :2]) if len(ground) else None
+    counts = {}
+    for ped, traj in sorted(trajectories.items()):
+        samples = trajectory_samples([traj], spacing=radius / 4)
+        if tree is None or len(samples) == 0:
+            counts[ped] = 0
+            continue
+        near = tree.query_ball_point(samples, radius)
+        counts[ped] = len(set().union(*map(set, near)))
+    return counts
+
+
+def check_pedestrians_have_ground(counts: dict[str, int], minimum: int, source: str) -> None:
+    """Raise InputError naming every pedestrian with fewer than `minimum` ground returns nearby."""
+    bare = [f"{ped} ({n})" for ped, n in counts.items() if n < minimum]
+    if bare:
+        raise InputError(
+            f"{source}: no LiDAR ground around pedestrian(s) {', '.join(bare)}: expected at least "
+            f"{minimum} ground returns within terrain.pedestrian_check_radius of each path "
+            "(is the pedestrian outside the LiDAR's range, or the lidar component incomplete?)"
+        )
+
+
+def terrain_from_points(
+    points: np.ndarray, trajectories: dict[str, np.ndarray], s: TerrainSettings, source: str = "lidar"
+) -> TerrainResult:
+    """HeightGrid over the pedestrians' corridor from accumulated world returns [N,3].
+
+    `points` are already outside the labelled boxes; `trajectories` maps pedestrian id -> path
+    [T,2+] in the same world frame. Raises InputError if a pedestrian has no ground around it.
+    """
+    if not trajectories:
+        raise InputError(f"{source}: no pedestrian trajectories to build terrain around")
+    samples = corridor_samples(trajectories, s)
+    pts = np.asarray(points, dtype=float).reshape(-1, 3)
+    pts = pts[in_corridor(pts[:, :2], samples, s.corridor_radius)]
+    ground, gstats = extract_ground(pts, s)
+    counts = ground_near_pedestrians(ground, trajectories, s.pedestrian_check_radius)
+    check_pedestrians_have_ground(counts, s.min_ground_points_per_pedestrian, source)
+    origin, shape = grid_frame(samples, s.corridor_radius + s.grid_margin, s.cell_size)
+    grid = rasterise(ground, origin, shape, s.cell_size, s.min_points_per_cell, s.fill_radius)
+    return TerrainResult(grid, ground, gstats, counts)

@@ -1,0 +1,115 @@
+"""Terrain core on analytic scenes: flat ground, a 15 cm curb and a ramp, with cars, a pole and a wall."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+from pacerplus.pipeline.errors import InputError
+from pacerplus.stages.terrain import scenes
+from pacerplus.stages.terrain.accumulate import Boxes, inside_boxes
+from pacerplus.stages.terrain.accuracy import evaluate, step_edges, step_heights
+from pacerplus.stages.terrain.build import TerrainResult, terrain_from_points
+from pacerplus.stages.terrain.ground import extract_ground
+from pacerplus.stages.terrain.settings import TerrainSettings
+
+SETTINGS = TerrainSettings()
+
+
+def _build(kind: str, seed: int = 0, settings: TerrainSettings = SETTINGS) -> tuple[scenes.Scene, TerrainResult]:
+    scene = scenes.make_scene(kind, seed=seed)
+    pts = scene.points[~inside_boxes(scene.points, scene.boxes, settings.box_margin)]
+    trajectories = {f"ped{i}": t for i, t in enumerate(scene.trajectories)}
+    return scene, terrain_from_points(pts, trajectories, settings)
+
+
+@pytest.fixture(scope="module", params=scenes.KINDS)
+def built(request: pytest.FixtureRequest) -> tuple[scenes.Scene, TerrainResult]:
+    return _build(request.param)
+
+
+def test_height_error_on_observed_cells_is_under_3cm(built) -> None:
+    scene, result = built
+    acc = evaluate(result.grid, scene.truth)
+    assert acc.observed_cells > 10_000
+    assert acc.mean_abs_error < 0.03
+    assert acc.p95_abs_error < 0.03
+
+
+def test_every_cell_is_near_truth_including_filled_ones(built) -> None:
+    scene, result = built
+    grid = result.grid
+    xs, ys = grid.cell_centres()
+    xy = np.stack(np.meshgrid(xs, ys), axis=-1)
+    x0, x1, y0, y1 = scenes.EXTENT
+    inside = (xy[..., 0] > x0 + 0.1) & (xy[..., 0] < x1 - 0.1) & (xy[..., 1] > y0 + 0.1) & (xy[..., 1] < y1 - 0.1)
+    # Away from the curb edge, even the holes (under the cars, under the pedestrian) are filled sensibly.
+    away = np.abs(xy[..., 1] - scenes.CURB_Y) > 0.3 if scene.kind == "curb" else np.ones(inside.shape, bool)
+    err = np.abs(grid.heights - scenes.ground_height(scene.kind, xy))[inside & away]
+    assert np.percentile(err, 99) < 0.05
+    assert err.max() < 0.15  # no car roof (1.5 m), pole or wall survived
+
+
+def test_curb_is_recovered_as_a_step_not_a_ramp() -> None:
+    scene, result = _build("curb")
+    acc = evaluate(result.grid, scene.truth)
+    assert acc.curb_true_height == pytest.approx(scenes.CURB_HEIGHT)
+    assert acc.curb_edges > 100
+    assert acc.curb_error < 0.03
+    # Sharpness: one cell (5 cm) either side of the edge already shows the full 15 cm.
+    edges = step_edges(scene.truth)
+    edges = edges[np.abs(edges[:, 0]) < 4.0]
+    near = step_heights(result.grid, edges, offset=1.5 * result.grid.cell)
+    assert np.median(near) == pytest.approx(scenes.CURB_HEIGHT, abs=0.03)
+    assert np.mean(np.abs(near - scenes.CURB_HEIGHT) < 0.03) > 0.8
+
+
+def test_slope_is_kept_not_flattened() -> None:
+    scene, result = _build("slope")
+    grid = result.grid
+    sel = grid.observed.copy()
+    xs, ys = grid.cell_centres()
+    xx, _ = np.meshgrid(xs, ys)
+    slope = np.polyfit(xx[sel], grid.heights[sel], 1)[0]
+    assert slope == pytest.approx(scenes.SLOPE, abs=0.005)
+
+
+def test_clutter_is_not_ground() -> None:
+    scene = scenes.make_scene("curb", seed=1)
+    ground, stats = extract_ground(scene.points, SETTINGS)
+    assert stats.ground < stats.after_outliers < stats.input_points
+    truth = scenes.ground_height("curb", ground[:, :2])
+    # The unlabelled parked car, the pole and the wall are rejected without any box.
+    assert np.mean(np.abs(ground[:, 2] - truth) < 0.05) > 0.995
+    assert np.abs(ground[:, 2] - truth).max() < 0.5
+
+
+def test_labelled_boxes_drop_their_points_with_margin() -> None:
+    boxes = Boxes(centre=np.array([[0.0, 0.0, 1.0]]), size=np.array([[4.0, 2.0, 2.0]]), heading=np.array([np.pi / 2]))
+    pts = np.array([[0.0, 1.9, 1.0], [1.2, 0.0, 1.0], [1.4, 0.0, 1.0], [0.0, 0.0, 2.2], [0.0, 0.0, 2.4]])
+    # Rotated by 90 degrees: the 4 m length runs along y; margin 0.3 m.
+    assert inside_boxes(pts, boxes, margin=0.3).tolist() == [True, True, False, True, False]
+
+
+def test_corridor_keeps_the_grid_small() -> None:
+    scene, result = _build("flat")
+    x0, x1, y0, y1 = result.grid.extent
+    assert x1 - x0 < 8.0 + 2 * (SETTINGS.corridor_radius + SETTINGS.grid_margin) + 0.2
+    wide = TerrainSettings(corridor_radius=1.0)
+    _, narrow = _build("flat", settings=wide)
+    assert narrow.grid.heights.size < result.grid.heights.size
+    assert narrow.ground_stats.input_points < result.ground_stats.input_points
+
+
+def test_pedestrian_without_ground_points_is_a_named_error() -> None:
+    scene = scenes.make_scene("flat")
+    far = {"ped_ok": scene.trajectories[0], "ped_far": np.array([[40.0, 40.0], [41.0, 40.0]])}
+    with pytest.raises(InputError, match="ped_far"):
+        terrain_from_points(scene.points, far, SETTINGS, source="log/lidar/seg.parquet")
+
+
+def test_same_input_gives_identical_grid() -> None:
+    _, a = _build("curb", seed=3)
+    _, b = _build("curb", seed=3)
+    assert np.array_equal(a.grid.heights, b.grid.heights)
+    assert np.array_equal(a.grid.observed, b.grid.observed)

@@ -1,0 +1,55 @@
+"""Rasterising ground returns: medians per cell, the observed flag, hole filling."""
+
+from __future__ import annotations
+
+import numpy as np
+
+from pacerplus.stages.terrain.raster import cell_medians, fill_holes, grid_frame, grow_median
+
+
+def test_cell_median_and_counts() -> None:
+    pts = np.array([[0.01, 0.01, 1.0], [0.02, 0.03, 3.0], [0.04, 0.02, 2.0], [0.07, 0.01, 5.0], [0.06, 0.02, 7.0]])
+    med, counts = cell_medians(pts, origin=(0.0, 0.0), shape=(2, 2), cell=0.05)
+    assert counts.tolist() == [[3, 2], [0, 0]]
+    assert med[0, 0] == 2.0 and med[0, 1] == 6.0 and np.isnan(med[1]).all()
+
+
+def test_grid_frame_snaps_to_cells() -> None:
+    origin, shape = grid_frame(np.array([[0.12, -0.31], [2.0, 1.0]]), pad=0.5, cell=0.05)
+    assert np.allclose(np.array(origin) / 0.05, np.round(np.array(origin) / 0.05))
+    assert origin[0] <= 0.12 - 0.5 and origin[1] <= -0.81
+    assert origin[0] + shape[1] * 0.05 >= 2.5 and origin[1] + shape[0] * 0.05 >= 1.5
+
+
+def test_small_gap_at_a_step_takes_one_side() -> None:
+    h = np.zeros((20, 20))
+    h[10:] = 0.15
+    known = np.ones_like(h, bool)
+    known[9:11, 5] = False
+    filled, k = grow_median(h, known, iterations=2)
+    assert k.all()
+    assert set(np.round(filled[9:11, 5], 6)) <= {0.0, 0.15}
+
+
+def test_large_hole_on_a_ramp_is_filled_exactly_and_observed_cells_untouched() -> None:
+    yy, xx = np.mgrid[0:80, 0:100]
+    h = 0.004 * xx + 0.002 * yy
+    observed = np.ones_like(h, bool)
+    observed[20:60, 30:70] = False
+    observed[:, 95:] = False  # an edge strip with no returns
+    noisy = np.where(observed, h, 99.0)
+    filled = fill_holes(noisy, observed, grow_iterations=3)
+    assert np.array_equal(filled[observed], h[observed])
+    assert np.abs(filled - h)[20:60, 30:70].max() < 1e-6
+    assert np.abs(filled - h)[:, 95:].max() < 0.03
+
+
+def test_fill_holes_keeps_a_curb_sharp_through_a_gap() -> None:
+    h = np.zeros((30, 30))
+    h[15:] = 0.15
+    observed = np.ones_like(h, bool)
+    observed[13:17, 10:13] = False  # a 4 x 3 cell gap straddling the edge
+    filled = fill_holes(np.where(observed, h, -5.0), observed, grow_iterations=5)
+    # Inside the gap the edge may move by a cell, but no cell takes an in-between (ramp) height.
+    assert set(np.round(filled[13:17, 10:13].ravel(), 9)) <= {0.0, 0.15}
+    assert (np.diff(filled, axis=0) >= 0).all()
