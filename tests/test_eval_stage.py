@@ -76,10 +76,10 @@ def make_run(tmp: Path, with_gt: bool = True, peds: tuple[str, ...] = ("ped_a",)
     return log, run
 
 
-def evaluate(log: Path, run: Path, overrides: dict | None = None) -> Path:
+def evaluate(log: Path, run: Path, overrides: dict | None = None, segment: str = SEG) -> Path:
     config = load_config(None, overrides)
-    run_stage(StageContext("evaluate", config, log, run, SEG))
-    return run / SEG / "evaluate"
+    run_stage(StageContext("evaluate", config, log, run, segment))
+    return run / segment / "evaluate"
 
 
 def records(out: Path) -> dict[tuple[str, str, str], dict]:

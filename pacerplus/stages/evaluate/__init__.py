@@ -21,7 +21,7 @@ from pacerplus.pipeline.stage import StageContext
 from pacerplus.stages.evaluate.baselines import ROWS
 from pacerplus.stages.evaluate.inputs import list_pedestrians, read_pedestrian, read_terrain
 from pacerplus.stages.evaluate.scoring import FootContext, score_pedestrian
-from pacerplus.stages.evaluate.tables import build_tables, to_csv, to_latex, to_markdown
+from pacerplus.stages.evaluate.tables import build_tables, table_rows, to_csv, to_latex, to_markdown
 
 PER_PEDESTRIAN = False
 SUMMARY_SCHEMA = "artefacts/evaluate.schema.json"
@@ -58,11 +58,6 @@ class EvaluateConfig:
         return cls(tuple(sec["baselines"]), sec["reference"], float(sec["contact_height"]), float(sec["fall_height"]))
 
 
-def table_rows(records: list[dict[str, Any]], wanted: tuple[str, ...], peds: list[str]) -> list[str]:
-    """Rows every scored pedestrian has (so a table compares like with like)."""
-    return [row for row in wanted if all(any(r["row"] == row and r["pedestrian"] == p for r in records) for p in peds)]
-
-
 def run(ctx: StageContext) -> None:
     cfg = EvaluateConfig.from_config(ctx.config)
     seg_dir = ctx.run_dir / ctx.segment
@@ -85,7 +80,7 @@ def run(ctx: StageContext) -> None:
             "n_frames": score.n_frames,
             "missing_rows": score.missing_rows,
         }
-    rows = table_rows(records, cfg.rows, peds)
+    rows = table_rows(records, cfg.rows)
     tables = build_tables(records, rows)
     title = f"pacerplus evaluation: segment {ctx.segment}"
     write_parquet(ctx.out_dir / "metrics.parquet", pa.Table.from_pylist(records, schema=PARQUET_SCHEMA), meta=prov)

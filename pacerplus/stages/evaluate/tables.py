@@ -57,6 +57,13 @@ class Table:
     values: list[dict[str, Any]]  # the aggregated numbers behind `rows` (for CSV)
 
 
+def table_rows(records: list[dict[str, Any]], wanted: tuple[str, ...] | list[str]) -> list[str]:
+    """Rows (in `wanted` order) that every scored pedestrian has, so a table compares like with like."""
+    peds = {(r.get("segment"), r["pedestrian"]) for r in records}
+    have = {(r.get("segment"), r["pedestrian"], r["row"]) for r in records}
+    return [row for row in wanted if all((seg, ped, row) in have for seg, ped in peds)]
+
+
 def _mean(values: list[float]) -> float:
     arr = np.array([v for v in values if v is not None and not math.isnan(v)], dtype=float)
     return float(arr.mean()) if len(arr) else float("nan")
@@ -102,7 +109,7 @@ def build_tables(records: list[dict[str, Any]], rows: list[str]) -> list[Table]:
         recs = [r for r in records if r["reference"] == kind]
         present = [row for row in rows if any(r["row"] == row for r in recs)]
         labels = [r["reference_joints"] for r in recs]
-        peds = sorted({r["pedestrian"] for r in recs})
+        peds = sorted({(r.get("segment", ""), r["pedestrian"]) for r in recs})
         n_frames = sum({(r.get("segment", ""), r["pedestrian"]): r["n_frames"] for r in recs}.values())
         main_vals = [aggregate(recs, row, "all") for row in present]
         tables.append(

@@ -1,0 +1,60 @@
+"""`pacerplus report RUN_DIR`: print a run's main tables (from every segment's evaluate/metrics.parquet).
+
+With several segments it also writes the run-level summary RUN/summary/table.{md,csv,tex}.
+"""
+
+from __future__ import annotations
+
+import argparse
+from pathlib import Path
+from typing import Any
+
+from pacerplus.pipeline.artefacts import read_parquet, write_bytes
+from pacerplus.pipeline.errors import InputError
+
+NAME = "report"
+HELP = "print a run's evaluation tables (and write a run-level summary for several segments)"
+ROWS = ("kinematic", "interpolated", "physics_full", "physics_masked")
+
+
+def add_arguments(p: argparse.ArgumentParser) -> None:
+    p.add_argument("run_dir", type=Path, help="run folder (the --out of `pacerplus run`)")
+    p.add_argument("--format", choices=("text", "md", "csv", "tex"), default="text", help="how to print the tables")
+    p.add_argument("--split", action="store_true", help="also print the tracked vs infilled table")
+
+
+def run_records(run_dir: Path) -> tuple[list[dict[str, Any]], list[str]]:
+    """Every segment's per-pedestrian records, and the segments they came from."""
+    if not run_dir.is_dir():
+        raise InputError(f"{run_dir}: run folder not found")
+    paths = sorted(run_dir.glob("*/evaluate/metrics.parquet"))
+    if not paths:
+        raise InputError(f"{run_dir}: no <segment>/evaluate/metrics.parquet (run the evaluate stage first)")
+    records: list[dict[str, Any]] = []
+    for path in paths:
+        records += read_parquet(path).to_pylist()
+    return records, [p.parent.parent.name for p in paths]
+
+
+def run(args: argparse.Namespace) -> int:
+    from pacerplus.stages.evaluate import tables as T  # the table code lives with the stage
+
+    records, segments = run_records(args.run_dir)
+    shown = T.build_tables(records, T.table_rows(records, ROWS))
+    title = f"pacerplus evaluation: run {args.run_dir.name} ({', '.join(segments)})"
+    if len(segments) > 1:
+        out = args.run_dir / "summary"
+        write_bytes(out / "table.md", T.to_markdown(shown, title).encode())
+        write_bytes(out / "table.csv", T.to_csv(shown).encode())
+        write_bytes(out / "table.tex", T.to_latex(shown).encode())
+    printed = shown if args.split else [t for t in shown if t.name == "main"]
+    text = {
+        "text": lambda: T.to_terminal(printed),
+        "md": lambda: T.to_markdown(printed, title),
+        "csv": lambda: T.to_csv(printed),
+        "tex": lambda: T.to_latex(printed),
+    }[args.format]()
+    print(text)
+    if len(segments) > 1:
+        print(f"run-level summary of {len(segments)} segments written to {args.run_dir / 'summary'}/table.{{md,csv,tex}}")
+    return 0
