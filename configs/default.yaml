@@ -36,7 +36,19 @@ terrain:
   png_max_side: 2048         # height.png is downscaled to at most this many pixels per side
 
 keypoints:
-  model: blazepose_full   # keypoint model preset (see models/NOTICE)
+  model:                  # the 2D keypoint model (docs/stages/perception.md: how to plug another)
+    kind: blazepose       # adapter: blazepose | heatmap (ViTPose/HRNet COCO-17) | simcc (RTMPose)
+    path: models/blazepose_full.onnx  # .onnx file, relative to the repository root or absolute
+    sha256: 1341aaf00e179210787e86d3e5d272d6b9e02820baa6de93522b46170e212b25  # checked at load ("" = skip)
+    input_size: [256, 256]  # model input (width, height) in pixels; checked against the file
+    landmarks: blazepose33  # the model's landmark set: blazepose33 | coco17
+    mean: [123.675, 116.28, 103.53]  # heatmap/simcc input: (RGB - mean) / std, 0..255 scale (ImageNet);
+    std: [58.395, 57.12, 57.375]     # blazepose ignores mean/std (its input is RGB / 255)
+  threads: 0              # onnxruntime intra-op threads (0 = run.threads)
+  batch_size: 8           # crops per onnxruntime call, for models with a dynamic batch dimension
+  margin: 0.25            # crop margin: fraction of the box size added on every side
+  min_box_height: 24      # skip frames whose person box is shorter than this (pixels)
+  overlays: 4             # overlay PNGs written per pedestrian (evenly spaced frames)
 
 pose3d:
   smoothing: 1.0       # temporal smoothing strength of the fitted joint rotations
