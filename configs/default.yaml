@@ -10,6 +10,10 @@ run:
 
 ingest:
   min_track_frames: 5  # drop pedestrian tracks seen in fewer log frames than this
+  origin_shift: first_pose  # world origin of the artefacts: first_pose (subtract the first ego position) | none
+  boxes2d: auto        # 2D boxes: auto (camera_box via camera_to_lidar_box_association if present, else projected) | camera_box | projected | none
+  min_box2d_px: 4.0    # projected 2D boxes narrower or shorter than this (px, after clipping to the image) are dropped
+  count_lidar_points: true  # decode every range image to count LiDAR points per frame for lidar.json
 
 terrain:
   cell_size: 0.05      # heightfield cell size (m)
@@ -63,7 +67,32 @@ masks:
   edits_file: null           # optional YAML file with more edits (same form), applied after `edits`
 
 simulate:
-  controller: samcon   # controller name
+  controller: balance        # feedback controller inside the beam search: pd (reference PD) | balance (PD + balance feedback)
+  variants: [masked, full]   # masked = track mask-1 joints + trajectory, infill the rest; full = track the whole reference
+  timestep: 0.008333333333333333  # physics step (s): 1/120 (1/60 gives soft contacts, PHYSICS_NOTES.md)
+  threads: 1                 # rollout threads for the search (0 = run.threads); results do not depend on it
+  fall_height: 0.5           # pelvis height above the terrain below which the humanoid has fallen (m)
+  reset_delay: 0.5           # after a fall, seconds under the plain controller before the reset to the reference pose
+  search:                    # the search budget: CPU cost ~ beam * samples * (segment_steps + lookahead_steps)
+    beam: 4                  # K states kept per 0.1 s segment (fast demo setting; 10-20 for quality)
+    samples: 8               # N offset samples per beam state (fast demo setting; 16-20 for quality)
+    segment_steps: 3         # 30 Hz control steps per segment (3 = 0.1 s)
+    lookahead_steps: 6       # control steps simulated past the segment in each sample's score (6 = 0.2 s)
+    sigma: 0.08              # std of the sampled leg/torso PD-target offsets (rad)
+    mean_carry: 0.6          # share of the previous segment's elite mean offset used as the next sampling mean
+    backtrack_cost: 2.5      # mean per-step cost above which the search goes back and retries with 2x samples
+    backtrack_segments: 5    # segments to go back (5 = 0.5 s)
+    max_retries: 1           # retries from one place before the result is accepted (or a fall is recorded)
+    max_backtracks_per_s: 1.0  # overall cap on backtracks per simulated second (bounds the cost)
+  weights:                   # cost weights of the search score (per step)
+    pose: 4.0                # root-relative position error of tracked (mask 1) joints (per m)
+    infill: 0.5              # the same for infilled (mask 0) joints against the infill prior (per m)
+    root_xy: 3.0             # root xy distance to the target trajectory (per m)
+    root_z: 6.0              # root height above the terrain vs the reference (per m)
+    upright: 4.0             # 1 - cos of the pelvis tilt vs the reference
+    root_vel: 0.5            # root horizontal velocity error (per m/s)
+    com: 2.0                 # centre-of-mass xy offset from the root vs the reference's (per m)
+    fall: 50.0               # penalty when the pelvis is within 0.15 m of the fall height
 
 evaluate:
   baselines: [kinematic, interpolated, physics_full, physics_masked]  # rows of the tables, in this order

@@ -138,7 +138,8 @@ def write_test_log(
                 kp_xyz = np.array([c[:3] + [0, 0, h - 0.9] for h in KEYPOINTS.values()])
                 if keypoints:
                     out.add("lidar_hkp", w.lidar_hkp_row(t, pid, list(KEYPOINTS), kp_xyz, [False] * len(KEYPOINTS)))
-                corners = c[:3] + np.array([[dx, dy, dz] for dx in (-.3, .3) for dy in (-.3, .3) for dz in (-.9, .9)])
+                rot = Rotation.from_euler("z", yaw_v).as_matrix()
+                corners = c[:3] + np.array([[dx, dy, dz] for dx in (-.3, .3) for dy in (-.3, .3) for dz in (-.9, .9)]) @ rot.T
                 for cam in cameras:
                     uv, front = project(corners, camera_extrinsic(0.0), intrinsic)
                     if not front.all():
