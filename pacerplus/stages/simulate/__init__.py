@@ -1,0 +1,129 @@
+"""The `simulate` stage: per pedestrian, a MuJoCo humanoid tracks the (masked) reference on the terrain.
+
+Variants (config `simulate.variants`):
+- `masked` (ours): tracks joints with mask = 1 plus the root trajectory; mask-0 joints follow the
+  infill prior (`prior.py`) only through their PD targets and a small cost weight;
+- `full`: tracks the whole reference (mask all ones), no infill.
+Writes RUN/<segment>/simulate/<ped>/<variant>/sim.npz (docs/INTERFACES.md) with the physics
+timestep and the controller / search settings in its metadata.
+"""
+
+from __future__ import annotations
+
+import logging
+from dataclasses import asdict
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from pacerplus.pipeline.artefacts import provenance, read_npz, write_npz
+from pacerplus.pipeline.config import validate
+from pacerplus.pipeline.errors import InputError
+from pacerplus.pipeline.heightgrid import HeightGrid
+from pacerplus.pipeline.motion.clip import MotionClip
+from pacerplus.pipeline.skeleton import SKELETON
+from pacerplus.pipeline.stage import StageContext
+from pacerplus.stages.simulate.controllers import CONTROLLERS
+from pacerplus.stages.simulate.model import build_sim_model
+from pacerplus.stages.simulate.prior import infill
+from pacerplus.stages.simulate.recorder import record
+from pacerplus.stages.simulate.runner import SimResult, simulate
+from pacerplus.stages.simulate.search import CostWeights, SearchConfig
+from pacerplus.stages.simulate.target import build_target
+
+PER_PEDESTRIAN = True
+SIM_SCHEMA = "artefacts/sim.schema.json"
+VARIANTS = ("masked", "full")
+log = logging.getLogger(__name__)
+
+
+def search_config(section: dict[str, Any], threads: int) -> SearchConfig:
+    s = section["search"]
+    return SearchConfig(
+        beam=int(s["beam"]), samples=int(s["samples"]), segment_steps=int(s["segment_steps"]),
+        lookahead_steps=int(s["lookahead_steps"]), sigma=float(s["sigma"]), mean_carry=float(s["mean_carry"]),
+        backtrack_cost=float(s["backtrack_cost"]), backtrack_segments=int(s["backtrack_segments"]),
+        max_retries=int(s["max_retries"]), max_backtracks_per_s=float(s["max_backtracks_per_s"]),
+        fall_height=float(section["fall_height"]), threads=int(threads),
+        weights=CostWeights(**{k: float(v) for k, v in section["weights"].items()}),
+    )
+
+
+def read_reference(path: Path) -> MotionClip:
+    arrays, meta = read_npz(path)
+    for key in ("root_pos", "local_quat"):
+        if key not in arrays:
+            raise InputError(f"{path}: missing array '{key}' (expected a MotionClip)")
+    rp, lq = arrays["root_pos"], arrays["local_quat"]
+    if rp.ndim != 2 or rp.shape[1] != 3 or lq.shape != (rp.shape[0], SKELETON.num_joints, 4):
+        raise InputError(f"{path}: expected root_pos [T,3] and local_quat [T,24,4], got {rp.shape} and {lq.shape}")
+    if abs(float(meta.get("fps", 30.0)) - 30.0) > 1e-6:
+        raise InputError(f"{path}: fps {meta.get('fps')} (expected 30)")
+    return MotionClip(rp, lq, fps=30.0, t0=float(meta.get("t0", 0.0)))
+
+
+def read_mask(path: Path, num_frames: int) -> np.ndarray:
+    arrays, _ = read_npz(path)
+    mask = arrays.get("mask")
+    if mask is None or mask.shape != (num_frames, SKELETON.num_joints):
+        shape = None if mask is None else mask.shape
+        raise InputError(f"{path}: 'mask' has shape {shape}, expected [{num_frames}, 24] like the reference")
+    return mask.astype(bool)
+
+
+def start_frame(mask: np.ndarray) -> int:
+    """The reference's first confident pose: first frame tracking the whole lower body, else any joint, else 0."""
+    lower = SKELETON.parts["lower"]
+    for rows in (mask[:, lower].all(axis=1), mask.any(axis=1)):
+        idx = np.flatnonzero(rows)
+        if idx.size:
+            return int(idx[0])
+    return 0
+
+
+def run_variant(reference: MotionClip, mask: np.ndarray, variant: str, section: dict[str, Any], terrain: HeightGrid | None,
+                seed: int, threads: int, k0: int) -> tuple[SimResult, dict[str, np.ndarray], dict[str, Any]]:
+    """Simulate one variant; returns the result, the sim.npz arrays and the settings metadata."""
+    used_mask = mask if variant == "masked" else np.ones_like(mask)
+    nominal = infill(reference, used_mask) if variant == "masked" else reference
+    target = build_target(nominal, used_mask)
+    sim = build_sim_model(terrain, float(section["timestep"]))
+    cfg = search_config(section, threads)
+    controller = CONTROLLERS[section["controller"]]()
+    res = simulate(sim, target, controller, cfg, terrain, seed, start_frame=k0, reset_delay=float(section["reset_delay"]))
+    rec = record(sim, res.states, res.ctrl)
+    if rec.xfrc_norm != 0.0:
+        raise RuntimeError("xfrc_applied was non-zero: external forces are not allowed")
+    arrays = {
+        "qpos": rec.qpos, "joint_pos": rec.joint_pos, "foot_contact": rec.foot_contact, "torque": rec.torque,
+        "mask": used_mask.astype(bool), "fall": res.fall, "t": reference.times, "ctrl": res.ctrl,
+    }
+    settings = {
+        "variant": variant, "controller": section["controller"], "physics_timestep": sim.timestep,
+        "control_rate": 30.0, "integrator": "implicitfast", "search": asdict(cfg), "start_frame": k0,
+        "falls": res.falls, "n_falls": len(res.falls), "env_steps": int(res.env_steps), "backtracks": int(res.backtracks),
+        "external_force": 0.0, "root_actuators": 0,
+    }
+    return res, arrays, settings
+
+
+def run(ctx: StageContext) -> None:
+    section = ctx.config["simulate"]
+    ped = ctx.pedestrian
+    ref_path = ctx.stage_dir("pose3d", ped) / "reference.npz"
+    reference = read_reference(ref_path)
+    mask = read_mask(ctx.stage_dir("masks", ped) / "mask.npz", reference.num_frames)
+    hg_path = ctx.stage_dir("terrain") / "heightgrid.npz"
+    terrain = HeightGrid.load(hg_path) if hg_path.exists() else None
+    k0 = start_frame(mask)
+    threads = int(ctx.config["run"]["threads"]) if section["threads"] == 0 else int(section["threads"])
+    for variant in section["variants"]:
+        res, arrays, settings = run_variant(reference, mask, variant, section, terrain, ctx.seed, threads, k0)
+        meta = {**provenance(ctx.config, ctx.seed), "pedestrian": ped, "fps": 30.0, "t0": reference.t0,
+                "terrain": "heightgrid" if terrain is not None else "flat", **settings}
+        out = ctx.out_dir / variant / "sim.npz"
+        validate(meta, SIM_SCHEMA, str(out))
+        write_npz(out, meta=meta, **arrays)
+        sim_s = max(reference.duration - k0 / 30.0, 1e-9)
+        log.info("simulate %s/%s: %d falls, %.1f CPU s per simulated s", ped, variant, len(res.falls), res.cpu_seconds / sim_s)

@@ -1,0 +1,98 @@
+"""The simulated humanoid as the simulate stage uses it: the body core's MjSpec model plus sensors.
+
+Adds, without changing the body: world-position sensors on every body (joint positions, in
+skeleton order) and the whole-body centre of mass. Everything else (bodies, hinges, position
+actuators, terrain) comes from `pacerplus.pipeline.humanoid`.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import mujoco
+import numpy as np
+
+from pacerplus.pipeline.heightgrid import HeightGrid
+from pacerplus.pipeline.rotations import from_euler, to_euler
+from pacerplus.pipeline.skeleton import SKELETON
+
+N_HINGES = 69
+FOOT_JOINTS = ("L_Ankle", "L_Toe", "R_Ankle", "R_Toe")
+
+
+@dataclass(frozen=True)
+class SimModel:
+    model: mujoco.MjModel
+    body_ids: np.ndarray  # [24] MuJoCo body id of each skeleton joint
+    foot_body_ids: np.ndarray  # [4] L_Ankle, L_Toe, R_Ankle, R_Toe
+    foot_geom_ids: np.ndarray  # geoms on the foot bodies
+    ground_geom_ids: np.ndarray  # geoms attached to the world body (floor / heightfield)
+    sensor_joint_pos: slice  # sensordata slice: [24 * 3] body world positions
+    sensor_com: slice  # sensordata slice: [3] whole-body centre of mass
+    nstate: int
+
+    @property
+    def timestep(self) -> float:
+        return float(self.model.opt.timestep)
+
+
+def _humanoid_module():
+    from pacerplus.pipeline import humanoid
+
+    return humanoid
+
+
+def build_sim_model(terrain: HeightGrid | None, timestep: float, humanoid_module=None) -> SimModel:
+    """Compile the humanoid (on `terrain`, or flat ground) with the stage's sensors added."""
+    hm = humanoid_module or _humanoid_module()
+    spec = hm.build_humanoid_spec(terrain=terrain, timestep=timestep)
+    for name in SKELETON.names:
+        spec.add_sensor(name=f"pp_pos_{name}", type=mujoco.mjtSensor.mjSENS_FRAMEPOS,
+                        objtype=mujoco.mjtObj.mjOBJ_XBODY, objname=name)
+    spec.add_sensor(name="pp_com", type=mujoco.mjtSensor.mjSENS_SUBTREECOM,
+                    objtype=mujoco.mjtObj.mjOBJ_BODY, objname=SKELETON.names[0])
+    model = spec.compile()
+    body_ids = np.array([mujoco.mj_name2id(model, mujoco.mjtObj.mjOBJ_BODY, n) for n in SKELETON.names])
+    if (body_ids < 0).any():
+        raise RuntimeError("humanoid model lacks a body named after a skeleton joint")
+    foot_ids = body_ids[[SKELETON.index(n) for n in FOOT_JOINTS]]
+    foot_geoms = np.flatnonzero(np.isin(model.geom_bodyid, foot_ids))
+    ground = np.flatnonzero(model.geom_bodyid == 0)
+    adr = model.sensor_adr[mujoco.mj_name2id(model, mujoco.mjtObj.mjOBJ_SENSOR, "pp_pos_Pelvis")]
+    com_adr = model.sensor_adr[mujoco.mj_name2id(model, mujoco.mjtObj.mjOBJ_SENSOR, "pp_com")]
+    nstate = mujoco.mj_stateSize(model, mujoco.mjtState.mjSTATE_FULLPHYSICS)
+    check_no_external_actuation(model)
+    return SimModel(model, body_ids, foot_ids, foot_geoms, ground,
+                    slice(adr, adr + 72), slice(com_adr, com_adr + 3), nstate)
+
+
+def check_no_external_actuation(model: mujoco.MjModel) -> None:
+    """Raise if any actuator drives the free root (only the 69 hinges may be actuated)."""
+    root_dofs = set(range(6))
+    for a in range(model.nu):
+        if model.actuator_trntype[a] != mujoco.mjtTrn.mjTRN_JOINT:
+            raise RuntimeError(f"actuator {a} is not a joint actuator")
+        jnt = model.actuator_trnid[a, 0]
+        if model.jnt_type[jnt] == mujoco.mjtJoint.mjJNT_FREE or model.jnt_dofadr[jnt] in root_dofs:
+            raise RuntimeError(f"actuator {a} drives the root joint: not allowed")
+    if model.nu != N_HINGES:
+        raise RuntimeError(f"expected {N_HINGES} hinge actuators, found {model.nu}")
+
+
+def hinge_angles(local_quat: np.ndarray) -> np.ndarray:
+    """[..., 69] hinge angles (x, y, z per joint 1..23, intrinsic) from local rotations [..., 24, 4]."""
+    lq = np.asarray(local_quat, float)[..., 1:, :]
+    return to_euler("XYZ", lq).reshape(lq.shape[:-2] + (N_HINGES,))
+
+
+def local_quat_from_hinges(root_quat: np.ndarray, hinges: np.ndarray) -> np.ndarray:
+    """[..., 24, 4] local rotations from the root quaternion [..., 4] and hinge angles [..., 69]."""
+    h = np.asarray(hinges, float)
+    lq = from_euler("XYZ", h.reshape(h.shape[:-1] + (23, 3)))
+    return np.concatenate([np.asarray(root_quat, float)[..., None, :], lq], axis=-2)
+
+
+def qpos_from_pose(root_pos: np.ndarray, local_quat: np.ndarray) -> np.ndarray:
+    """[..., 76] qpos from a root position and local rotations (qpos layout of docs/INTERFACES.md)."""
+    lq = np.asarray(local_quat, float)
+    return np.concatenate([np.asarray(root_pos, float), lq[..., 0, :], hinge_angles(lq)], axis=-1)

@@ -1,0 +1,279 @@
+"""Offline beam search over PD-target offsets (SAMCON-style), on batched `mujoco.rollout`.
+
+Per 0.1 s segment, each of K beam states spawns N samples: a Gaussian offset on the leg and
+torso hinge targets (around the elite mean of the previous segment), added to what the wrapped
+feedback controller asks for at every 30 Hz control step. Every sample is simulated over its
+segment and then a lookahead with its offset held; the cost over segment + lookahead ranks the
+samples and the K best segment-end states form the next beam. When the best cost climbs above
+a threshold the search backtracks a few segments and redoes them with more samples. The path
+kept is the best final state's ancestry; its states are the very states simulated (no replay),
+so the result is exactly what the search scored.
+
+The humanoid moves only through its hinge position actuators and contacts: no force is applied
+to any body (`xfrc_applied` stays zero, the root has no actuator).
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+
+import mujoco
+import numpy as np
+from mujoco import rollout
+
+from pacerplus.pipeline.heightgrid import HeightGrid
+from pacerplus.pipeline.skeleton import SKELETON
+from pacerplus.stages.simulate.interface import Controller, Goal, Observation
+from pacerplus.stages.simulate.model import SimModel
+from pacerplus.stages.simulate.target import TrackingTarget
+
+SAMPLED_JOINTS = ("L_Hip", "L_Knee", "L_Ankle", "R_Hip", "R_Knee", "R_Ankle", "Torso", "Spine", "Chest")
+
+
+def sampled_hinges() -> np.ndarray:
+    """Hinge indices (0..68) the search perturbs: legs and torso, 3 hinges each."""
+    return np.concatenate([3 * (SKELETON.index(n) - 1) + np.arange(3) for n in SAMPLED_JOINTS])
+
+
+@dataclass(frozen=True)
+class CostWeights:
+    pose: float = 4.0  # mean root-relative position error of tracked joints (per m)
+    infill: float = 0.5  # the same for infilled (mask 0) joints against the infill prior
+    root_xy: float = 3.0  # root xy distance to the target trajectory (per m)
+    root_z: float = 6.0  # root height error (per m)
+    upright: float = 4.0  # 1 - cos(tilt) of the pelvis relative to the reference
+    root_vel: float = 0.5  # root horizontal velocity error (per m/s)
+    com: float = 2.0  # centre of mass xy ahead of / behind the reference root (per m, heading frame)
+    fall: float = 50.0  # penalty once the pelvis is below fall_height above the ground
+
+
+@dataclass(frozen=True)
+class SearchConfig:
+    beam: int = 6  # K states kept per segment
+    samples: int = 8  # N samples per beam state
+    segment_steps: int = 3  # 30 Hz control steps per segment (3 = 0.1 s)
+    lookahead_steps: int = 6  # control steps simulated past the segment for the score
+    sigma: float = 0.08  # std of the sampled hinge-target offsets (rad)
+    mean_carry: float = 0.6  # share of the previous segment's elite mean used as the next mean
+    backtrack_cost: float = 2.5  # mean per-step cost above which the search backtracks
+    backtrack_segments: int = 5  # how many segments to go back
+    max_retries: int = 2  # backtracks from one place before accepting
+    max_backtracks_per_s: float = 1.0  # overall cap on backtracks per simulated second
+    fall_height: float = 0.5  # pelvis height above the ground counted as a fall (m)
+    threads: int = 1  # rollout threads
+    weights: CostWeights = field(default_factory=CostWeights)
+
+
+@dataclass
+class SegmentRecord:
+    parent: np.ndarray  # [K] index into the previous segment's beam
+    states: np.ndarray  # [K, S, nstate] states after each control step
+    ctrl: np.ndarray  # [K, S, nu] PD targets used
+    cost: np.ndarray  # [K]
+
+
+@dataclass
+class SearchStats:
+    segments: int = 0
+    rollouts: int = 0  # env-steps at the physics rate
+    backtracks: int = 0
+
+
+class BeamSearch:
+    """Runs the search from a start state over frames [k0, k1) of a target."""
+
+    def __init__(self, sim: SimModel, target: TrackingTarget, controller: Controller, cfg: SearchConfig,
+                 terrain: HeightGrid | None, rng: np.random.Generator):
+        self.sim, self.target, self.controller, self.cfg = sim, target, controller, cfg
+        self.terrain, self.rng = terrain, rng
+        self.substeps = max(1, int(round(1.0 / (target.fps * sim.timestep))))
+        self.hinges = sampled_hinges()
+        self.nq, self.nv = sim.model.nq, sim.model.nv
+        self.stats = SearchStats()
+        self._pool = rollout.Rollout(nthread=cfg.threads if cfg.threads > 1 else 0)
+        self._datas = [mujoco.MjData(sim.model) for _ in range(max(1, cfg.threads))]
+        self._goal_cache: dict[int, Goal] = {}
+
+    def close(self) -> None:
+        self._pool.close()
+
+    # -- pieces ------------------------------------------------------------------------------
+    def goal(self, k: int) -> Goal:
+        if k not in self._goal_cache:
+            self._goal_cache[k] = self.target.goal(k, self.terrain)
+        return self._goal_cache[k]
+
+    def ground_z(self, xy: np.ndarray) -> np.ndarray:
+        if self.terrain is None:
+            return np.zeros(xy.shape[0])
+        return self.terrain.height_at(xy)
+
+    def observe(self, states: np.ndarray) -> Observation:
+        qpos = states[:, 1:1 + self.nq]
+        qvel = states[:, 1 + self.nq:1 + self.nq + self.nv]
+        return Observation(qpos=qpos, qvel=qvel, ground_z=self.ground_z(qpos[:, :2]))
+
+    def step(self, states: np.ndarray, ctrl: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """One 30 Hz control step for every state: (next states [B, nstate], sensors [B, nsens])."""
+        control = np.repeat(ctrl[:, None, :], self.substeps, axis=1)
+        st, sens = self._pool.rollout(self.sim.model, self._datas, states, control, nstep=self.substeps)
+        self.stats.rollouts += states.shape[0] * self.substeps
+        return st[:, -1].copy(), sens[:, -1].copy()
+
+    def step_cost(self, obs: Observation, sens: np.ndarray, k: int) -> np.ndarray:
+        """[B] cost of being in these states at frame k."""
+        w, g = self.cfg.weights, self.goal(k)
+        pos = sens[:, self.sim.sensor_joint_pos].reshape(-1, 24, 3)
+        rel = pos - pos[:, :1]
+        ref_rel = g.joint_pos - g.joint_pos[:1]
+        err = np.linalg.norm(rel - ref_rel[None], axis=-1)  # [B, 24]
+        m = g.mask.astype(float)
+        m[0] = 0.0
+        pose = (err * m).sum(1) / max(m.sum(), 1.0)
+        infill = (err * (1 - m)).sum(1) / max((1 - m).sum() - 1, 1.0)
+        root = obs.qpos[:, :3]
+        root_xy = np.linalg.norm(root[:, :2] - g.root_pos[None, :2], axis=-1)
+        height = obs.qpos[:, 2] - obs.ground_z
+        ref_height = g.root_pos[2] - self.ground_z(g.root_pos[None, :2])[0]
+        root_z = np.abs(height - ref_height)
+        up = _up_vectors(obs.qpos[:, 3:7])
+        ref_up = _up_vectors(g.root_quat[None])[0]
+        upright = 1.0 - up @ ref_up
+        vel = np.linalg.norm(obs.qvel[:, :2] - g.root_vel[None, :2], axis=-1)
+        com = sens[:, self.sim.sensor_com]
+        com_err = np.linalg.norm((com[:, :2] - root[:, :2]) - (_ref_com_offset(g)[None]), axis=-1)
+        fall = (height < self.cfg.fall_height + 0.15).astype(float)
+        return (w.pose * pose + w.infill * infill + w.root_xy * root_xy + w.root_z * root_z
+                + w.upright * upright + w.root_vel * vel + w.com * com_err + w.fall * fall)
+
+    def targets(self, states: np.ndarray, k: int, offsets: np.ndarray) -> np.ndarray:
+        ctrl = self.controller.act(self.observe(states), self.goal(k))
+        ctrl[:, self.hinges] += offsets
+        lo, hi = self.sim.model.actuator_ctrlrange[:, 0], self.sim.model.actuator_ctrlrange[:, 1]
+        limited = self.sim.model.actuator_ctrllimited.astype(bool)
+        return np.where(limited, np.clip(ctrl, lo, hi), ctrl)
+
+    # -- the search --------------------------------------------------------------------------
+    def run(self, start_state: np.ndarray, k0: int, k1: int) -> tuple[np.ndarray, np.ndarray, int]:
+        """Search frames k0..k1; returns (states [F, nstate] for frames k0+1.., ctrl [F, nu], frames done).
+
+        Stops early (frames done < k1 - k0) when the best state has fallen and backtracking is spent.
+        """
+        cfg = self.cfg
+        S = cfg.segment_steps
+        n_seg = int(np.ceil((k1 - k0) / S))
+        beams: list[np.ndarray] = [np.repeat(start_state[None], 1, axis=0)]
+        means: list[np.ndarray] = [np.zeros(len(self.hinges))]
+        records: list[SegmentRecord] = []
+        retries: dict[int, int] = {}
+        boost_until = -1
+        budget = int(np.ceil(cfg.max_backtracks_per_s * (k1 - k0) / self.target.fps))
+        s = 0
+        fallen_at = None
+        while s < n_seg:
+            ka = k0 + s * S
+            steps = min(S, k1 - ka)
+            mult = 2 if s <= boost_until else 1
+            rec, best_cost, mean, fell = self._segment(beams[s], means[s], ka, steps, cfg.samples * mult)
+            self.stats.segments += 1
+            if (best_cost > cfg.backtrack_cost or fell) and s > 0:
+                back = max(0, s - cfg.backtrack_segments)
+                if retries.get(back, 0) < cfg.max_retries and budget > 0:
+                    retries[back] = retries.get(back, 0) + 1
+                    budget -= 1
+                    self.stats.backtracks += 1
+                    boost_until = s
+                    del beams[back + 1:], means[back + 1:], records[back:]
+                    s = back
+                    continue
+            records.append(rec)
+            beams.append(rec.states[:, -1])
+            means.append(mean)
+            s += 1
+            if fell:
+                fallen_at = s
+                break
+        path_states, path_ctrl = self._backtrack(records)
+        done = path_states.shape[0]
+        if fallen_at is None:
+            done = min(done, k1 - k0)
+        return path_states[:done], path_ctrl[:done], done
+
+    def _segment(self, beam: np.ndarray, mean: np.ndarray, ka: int, steps: int, n: int):
+        cfg = self.cfg
+        K = beam.shape[0]
+        B = K * n
+        eps = self.rng.standard_normal((B, len(self.hinges))) * cfg.sigma
+        eps[::n] = 0.0  # each beam state keeps one sample at the mean
+        offsets = mean[None] + eps
+        parent = np.repeat(np.arange(K), n)
+        x = beam[parent]
+        seg_states = np.empty((B, steps, x.shape[1]))
+        seg_ctrl = np.empty((B, steps, self.sim.model.nu))
+        cost = np.zeros(B)
+        for i in range(steps):
+            k = ka + i
+            ctrl = self.targets(x, k, offsets)
+            x, sens = self.step(x, ctrl)
+            seg_states[:, i], seg_ctrl[:, i] = x, ctrl
+            cost += self.step_cost(self.observe(x), sens, k + 1)
+        y = x
+        last = self.target.num_frames - 1
+        n_look = self.cfg.lookahead_steps
+        for i in range(n_look):
+            k = min(ka + steps + i, last)
+            ctrl = self.targets(y, k, offsets)
+            y, sens = self.step(y, ctrl)
+            cost += self.step_cost(self.observe(y), sens, min(k + 1, last))
+        cost /= steps + n_look
+        keep = np.argsort(cost, kind="stable")[: cfg.beam]
+        elite = offsets[keep]
+        new_mean = cfg.mean_carry * elite.mean(axis=0)
+        rec = SegmentRecord(parent=parent[keep], states=seg_states[keep], ctrl=seg_ctrl[keep], cost=cost[keep])
+        best = seg_states[keep[0], -1]
+        fell = self.is_fallen(best)
+        return rec, float(cost[keep[0]]), new_mean, fell
+
+    def is_fallen(self, state: np.ndarray) -> bool:
+        """Pelvis below fall_height above the ground, or a non-foot body pressing on the ground."""
+        data = self._datas[0]
+        mujoco.mj_setState(self.sim.model, data, state, mujoco.mjtState.mjSTATE_FULLPHYSICS)
+        mujoco.mj_forward(self.sim.model, data)
+        return fall_reason(self.sim, data, self.ground_z(data.qpos[None, :2])[0], self.cfg.fall_height) is not None
+
+    @staticmethod
+    def _backtrack(records: list[SegmentRecord]) -> tuple[np.ndarray, np.ndarray]:
+        if not records:
+            return np.empty((0, 0)), np.empty((0, 0))
+        idx = 0
+        states, ctrls = [], []
+        for rec in reversed(records):
+            states.append(rec.states[idx])
+            ctrls.append(rec.ctrl[idx])
+            idx = int(rec.parent[idx])
+        return np.concatenate(states[::-1]), np.concatenate(ctrls[::-1])
+
+
+def fall_reason(sim: SimModel, data: mujoco.MjData, ground_z: float, fall_height: float) -> str | None:
+    """Why the humanoid in `data` (after mj_forward) counts as fallen, or None."""
+    if data.qpos[2] - ground_z < fall_height:
+        return "pelvis_low"
+    ground = set(sim.ground_geom_ids.tolist())
+    feet = set(sim.foot_geom_ids.tolist())
+    for c in data.contact[: data.ncon]:
+        g1, g2 = int(c.geom1), int(c.geom2)
+        other = g2 if g1 in ground else g1 if g2 in ground else None
+        if other is not None and other not in feet and c.dist < -0.002:
+            return "body_contact"
+    return None
+
+
+def _up_vectors(quat: np.ndarray) -> np.ndarray:
+    """World z axis of each body frame [B, 3] from wxyz quaternions [B, 4]."""
+    w, x, y, z = quat[:, 0], quat[:, 1], quat[:, 2], quat[:, 3]
+    return np.stack([2 * (x * z + w * y), 2 * (y * z - w * x), 1 - 2 * (x * x + y * y)], axis=-1)
+
+
+def _ref_com_offset(g: Goal) -> np.ndarray:
+    """Approximate reference centre-of-mass xy offset from the root: mean of the joint positions."""
+    return g.joint_pos[:, :2].mean(axis=0) - g.joint_pos[0, :2]

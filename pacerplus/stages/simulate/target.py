@@ -1,0 +1,90 @@
+"""What the humanoid tracks: the nominal motion (reference + infill prior) and the mask, per 30 Hz frame."""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+from pacerplus.pipeline.heightgrid import HeightGrid
+from pacerplus.pipeline.motion.clip import MotionClip
+from pacerplus.pipeline.rotations import quat_apply, yaw_of
+from pacerplus.pipeline.skeleton import SKELETON, joint_linear_velocity
+from pacerplus.stages.simulate.interface import Goal
+from pacerplus.stages.simulate.model import hinge_angles
+
+FOOT_CONTACT_HEIGHT = 0.04  # a reference foot joint this close to its lowest height counts as in contact (m)
+
+
+@dataclass(frozen=True)
+class TrackingTarget:
+    fps: float
+    t: np.ndarray  # [T]
+    root_pos: np.ndarray  # [T, 3]
+    root_quat: np.ndarray  # [T, 4]
+    root_vel: np.ndarray  # [T, 3]
+    joint_pos: np.ndarray  # [T, 24, 3] world
+    joint_rot: np.ndarray  # [T, 24, 4] world
+    joint_vel: np.ndarray  # [T, 24, 3]
+    local_quat: np.ndarray  # [T, 24, 4]
+    hinge: np.ndarray  # [T, 69] nominal hinge angles
+    hinge_vel: np.ndarray  # [T, 69]
+    mask: np.ndarray  # [T, 24] bool
+    foot_contact: np.ndarray  # [T, 2] left / right
+
+    @property
+    def num_frames(self) -> int:
+        return int(self.t.shape[0])
+
+    def goal(self, k: int, terrain: HeightGrid | None, n_future: int = 10, dt_future: float = 0.5,
+             map_size: int = 11, map_cell: float = 0.1) -> Goal:
+        k = int(np.clip(k, 0, self.num_frames - 1))
+        fut = np.clip(k + np.round(np.arange(1, n_future + 1) * dt_future * self.fps).astype(int), 0, self.num_frames - 1)
+        return Goal(
+            frame=k, t=float(self.t[k]), root_future=self.root_pos[fut], root_pos=self.root_pos[k],
+            root_quat=self.root_quat[k], root_vel=self.root_vel[k], joint_pos=self.joint_pos[k],
+            joint_rot=self.joint_rot[k], joint_vel=self.joint_vel[k], hinge_ref=self.hinge[k],
+            hinge_vel=self.hinge_vel[k], mask=self.mask[k],
+            height_map=local_height_map(terrain, self.root_pos[k], float(yaw_of(self.root_quat[k])), map_size, map_cell),
+            foot_contact=self.foot_contact[k],
+        )
+
+
+def local_height_map(terrain: HeightGrid | None, centre: np.ndarray, yaw: float, size: int, cell: float) -> np.ndarray:
+    """[size, size] terrain heights on a heading-aligned grid centred under `centre` (0 = flat ground)."""
+    if terrain is None:
+        return np.zeros((size, size))
+    ax = (np.arange(size) - (size - 1) / 2) * cell
+    gx, gy = np.meshgrid(ax, ax, indexing="xy")
+    c, s = np.cos(yaw), np.sin(yaw)
+    xy = np.stack([centre[0] + c * gx - s * gy, centre[1] + s * gx + c * gy], axis=-1)
+    return terrain.height_at(xy)
+
+
+def build_target(nominal: MotionClip, mask: np.ndarray) -> TrackingTarget:
+    """The tracking target from a nominal clip at 30 Hz (mask-0 joints already infilled) and its mask."""
+    mask = np.asarray(mask, bool)
+    if mask.shape != (nominal.num_frames, SKELETON.num_joints):
+        raise ValueError(f"mask shape {mask.shape} does not match the clip ({nominal.num_frames} frames)")
+    pos, rot = nominal.fk()
+    hinge = np.unwrap(hinge_angles(nominal.local_quat), axis=0)
+    fps = float(nominal.fps)
+    vel = joint_linear_velocity(pos, fps)
+    hinge_vel = np.gradient(hinge, 1.0 / fps, axis=0) if nominal.num_frames > 1 else np.zeros_like(hinge)
+    feet = pos[:, [SKELETON.index("L_Ankle"), SKELETON.index("R_Ankle")], 2]
+    contact = (feet - feet.min(axis=0, keepdims=True) < FOOT_CONTACT_HEIGHT).astype(float)
+    return TrackingTarget(
+        fps=fps, t=nominal.times, root_pos=nominal.root_pos, root_quat=nominal.root_quat, root_vel=vel[:, 0],
+        joint_pos=pos, joint_rot=rot, joint_vel=vel, local_quat=nominal.local_quat, hinge=hinge,
+        hinge_vel=hinge_vel, mask=mask, foot_contact=contact,
+    )
+
+
+def heading_frame(vec_world: np.ndarray, yaw: np.ndarray) -> np.ndarray:
+    """World vectors [..., 3] expressed in the heading frame (rotated by -yaw about z)."""
+    c, s = np.cos(yaw), np.sin(yaw)
+    x, y = vec_world[..., 0], vec_world[..., 1]
+    return np.stack([c * x + s * y, -s * x + c * y, vec_world[..., 2]], axis=-1)
+
+
+__all__ = ["TrackingTarget", "build_target", "heading_frame", "local_height_map", "quat_apply"]
