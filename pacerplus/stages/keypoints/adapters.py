@@ -129,6 +129,11 @@ class KeypointModel:
     def input_size(self) -> tuple[int, int]:
         return self.cfg.input_size
 
+    @property
+    def has_3d(self) -> bool:
+        """Whether `infer` returns 3D landmarks."""
+        return False
+
     def _fail(self, what: str) -> InputError:
         ins = ", ".join(f"{i.name} {_shape_str(i.shape)}" for i in self.session.get_inputs())
         outs = ", ".join(f"{o.name} {_shape_str(o.shape)}" for o in self.session.get_outputs())
@@ -223,6 +228,10 @@ class BlazePoseModel(KeypointModel):
                 self.flag_out = o.name
         if self.landmarks_out is None:
             raise self._fail(f"expected an output [N,{5 * n_body}+] of (x, y, z, visibility, presence) per landmark")
+
+    @property
+    def has_3d(self) -> bool:
+        return self.world_out is not None
 
     def preprocess(self, crops: np.ndarray) -> np.ndarray:
         return np.ascontiguousarray(crops.astype(np.float32) / 255.0)

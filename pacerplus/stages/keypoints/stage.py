@@ -1,0 +1,197 @@
+"""The keypoints stage: per pedestrian, per log frame, 24-joint keypoints with confidence.
+
+Inputs: RUN/<segment>/ingest/{tracks,boxes2d}.parquet and cameras.json; camera images streamed
+from the log's camera_image component. For every frame of the pedestrian's track the camera
+where it is best seen is chosen (largest box area inside the image, times the share of the box
+that is inside), the box is cropped with margin at the model's aspect ratio, all crops are run
+through the model in batches, and results are mapped back to image pixels.
+
+Output: keypoints/<ped>/keypoints.npz (docs/INTERFACES.md; frames without a usable box have
+camera -1, conf 0 and NaN coordinates) and overlay_<frame>.png for a sample of frames.
+"""
+
+from __future__ import annotations
+
+import logging
+from dataclasses import dataclass
+
+import cv2
+import numpy as np
+import pyarrow.compute as pc
+
+from pacerplus.pipeline.artefacts import provenance, read_json, read_parquet, write_npz, write_png
+from pacerplus.pipeline.config import validate
+from pacerplus.pipeline.errors import InputError
+from pacerplus.pipeline.skeleton import SKELETON
+from pacerplus.pipeline.stage import StageContext
+from pacerplus.pipeline.waymo.reader import SegmentReader
+from pacerplus.pipeline.waymo.schema import CAMERA, CAMERA_NAMES, TIMESTAMP
+from pacerplus.stages.keypoints.crops import Crop
+from pacerplus.stages.keypoints.overlay import crop_view, draw_skeleton
+from pacerplus.stages.keypoints.predict import KeypointEstimator, KeypointsConfig
+
+log = logging.getLogger(__name__)
+IMAGE_COLUMN = "[CameraImageComponent].image"
+META_SCHEMA = "artefacts/keypoints.schema.json"
+
+
+@dataclass(frozen=True)
+class FrameChoice:
+    """The camera and box chosen for one log frame of a pedestrian."""
+
+    frame_index: int
+    timestamp_micros: int
+    camera_name: int
+    box: np.ndarray  # (x0, y0, x1, y1) image px
+
+
+def box_score(box: np.ndarray, width: int, height: int) -> float:
+    """Visible box area times the share of the box inside the image (truncated boxes lose)."""
+    x0, y0, x1, y1 = box
+    area = max(x1 - x0, 0.0) * max(y1 - y0, 0.0)
+    cx0, cy0, cx1, cy1 = max(x0, 0.0), max(y0, 0.0), min(x1, float(width)), min(y1, float(height))
+    inside = max(cx1 - cx0, 0.0) * max(cy1 - cy0, 0.0)
+    return inside * (inside / area) if area > 0 else 0.0
+
+
+def choose_cameras(boxes: dict[str, np.ndarray], sizes: dict[int, tuple[int, int]], min_height: float) -> dict[int, tuple[int, np.ndarray]]:
+    """frame_index -> (camera_name, box) of the best-seen camera, for boxes tall enough."""
+    best: dict[int, tuple[float, int, np.ndarray]] = {}
+    for fi, cam, u, v, w, h in zip(
+        boxes["frame_index"], boxes["camera_name"], boxes["center_u"], boxes["center_v"], boxes["width_px"], boxes["height_px"]
+    ):
+        if not np.isfinite([u, v, w, h]).all() or h < min_height or int(cam) not in sizes:
+            continue
+        box = np.array([u - w / 2, v - h / 2, u + w / 2, v + h / 2])
+        score = box_score(box, *sizes[int(cam)])
+        # Ties go to the lower camera number, so the choice does not depend on row order.
+        key = (score, -int(cam))
+        if score > 0 and (int(fi) not in best or key > (best[int(fi)][0], -best[int(fi)][1])):
+            best[int(fi)] = (score, int(cam), box)
+    return {fi: (cam, box) for fi, (_, cam, box) in best.items()}
+
+
+def decode_image(data: bytes, where: str) -> np.ndarray:
+    img = cv2.imdecode(np.frombuffer(data, np.uint8), cv2.IMREAD_COLOR)
+    if img is None:
+        raise InputError(f"{where}: camera image is not a decodable JPEG/PNG")
+    return cv2.cvtColor(img, cv2.COLOR_BGR2RGB)
+
+
+def overlay_frames(frames: list[int], count: int) -> list[int]:
+    """`count` frame indices spread evenly over `frames` (sorted)."""
+    if count <= 0 or not frames:
+        return []
+    picks = np.unique(np.round(np.linspace(0, len(frames) - 1, min(count, len(frames)))).astype(int))
+    return [frames[i] for i in picks]
+
+
+def gather_crops(
+    reader: SegmentReader, choices: list[FrameChoice], est: KeypointEstimator, margin: float, overlay_at: set[int]
+) -> tuple[list[Crop], np.ndarray, dict[int, tuple[np.ndarray, np.ndarray]]]:
+    """Stream camera images once, cutting the chosen crops (and overlay backgrounds)."""
+    wanted = {(c.timestamp_micros, c.camera_name): k for k, c in enumerate(choices)}
+    w, h = est.model.input_size
+    pixels = np.zeros((len(choices), h, w, 3), np.uint8)
+    crops: list[Crop | None] = [None] * len(choices)
+    backgrounds: dict[int, tuple[np.ndarray, np.ndarray]] = {}
+    where = str(reader.path("camera_image"))
+    for ts, rows in reader.iter_frames("camera_image", columns=[CAMERA, IMAGE_COLUMN]):
+        cams = rows.column(CAMERA).to_numpy()
+        for r, cam in enumerate(cams):
+            k = wanted.get((ts, int(cam)))
+            if k is None:
+                continue
+            image = decode_image(rows.column(IMAGE_COLUMN)[r].as_py(), f"{where} ({ts}, camera {int(cam)})")
+            crop, px = est.crop(image, choices[k].box, margin)
+            crops[k], pixels[k] = crop, px
+            if choices[k].frame_index in overlay_at:
+                x0, y0, x1, y1 = crop.window()
+                backgrounds[k] = crop_view(image, (x0, y0, x1, y1))
+    missing = [c for c, crop in zip(choices, crops) if crop is None]
+    if missing:
+        m = missing[0]
+        raise InputError(
+            f"{where}: no image for camera {CAMERA_NAMES.get(m.camera_name, m.camera_name)} at "
+            f"{TIMESTAMP}={m.timestamp_micros} (needed for pedestrian keypoints)"
+        )
+    return crops, pixels, backgrounds  # type: ignore[return-value]
+
+
+def _pedestrian_rows(table, ped: str, path: str) -> dict[str, np.ndarray]:
+    rows = table.filter(pc.equal(table.column("laser_object_id"), ped))
+    return {name: rows.column(name).to_numpy(zero_copy_only=False) for name in rows.column_names}
+
+
+def run(ctx: StageContext) -> None:
+    ped = ctx.pedestrian
+    assert ped is not None
+    cfg = KeypointsConfig.from_config(ctx.config)
+    ingest = ctx.stage_dir("ingest")
+    cameras = read_json(ingest / "cameras.json")
+    sizes = {int(c["camera_name"]): (int(c["width"]), int(c["height"])) for c in cameras["cameras"]}
+    tracks = _pedestrian_rows(read_parquet(ingest / "tracks.parquet"), ped, "tracks.parquet")
+    if len(tracks.get("frame_index", [])) == 0:
+        raise InputError(f"{ingest / 'tracks.parquet'}: no rows for laser_object_id '{ped}'")
+    boxes = _pedestrian_rows(read_parquet(ingest / "boxes2d.parquet"), ped, "boxes2d.parquet")
+    order = np.argsort(tracks["frame_index"], kind="stable")
+    frame_index = tracks["frame_index"][order].astype(np.int64)
+    timestamps = tracks["timestamp_micros"][order].astype(np.int64)
+    chosen = choose_cameras(boxes, sizes, cfg.min_box_height) if len(boxes.get("frame_index", [])) else {}
+    choices = [
+        FrameChoice(int(fi), int(ts), *chosen[int(fi)]) for fi, ts in zip(frame_index, timestamps) if int(fi) in chosen
+    ]
+    overlay_at = set(overlay_frames([c.frame_index for c in choices], cfg.overlays))
+
+    est = KeypointEstimator.from_config(cfg)
+    reader = SegmentReader(ctx.log_dir, ctx.segment)
+    crops, pixels, backgrounds = gather_crops(reader, choices, est, cfg.margin, overlay_at)
+    kp = est.run_crops(crops, pixels)
+    log.info("keypoints %s/%s: %d of %d frames seen", ctx.segment, ped, len(choices), len(frame_index))
+
+    F, J, L = len(frame_index), SKELETON.num_joints, len(est.model.landmark_names)
+    slot = {fi: k for k, fi in enumerate(frame_index.tolist())}
+    rows = np.array([slot[c.frame_index] for c in choices], dtype=int)
+    arrays: dict[str, np.ndarray] = {
+        "frame_index": frame_index.astype(np.int32),
+        "timestamp_micros": timestamps,
+        "camera": np.full(F, -1, np.int8),
+        "uv": np.full((F, J, 2), np.nan, np.float32),
+        "conf": np.zeros((F, J), np.float32),
+        "box": np.full((F, 4), np.nan, np.float32),
+        "landmarks_uv": np.full((F, L, 2), np.nan, np.float32),
+        "landmarks_conf": np.zeros((F, L), np.float32),
+    }
+    if choices:
+        arrays["camera"][rows] = [c.camera_name for c in choices]
+        arrays["uv"][rows] = kp.uv
+        arrays["conf"][rows] = np.clip(kp.conf, 0.0, 1.0)
+        arrays["box"][rows] = np.stack([c.box for c in choices])
+        arrays["landmarks_uv"][rows] = kp.landmarks_uv
+        arrays["landmarks_conf"][rows] = kp.landmarks_conf
+    if est.model.has_3d:
+        arrays["landmarks3d"] = np.full((F, L, 3), np.nan, np.float32)
+        arrays["joints3d"] = np.full((F, J, 3), np.nan, np.float32)
+        if choices and kp.landmarks3d is not None and kp.joints3d is not None:
+            arrays["landmarks3d"][rows] = kp.landmarks3d
+            arrays["joints3d"][rows] = kp.joints3d
+    meta = {
+        **provenance(ctx.config, ctx.seed),
+        "segment": ctx.segment,
+        "pedestrian": ped,
+        "rate_hz": 10.0,
+        "joint_names": list(SKELETON.names),
+        "landmark_names": list(est.model.landmark_names),
+        "camera_names": {str(k): v for k, v in CAMERA_NAMES.items()},
+        "model": {"kind": cfg.model.kind, "path": cfg.model.path, "sha256": cfg.model.sha256,
+                  "input_size": list(cfg.model.input_size)},
+        "landmarks3d_frame": "model (BlazePose: hip-centred metres, x image right, y image down, z away from the camera)"
+        if "landmarks3d" in arrays else None,
+        "frames_seen": len(choices),
+        "frames": F,
+    }
+    validate(meta, META_SCHEMA, str(ctx.out_dir / "keypoints.npz"))
+    write_npz(ctx.out_dir / "keypoints.npz", meta=meta, **arrays)
+    for k, (bg, offset) in sorted(backgrounds.items()):
+        picture = draw_skeleton(bg, kp.uv[k] - offset, kp.conf[k], choices[k].box - np.tile(offset, 2))
+        write_png(ctx.out_dir / f"overlay_{choices[k].frame_index:04d}.png", picture)
