@@ -1,0 +1,82 @@
+"""The `terrain` stage: RUN/<segment>/terrain/{heightgrid.npz, height.png, terrain.ply, terrain.json}."""
+
+from __future__ import annotations
+
+import logging
+import time
+from dataclasses import asdict
+from typing import Any
+
+from pacerplus.pipeline.artefacts import provenance, write_json
+from pacerplus.pipeline.config import validate
+from pacerplus.pipeline.errors import InputError
+from pacerplus.pipeline.heightgrid import HeightGrid
+from pacerplus.pipeline.stage import StageContext
+from pacerplus.stages.terrain.accumulate import accumulate
+from pacerplus.stages.terrain.build import corridor_samples, terrain_from_points
+from pacerplus.stages.terrain.export import write_height_png, write_mesh_ply
+from pacerplus.stages.terrain.fallback import feet_height, flat_terrain
+from pacerplus.stages.terrain.inputs import has_lidar, iter_sweeps, lidar_path, read_tracks
+from pacerplus.stages.terrain.settings import TerrainSettings
+
+LOG = logging.getLogger(__name__)
+METHOD = "open3d voxel + statistical outliers + normal tilt, morphological lower envelope, per-cell median"
+WORLD_FRAME = "Waymo world frame of the segment minus origin_shift (ingest/segment.json), z up, metres"
+FILES = ("heightgrid.npz", "height.png", "terrain.ply", "terrain.json")
+
+
+def _lidar_terrain(ctx: StageContext, tracks, s: TerrainSettings) -> tuple[HeightGrid, dict[str, Any]]:
+    samples = corridor_samples(tracks.paths, s)
+    sweeps = iter_sweeps(ctx.log_dir, ctx.segment, tracks.origin_shift)
+    points, acc = accumulate(sweeps, samples, s.corridor_radius, s.box_margin, s.max_range)
+    if acc.frames == 0:
+        raise InputError(f"{lidar_path(ctx.log_dir, ctx.segment)}: no LiDAR frame decoded for segment {ctx.segment}")
+    result = terrain_from_points(points, tracks.paths, s, source=str(lidar_path(ctx.log_dir, ctx.segment)))
+    return result.grid, {"source": "lidar", "fallback_reason": None, "points": asdict(acc), **result.summary()}
+
+
+def _fallback_terrain(ctx: StageContext, tracks, s: TerrainSettings) -> tuple[HeightGrid, dict[str, Any]]:
+    path = lidar_path(ctx.log_dir, ctx.segment)
+    reason = f"{path}: no LiDAR returns for segment {ctx.segment}"
+    if s.on_missing_lidar == "error":
+        raise InputError(f"{reason} (terrain.on_missing_lidar is 'error'; set it to 'flat' for a flat ground)")
+    z = feet_height(tracks.foot_z)
+    LOG.warning("%s: terrain falls back to flat ground at the pedestrians' feet, z = %.3f m", reason, z)
+    grid = flat_terrain(tracks.paths, tracks.foot_z, s)
+    return grid, {"source": "flat_fallback", "fallback_reason": reason, "fallback_height": z, "observed_fraction": 0.0}
+
+
+def run(ctx: StageContext) -> None:
+    started = time.perf_counter()
+    s = TerrainSettings.from_config(ctx.config)
+    tracks = read_tracks(ctx.stage_dir("ingest"), only=list(ctx.config.get("run", {}).get("pedestrians", [])))
+    if has_lidar(ctx.log_dir, ctx.segment):
+        grid, summary = _lidar_terrain(ctx, tracks, s)
+    else:
+        grid, summary = _fallback_terrain(ctx, tracks, s)
+    prov = provenance(ctx.config)
+    grid_meta = {**prov, "segment": ctx.segment, "source": summary["source"], "world_frame": WORLD_FRAME,
+                 "origin_shift": tracks.origin_shift.tolist()}
+    grid = HeightGrid(grid.origin, grid.cell, grid.heights, grid.observed, meta=grid_meta)
+    validate({**grid_meta, "origin": list(grid.origin), "cell": grid.cell},
+             "artefacts/terrain_heightgrid.schema.json", str(ctx.out_dir / "heightgrid.npz"))
+    out = ctx.out_dir
+    grid.save(out / "heightgrid.npz")
+    write_height_png(out / "height.png", grid, s.png_max_side)
+    write_mesh_ply(out / "terrain.ply", grid, s.mesh_stride)
+    x0, x1, y0, y1 = grid.extent
+    meta = {
+        **prov,
+        "segment": ctx.segment,
+        "world_frame": WORLD_FRAME,
+        "origin_shift": tracks.origin_shift.tolist(),
+        "method": METHOD if summary["source"] == "lidar" else "flat ground at the median foot height (no LiDAR)",
+        "grid": {"origin": list(grid.origin), "cell": grid.cell, "shape": list(grid.shape), "extent": [x0, x1, y0, y1]},
+        "height_range": [float(grid.heights.min()), float(grid.heights.max())],
+        "pedestrians": sorted(tracks.paths),
+        "settings": asdict(s),
+        "files": list(FILES),
+        **summary,
+    }
+    write_json(out / "terrain.json", meta, schema="artefacts/terrain.schema.json")
+    LOG.info("terrain %s: %s grid %s in %.1f s", ctx.segment, summary["source"], grid.shape, time.perf_counter() - started)
