@@ -13,7 +13,7 @@ from matplotlib import colormaps
 from pacerplus.pipeline.artefacts import write_bytes, write_png
 from pacerplus.pipeline.heightgrid import HeightGrid
 
-COLORMAP = "terrain"
+COLORMAP = "viridis"
 UNOBSERVED_SHADE = 0.55  # filled (never observed) cells are drawn this much darker
 
 
