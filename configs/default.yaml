@@ -101,4 +101,11 @@ evaluate:
   fall_height: 0.5     # m: a pelvis lower than this above the terrain counts as a fall frame
 
 report:
-  video: true          # render the side-by-side MP4 per pedestrian
+  video: true          # render the side-by-side MP4 per pedestrian (camera crop | reference | simulation)
+  panel_width: 240     # px, width of each of the video's three panels (even)
+  panel_height: 320    # px, height of the video (even)
+  max_video_seconds: 20.0  # render at most this many seconds of each pedestrian's scored frames
+  camera_distance: 3.5 # m, MuJoCo camera distance from the pelvis (side view)
+  crop_margin: 0.15    # camera crop: fraction of the keypoint box added on each side
+  thumbnails: 6        # keypoint overlay thumbnails per pedestrian (evenly spaced)
+  thumbnail_height: 140  # px, height of a thumbnail in the page

@@ -11,6 +11,7 @@ import pytest
 from pacerplus.pipeline.artefacts import read_json, read_npz, read_parquet, write_npz, write_parquet
 from pacerplus.pipeline.config import load_config
 from pacerplus.pipeline.heightgrid import HeightGrid
+from pacerplus.pipeline.humanoid import qpos_from_frame
 from pacerplus.pipeline.motion.clip import MotionClip
 from pacerplus.pipeline.skeleton import SKELETON
 from pacerplus.pipeline.stage import StageContext, run_stage
@@ -32,12 +33,15 @@ def gt_clip() -> MotionClip:
     return MotionClip(root, lq, fps=30.0, t0=T0)
 
 
-def write_sim(path: Path, joints: np.ndarray, t: np.ndarray, fall: np.ndarray | None = None) -> None:
+def write_sim(path: Path, clip: MotionClip, shift: np.ndarray, fall: np.ndarray | None = None) -> None:
+    """A sim.npz that follows `clip` moved by `shift` (m)."""
+    t = clip.times
     n = len(t)
+    joints = clip.joint_positions() + shift
     write_npz(
         path,
         meta={"fps": 30.0},
-        qpos=np.zeros((n, 76)),
+        qpos=qpos_from_frame(clip.root_pos + shift, clip.local_quat),
         joint_pos=joints,
         foot_contact=np.ones((n, 4), bool),
         torque=np.zeros((n, 69)),
@@ -48,13 +52,12 @@ def write_sim(path: Path, joints: np.ndarray, t: np.ndarray, fall: np.ndarray | 
 
 
 def make_run(tmp: Path, with_gt: bool = True, peds: tuple[str, ...] = ("ped_a",)) -> tuple[Path, Path]:
-    """LOG and RUN folders: per pedestrian a reference 10 cm off the ground truth (left arm
-    30 cm further off while masked), sims `full` = ground truth and `masked` = 2 cm sunk."""
+    """LOG and RUN folders: per pedestrian a reference 10 cm (along y) off the ground truth, its
+    left arm masked on frames 20-39, sims `full` = ground truth and `masked` = 2 cm sunk."""
     log, run = tmp / "log", tmp / "run"
     seg = run / SEG
     HeightGrid.flat((1.2, 0.0), 8.0, 0.1).save(seg / "terrain" / "heightgrid.npz")
     gt = gt_clip()
-    truth = gt.joint_positions()
     t = gt.times
     for ped in peds:
         if with_gt:
@@ -71,8 +74,8 @@ def make_run(tmp: Path, with_gt: bool = True, peds: tuple[str, ...] = ("ped_a",)
         )
         mask = conf > 0.5
         write_npz(seg / "masks" / ped / "mask.npz", meta={"fps": 30.0}, mask=mask, t=t)
-        write_sim(seg / "simulate" / ped / "full" / "sim.npz", truth, t)
-        write_sim(seg / "simulate" / ped / "masked" / "sim.npz", truth - np.array([0.0, 0.0, 0.02]), t)
+        write_sim(seg / "simulate" / ped / "full" / "sim.npz", gt, np.zeros(3))
+        write_sim(seg / "simulate" / ped / "masked" / "sim.npz", gt, np.array([0.0, 0.0, -0.02]))
     return log, run
 
 

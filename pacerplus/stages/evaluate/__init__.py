@@ -4,6 +4,7 @@ Writes under RUN/<segment>/evaluate/:
 - `metrics.parquet`: one row per pedestrian x row x joint set (columns in scoring.METRIC_COLUMNS,
   millimetres as named), metadata with provenance;
 - `table.md`, `table.csv`, `table.tex`: the main and the tracked/infilled tables;
+- `tables.json`: the same tables as captions, headers and formatted cells (the report renders it);
 - `<ped>/curves.npz`: per-frame G-MPJPE and MPJPE of every row (m), for the report;
 - `evaluate.json`: what was scored against what, which rows were left out and why.
 """
@@ -21,10 +22,11 @@ from pacerplus.pipeline.stage import StageContext
 from pacerplus.stages.evaluate.baselines import ROWS
 from pacerplus.stages.evaluate.inputs import list_pedestrians, read_pedestrian, read_terrain
 from pacerplus.stages.evaluate.scoring import FootContext, score_pedestrian
-from pacerplus.stages.evaluate.tables import build_tables, table_rows, to_csv, to_latex, to_markdown
+from pacerplus.stages.evaluate.tables import build_tables, table_rows, to_csv, to_json, to_latex, to_markdown
 
 PER_PEDESTRIAN = False
 SUMMARY_SCHEMA = "artefacts/evaluate.schema.json"
+TABLES_SCHEMA = "artefacts/evaluate_tables.schema.json"
 
 PARQUET_SCHEMA = pa.schema(
     [
@@ -87,6 +89,7 @@ def run(ctx: StageContext) -> None:
     write_bytes(ctx.out_dir / "table.md", to_markdown(tables, title).encode())
     write_bytes(ctx.out_dir / "table.csv", to_csv(tables).encode())
     write_bytes(ctx.out_dir / "table.tex", to_latex(tables).encode())
+    write_json(ctx.out_dir / "tables.json", {**prov, "title": title, "tables": to_json(tables)}, schema=TABLES_SCHEMA)
     summary = {
         **prov,
         "segment": ctx.segment,

@@ -205,6 +205,11 @@ def to_latex(tables: list[Table]) -> str:
     return "\n".join(out)
 
 
+def to_json(tables: list[Table]) -> list[dict[str, Any]]:
+    """The tables as plain data (caption, header, formatted cells) for the HTML report."""
+    return [{"name": t.name, "reference": t.reference, "caption": t.caption, "header": t.header, "rows": t.rows} for t in tables]
+
+
 def to_terminal(tables: list[Table]) -> str:
     """Plain fixed-width text of the tables (for `pacerplus report`)."""
     out = []

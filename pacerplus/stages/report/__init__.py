@@ -1,0 +1,225 @@
+"""The `report` stage (per segment): one self-contained HTML page of a run's results.
+
+Reads the evaluate stage's `tables.json`, `evaluate.json` and `<ped>/curves.npz`, plus the
+pose3d, masks, simulate, keypoints and terrain artefacts (and the log's camera images and
+ground truth when present). Writes under RUN/<segment>/report/:
+- `index.html`: tables; terrain height map with trajectories; per pedestrian the side-by-side
+  video, mask heat map (joints x time), confidence curves, error-over-time plots and keypoint
+  overlay thumbnails. Pictures are embedded (data URIs); the page has no script and fetches
+  nothing, so it opens from disk anywhere. The video is `assets/<ped>_side_by_side.mp4` beside it.
+- `assets/*.png` (the same figures as files), `assets/<ped>_side_by_side.mp4`;
+- `report.json`: provenance and the list of what was written.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any
+
+import cv2
+import numpy as np
+
+from pacerplus.pipeline.artefacts import provenance, read_json, read_npz, save_figure, write_bytes, write_json
+from pacerplus.pipeline.errors import InputError
+from pacerplus.pipeline.heightgrid import HeightGrid
+from pacerplus.pipeline.humanoid import qpos_from_frame
+from pacerplus.pipeline.motion.clip import MotionClip
+from pacerplus.pipeline.skeleton import PART_NAMES, SKELETON
+from pacerplus.pipeline.stage import StageContext
+from pacerplus.stages.report import plots
+from pacerplus.stages.report.html import PedestrianSection, page
+from pacerplus.stages.report.render import BodyRenderer, VideoConfig, camera_crops, encode_mp4, held_panels, label
+
+PER_PEDESTRIAN = False
+FPS = 30.0
+REPORT_SCHEMA = "artefacts/report.schema.json"
+SIM_VARIANTS = ("full", "masked")
+
+
+@dataclass(frozen=True)
+class ReportConfig:
+    video: bool
+    video_cfg: VideoConfig
+    thumbnails: int
+    thumbnail_height: int
+
+    @classmethod
+    def from_config(cls, config: dict[str, Any]) -> "ReportConfig":
+        r = config["report"]
+        return cls(
+            bool(r["video"]),
+            VideoConfig(int(r["panel_width"]), int(r["panel_height"]), float(r["max_video_seconds"]),
+                        float(r["camera_distance"]), float(r["crop_margin"])),
+            int(r["thumbnails"]),
+            int(r["thumbnail_height"]),
+        )
+
+
+def frame_index(t_track: np.ndarray, t_query: np.ndarray) -> np.ndarray:
+    """Indices into a 30 Hz track of the query times (same time base); -1 where outside it."""
+    idx = np.round((np.asarray(t_query, float) - float(t_track[0])) * FPS).astype(int)
+    return np.where((idx >= 0) & (idx < len(t_track)), idx, -1)
+
+
+def _figure_png(path: Path, fig: Any) -> bytes:
+    save_figure(path, fig)
+    plots.close(fig)
+    return path.read_bytes()
+
+
+def _thumbnails(ped_dir: Path, count: int, height: int) -> list[bytes]:
+    """Evenly chosen keypoint overlays, scaled to `height` px, as PNG bytes."""
+    paths = sorted(ped_dir.glob("overlay_*.png"))
+    if not paths or count <= 0:
+        return []
+    pick = [paths[i] for i in np.unique(np.linspace(0, len(paths) - 1, min(count, len(paths))).round().astype(int))]
+    out = []
+    for p in pick:
+        img = cv2.imread(str(p), cv2.IMREAD_COLOR)
+        if img is None:
+            raise InputError(f"{p}: not a readable PNG")
+        scale = height / img.shape[0]
+        img = cv2.resize(img, (max(1, int(img.shape[1] * scale)), height), interpolation=cv2.INTER_AREA)
+        out.append(cv2.imencode(".png", img)[1].tobytes())
+    return out
+
+
+def _read_sims(seg_dir: Path, ped: str) -> dict[str, dict[str, np.ndarray]]:
+    sims = {}
+    for variant in SIM_VARIANTS:
+        path = seg_dir / "simulate" / ped / variant / "sim.npz"
+        if path.exists():
+            arrays, _ = read_npz(path)
+            for key in ("qpos", "joint_pos", "t"):
+                if key not in arrays:
+                    raise InputError(f"{path}: missing array '{key}'")
+            sims[variant] = arrays
+    return sims
+
+
+def _video(
+    ctx: StageContext, ped: str, cfg: VideoConfig, t: np.ndarray, ref: MotionClip, sim: dict[str, np.ndarray], terrain: HeightGrid | None
+) -> Path | None:
+    """Render camera crop | reference | simulation for the scored frames (at most max_seconds)."""
+    t = t[: max(1, int(cfg.max_seconds * FPS))]
+    ri, si = frame_index(ref.times, t), frame_index(sim["t"], t)
+    keep = (ri >= 0) & (si >= 0)
+    if not keep.any():
+        return None
+    t, ri, si = t[keep], ri[keep], si[keep]
+    size = (cfg.panel_width, cfg.panel_height)
+    blank = label(np.full((cfg.panel_height, cfg.panel_width, 3), 40, np.uint8), "no camera crop")
+    crops: list[np.ndarray] = []
+    crop_t: list[float] = []
+    kp_path = ctx.stage_dir("keypoints", ped) / "keypoints.npz"
+    if kp_path.exists():
+        kp, _ = read_npz(kp_path)
+        if all(k in kp for k in ("timestamp_micros", "camera", "box")):
+            by_stamp = camera_crops(ctx.log_dir, ctx.segment, kp["timestamp_micros"], kp["camera"], kp["box"], cfg.crop_margin, size)
+            t_of = _log_times(ctx)
+            for s, crop in sorted(by_stamp.items()):
+                if s in t_of:
+                    crops.append(label(crop, "camera"))
+                    crop_t.append(t_of[s])
+    cam_panels = held_panels(t, np.array(crop_t), crops, blank) if crops else [blank] * len(t)
+    body = BodyRenderer(terrain, cfg.panel_width, cfg.panel_height, cfg.camera_distance)
+    try:
+        frames = []
+        for k in range(len(t)):
+            q_ref = qpos_from_frame(ref.root_pos[ri[k]], ref.local_quat[ri[k]])
+            frames.append(np.concatenate([
+                cam_panels[k],
+                label(body.render(q_ref), "reference"),
+                label(body.render(np.asarray(sim["qpos"][si[k]], float)), "simulation"),
+            ], axis=1))
+    finally:
+        body.close()
+    return encode_mp4(ctx.out_dir / "assets" / f"{ped}_side_by_side.mp4", frames, FPS)
+
+
+def _log_times(ctx: StageContext) -> dict[int, float]:
+    """timestamp_micros -> t (s) from ingest/frames.parquet (empty when ingest has not run)."""
+    from pacerplus.pipeline.artefacts import read_parquet
+
+    path = ctx.stage_dir("ingest") / "frames.parquet"
+    if not path.exists():
+        return {}
+    frames = read_parquet(path, columns=["timestamp_micros", "t"])
+    return dict(zip(frames["timestamp_micros"].to_pylist(), frames["t"].to_pylist()))
+
+
+def run(ctx: StageContext) -> None:
+    cfg = ReportConfig.from_config(ctx.config)
+    seg_dir = ctx.run_dir / ctx.segment
+    eval_dir = ctx.stage_dir("evaluate")
+    tables = read_json(eval_dir / "tables.json")
+    summary = read_json(eval_dir / "evaluate.json")
+    terrain = None
+    for path in (seg_dir / "terrain" / "heightgrid.npz", ctx.log_dir / "ground_truth" / ctx.segment / "terrain.npz"):
+        if path.exists():
+            terrain = HeightGrid.load(path)
+            break
+    assets = ctx.out_dir / "assets"
+    sections: list[PedestrianSection] = []
+    trajectories: dict[str, dict[str, np.ndarray]] = {}
+    written: list[str] = []
+    parts = {p: SKELETON.parts[p] for p in PART_NAMES}
+    for ped, info in sorted(summary["pedestrians"].items()):
+        curves, _ = read_npz(eval_dir / ped / "curves.npz")
+        ref_path = ctx.stage_dir("pose3d", ped) / "reference.npz"
+        ref = MotionClip.load(ref_path)
+        ref_arrays, _ = read_npz(ref_path)
+        sims = _read_sims(seg_dir, ped)
+        missing = ", ".join(f"{r} ({why})" for r, why in info["missing_rows"].items()) or "none"
+        sec = PedestrianSection(ped, f"Reference: {info['reference']} ({info['reference_joints']}); "
+                                     f"{info['n_frames']} frames scored at 30 Hz; rows missing: {missing}.")
+        mask = None
+        mask_path = ctx.stage_dir("masks", ped) / "mask.npz"
+        if mask_path.exists():
+            m_arrays, _ = read_npz(mask_path)
+            mask = np.asarray(m_arrays["mask"], bool)
+            fig = plots.joints_time_heatmap(mask, m_arrays["t"], SKELETON.names, f"Mask of {ped} (1 = tracked, 0 = infilled)", "RdYlGn", "mask")
+            sec.images.append(("mask heat map", _figure_png(assets / f"{ped}_mask.png", fig)))
+            written.append(f"assets/{ped}_mask.png")
+        if "conf" in ref_arrays:
+            conf = np.asarray(ref_arrays["conf"], float)
+            same = mask if mask is not None and mask.shape == conf.shape else None
+            fig = plots.confidence_curves(conf, ref.times, parts, same)
+            sec.images.append(("confidence curves", _figure_png(assets / f"{ped}_confidence.png", fig)))
+            written.append(f"assets/{ped}_confidence.png")
+        rows = [k.removesuffix("_g_mpjpe") for k in curves if k.endswith("_g_mpjpe")]
+        row_curves = {r: {"g_mpjpe": curves[f"{r}_g_mpjpe"], "mpjpe": curves[f"{r}_mpjpe"]} for r in rows}
+        if row_curves and len(curves["t"]):
+            fig = plots.error_curves(curves["t"], row_curves, info["reference"])
+            sec.images.append(("error over time", _figure_png(assets / f"{ped}_errors.png", fig)))
+            written.append(f"assets/{ped}_errors.png")
+        sec.thumbnails = _thumbnails(ctx.stage_dir("keypoints", ped), cfg.thumbnails, cfg.thumbnail_height)
+        if not sec.thumbnails:
+            sec.notes.append("No keypoint overlays (keypoints/<ped>/overlay_*.png) were found.")
+        traj = {"kinematic": ref.root_pos[:, :2]}
+        traj.update({f"physics_{v}": np.asarray(s["joint_pos"])[:, 0, :2] for v, s in sims.items()})
+        gt_path = ctx.log_dir / "ground_truth" / ctx.segment / "pedestrians" / f"{ped}.npz"
+        if gt_path.exists():
+            traj["ground_truth"] = MotionClip.load(gt_path).root_pos[:, :2]
+        trajectories[ped] = traj
+        if cfg.video:
+            if "masked" in sims and len(curves["t"]):
+                video = _video(ctx, ped, cfg.video_cfg, curves["t"], ref, sims["masked"], terrain)
+                if video is not None:
+                    sec.video = video.relative_to(ctx.out_dir).as_posix()
+                    written.append(sec.video)
+            else:
+                sec.notes.append("No video: no simulate/<ped>/masked/sim.npz.")
+        sections.append(sec)
+    terrain_png = None
+    if terrain is not None:
+        terrain_png = _figure_png(assets / "terrain.png", plots.terrain_map(terrain, trajectories))
+        written.append("assets/terrain.png")
+    prov = provenance(ctx.config, ctx.seed)
+    meta_line = (f"Segment {ctx.segment}; {len(sections)} pedestrian(s); terrain: {summary['terrain']}; "
+                 f"pacerplus {prov['software_version']}, config {prov['config_hash']}, seed {prov['seed']}.")
+    html = page(tables["title"], meta_line, tables["tables"], terrain_png, sections)
+    write_bytes(ctx.out_dir / "index.html", html.encode())
+    write_json(ctx.out_dir / "report.json", {**prov, "segment": ctx.segment, "index": "index.html", "assets": sorted(written)},
+               schema=REPORT_SCHEMA)

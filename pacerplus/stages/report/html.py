@@ -1,0 +1,80 @@
+"""The report page: plain HTML + inline CSS, pictures embedded as data URIs, no script, no network."""
+
+from __future__ import annotations
+
+import base64
+from dataclasses import dataclass, field
+from html import escape
+from typing import Any
+
+CSS = """
+body{font-family:system-ui,-apple-system,"Segoe UI",sans-serif;margin:24px;color:#222;max-width:1400px}
+h1{font-size:22px}h2{font-size:18px;border-bottom:1px solid #ccc;padding-bottom:4px;margin-top:32px}h3{font-size:15px}
+table.metrics{border-collapse:collapse;margin:8px 0 20px;font-size:13px}
+table.metrics caption{caption-side:top;text-align:left;font-size:12px;color:#444;padding-bottom:6px;max-width:1100px}
+table.metrics th,table.metrics td{padding:3px 8px;border-bottom:1px solid #ddd;text-align:right;white-space:nowrap}
+table.metrics th:first-child,table.metrics td:first-child{text-align:left}
+table.metrics thead th{border-bottom:2px solid #444}
+img.plot{max-width:100%;display:block;margin:6px 0}
+.thumbs img{height:140px;margin:2px;border:1px solid #ccc}
+.meta{font-size:12px;color:#555}
+video{max-width:100%;background:#111}
+"""
+
+
+def data_uri(png: bytes) -> str:
+    return "data:image/png;base64," + base64.b64encode(png).decode("ascii")
+
+
+def table_html(table: dict[str, Any]) -> str:
+    head = "".join(f"<th>{escape(h)}</th>" for h in table["header"])
+    body = "".join("<tr>" + "".join(f"<td>{escape(c)}</td>" for c in row) + "</tr>" for row in table["rows"])
+    return (
+        f'<table class="metrics" data-table="{escape(table["name"])}" data-reference="{escape(table["reference"])}">'
+        f"<caption>{escape(table['caption'])}</caption><thead><tr>{head}</tr></thead><tbody>{body}</tbody></table>"
+    )
+
+
+@dataclass
+class PedestrianSection:
+    pedestrian: str
+    summary: str  # one line: reference, frames, missing rows
+    images: list[tuple[str, bytes]] = field(default_factory=list)  # (caption, png)
+    thumbnails: list[bytes] = field(default_factory=list)
+    video: str | None = None  # path relative to index.html
+    notes: list[str] = field(default_factory=list)
+
+
+def page(title: str, meta_line: str, tables: list[dict[str, Any]], terrain_png: bytes | None, peds: list[PedestrianSection]) -> str:
+    parts = [
+        "<!DOCTYPE html>",
+        '<html lang="en"><head><meta charset="utf-8">',
+        f"<title>{escape(title)}</title>",
+        # a blank favicon, so a browser opening the file asks for nothing else
+        '<link rel="icon" href="data:,">',
+        f"<style>{CSS}</style></head><body>",
+        f"<h1>{escape(title)}</h1>",
+        f'<p class="meta">{escape(meta_line)}</p>',
+        '<h2 id="tables">Tables</h2>',
+    ]
+    parts += [table_html(t) for t in tables] or ["<p>No table: no pedestrian could be scored.</p>"]
+    if terrain_png is not None:
+        parts += ['<h2 id="terrain">Terrain</h2>', f'<img class="plot" alt="terrain height map with trajectories" src="{data_uri(terrain_png)}">']
+    parts.append('<h2 id="pedestrians">Pedestrians</h2>')
+    for sec in peds:
+        parts.append(f'<section id="ped-{escape(sec.pedestrian)}"><h3>Pedestrian {escape(sec.pedestrian)}</h3>')
+        parts.append(f'<p class="meta">{escape(sec.summary)}</p>')
+        parts += [f"<p class=\"meta\">{escape(n)}</p>" for n in sec.notes]
+        if sec.video:
+            parts.append(
+                f'<video controls loop muted preload="metadata" width="720" src="{escape(sec.video)}"></video>'
+                '<p class="meta">camera crop | reference (kinematic) | simulation (physics, masked)</p>'
+            )
+        for caption, png in sec.images:
+            parts.append(f'<img class="plot" alt="{escape(caption)}" src="{data_uri(png)}">')
+        if sec.thumbnails:
+            parts.append('<div class="thumbs">' + "".join(
+                f'<img alt="keypoint overlay" src="{data_uri(p)}">' for p in sec.thumbnails) + "</div>")
+        parts.append("</section>")
+    parts.append("</body></html>")
+    return "\n".join(parts) + "\n"
