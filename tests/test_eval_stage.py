@@ -181,19 +181,19 @@ def test_without_ground_truth_uses_the_tracked_reference(tmp_path):
 
 def test_lidar_hkp_reference_on_labelled_frames_only(tmp_path):
     log, run = make_run(tmp_path, with_gt=False)
-    ingest = run / SEG / "ingest"
     t = gt_clip().times
-    stamps = np.round(t * 1e6).astype(np.int64)
-    write_parquet(ingest / "frames.parquet", pa.table({"timestamp_micros": stamps, "t": t}))
     truth = gt_clip().joint_positions()
     hkp_types = {5: "L_Shoulder", 8: "L_Hip", 16: "R_Hip", 10: "L_Ankle", 20: "Head"}
-    cols = {"timestamp_micros": [], "laser_object_id": [], "type": [], "x": [], "y": [], "z": []}
+    names = ("t", "laser_object_id", "type", "x", "y", "z")
+    cols: dict[str, list] = {c: [] for c in names}
     for k in range(0, T, 3):  # the log's 10 Hz frames
-        for kp, name in hkp_types.items():
-            p = truth[k, SKELETON.index(name)]
-            for c, v in zip(("timestamp_micros", "laser_object_id", "type", "x", "y", "z"), (stamps[k], "ped_a", kp, *p)):
-                cols[c].append(v)
-    write_parquet(ingest / "hkp_lidar.parquet", pa.table(cols))
+        for ped in ("ped_a", "other"):
+            for kp, name in hkp_types.items():
+                p = truth[k, SKELETON.index(name)]
+                for c, v in zip(names, (t[k], ped, kp, *p)):
+                    cols[c].append(v)
+    cols["type"] = pa.array(cols["type"], pa.int8())
+    write_parquet(run / SEG / "ingest" / "hkp_lidar.parquet", pa.table(cols))
     rec = records(evaluate(log, run))
     kin = rec[("ped_a", "kinematic", "all")]
     assert kin["reference"] == "lidar_hkp"

@@ -50,42 +50,32 @@ def reference_root(joints: np.ndarray, root: str) -> np.ndarray:
 def read_lidar_hkp(seg_dir: Path, ped: str) -> Track | None:
     """The pedestrian's lidar_hkp labels as a 30 Hz track (labelled frames only), or None.
 
-    Expects ingest/hkp_lidar.parquet in long form, one row per keypoint: `timestamp_micros`,
-    `laser_object_id`, `type` (Waymo KeypointType), `x`, `y`, `z` (world frame, m), and
-    ingest/frames.parquet (`timestamp_micros`, `t`) for the time base.
+    Reads ingest/hkp_lidar.parquet (long form, one row per keypoint): `t` (s, the shared time
+    base), `laser_object_id`, `type` (Waymo KeypointType), `x`, `y`, `z` (world frame, m).
     """
     path = seg_dir / "ingest" / "hkp_lidar.parquet"
     if not path.exists():
         return None
+    need = ["t", "laser_object_id", "type", "x", "y", "z"]
     table = read_parquet(path)
-    need = ("timestamp_micros", "laser_object_id", "type", "x", "y", "z")
     missing = [c for c in need if c not in table.column_names]
     if missing:
-        raise InputError(f"{path}: missing columns {missing} (expected {list(need)})")
-    table = table.filter(pc.equal(table["laser_object_id"], ped))
+        raise InputError(f"{path}: missing columns {missing} (expected {need})")
+    table = table.select(need).filter(pc.equal(table["laser_object_id"], ped))
     if table.num_rows == 0:
         return None
-    frames_path = seg_dir / "ingest" / "frames.parquet"
-    frames = read_parquet(frames_path, columns=["timestamp_micros", "t"])
-    t_of = dict(zip(frames["timestamp_micros"].to_pylist(), frames["t"].to_pylist()))
-    stamps = np.asarray(table["timestamp_micros"].to_pylist(), dtype=np.int64)
-    unknown = sorted(set(stamps.tolist()) - set(t_of))
-    if unknown:
-        raise InputError(f"{path}: timestamp_micros {unknown[0]} is not a frame of {frames_path}")
-    uniq = np.unique(stamps)
-    t = np.array([t_of[int(s)] for s in uniq], dtype=float)
-    joints = np.zeros((len(uniq), SKELETON.num_joints, 3))
-    valid = np.zeros((len(uniq), SKELETON.num_joints), dtype=bool)
-    rows = np.searchsorted(uniq, stamps)
-    types = np.asarray(table["type"].to_pylist(), dtype=int)
-    xyz = np.stack([np.asarray(table[c].to_pylist(), dtype=float) for c in ("x", "y", "z")], axis=1)
+    t_rows = table["t"].to_numpy()
+    t, rows = np.unique(t_rows, return_inverse=True)
+    joints = np.zeros((len(t), SKELETON.num_joints, 3))
+    valid = np.zeros((len(t), SKELETON.num_joints), dtype=bool)
+    types = table["type"].to_numpy().astype(int)
+    xyz = np.stack([table[c].to_numpy().astype(float) for c in ("x", "y", "z")], axis=1)
     for row, kp, p in zip(rows, types, xyz):
-        if kp in HKP_TO_JOINT:
+        if kp in HKP_TO_JOINT and np.all(np.isfinite(p)):
             j = SKELETON.index(HKP_TO_JOINT[kp])
             joints[row, j] = p
             valid[row, j] = True
-    order = np.argsort(t)
-    return Track(t[order], joints[order], valid[order])
+    return Track(t, joints, valid)
 
 
 def select_reference(data: PedestrianData, seg_dir: Path, prefer: str = "auto") -> Reference:

@@ -99,7 +99,7 @@ def camera_crops(
     reader = SegmentReader(log_dir, segment)
     if not reader.has("camera_image"):
         return {}
-    want = {int(s): (int(c), b) for s, c, b in zip(stamps, cameras, boxes)}
+    want = {int(s): (int(c), b) for s, c, b in zip(stamps, cameras, boxes) if c >= 0 and np.all(np.isfinite(b))}
     image_col = component("camera_image").col("image")
     crops: dict[int, np.ndarray] = {}
     for ts, rows in reader.iter_frames("camera_image", columns=[CAMERA, image_col]):
