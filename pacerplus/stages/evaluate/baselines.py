@@ -53,12 +53,13 @@ def build_rows(data: PedestrianData, wanted: tuple[str, ...] | list[str] = ROWS)
     ref = data.reference
     for name in wanted:
         if name == "kinematic":
-            rows[name] = Track(ref.t, ref.joints)
+            rows[name] = Track(ref.t, ref.joints, rot=ref.rot)
         elif name == "interpolated":
             if data.mask is None:
                 missing[name] = "no masks/<ped>/mask.npz"
             else:
-                rows[name] = Track(ref.t, interpolate_masked(ref.joints, data.mask))
+                # joint positions infilled; foot orientations (for the lowest foot point) as estimated
+                rows[name] = Track(ref.t, interpolate_masked(ref.joints, data.mask), rot=ref.rot)
         else:
             variant = name.removeprefix("physics_")
             if variant in data.sims:

@@ -15,7 +15,8 @@ from pacerplus.pipeline.artefacts import read_npz
 from pacerplus.pipeline.errors import InputError
 from pacerplus.pipeline.heightgrid import HeightGrid
 from pacerplus.pipeline.motion.clip import MotionClip
-from pacerplus.pipeline.skeleton import SKELETON
+from pacerplus.pipeline.humanoid import QPOS_SIZE, frame_from_qpos
+from pacerplus.pipeline.skeleton import SKELETON, fk_numpy
 
 FPS = 30.0
 SIM_VARIANTS = ("full", "masked")
@@ -35,6 +36,7 @@ class Track:
     joints: np.ndarray  # [T, 24, 3] m
     valid: np.ndarray | None = None  # [T, 24] bool: joint-frames that hold a value
     fall: np.ndarray | None = None  # [T] bool: the controller declared a fall
+    rot: np.ndarray | None = None  # [T, 24, 4] world joint orientations (wxyz), when known
 
 
 @dataclass(frozen=True)
@@ -51,7 +53,8 @@ def clip_track(path: Path) -> Track:
     clip = MotionClip.load(path)
     if abs(clip.fps - FPS) > 1e-6:
         clip = clip.resample(FPS)
-    return Track(clip.times, clip.joint_positions())
+    joints, rot = clip.fk()
+    return Track(clip.times, joints, rot=rot)
 
 
 def _on_reference_frames(path: Path, t: np.ndarray, values: np.ndarray, ref_t: np.ndarray, name: str) -> np.ndarray:
@@ -83,7 +86,13 @@ def read_sim(path: Path) -> Track:
     if joints.shape != (len(arrays["t"]), SKELETON.num_joints, 3):
         raise InputError(f"{path}: 'joint_pos' has shape {joints.shape}, expected [T,24,3] matching 't'")
     fall = np.asarray(arrays["fall"], dtype=bool) if "fall" in arrays else None
-    return Track(np.asarray(arrays["t"], dtype=float), joints, fall=fall)
+    rot = None
+    if "qpos" in arrays:
+        qpos = np.asarray(arrays["qpos"], dtype=float)
+        if qpos.shape != (len(arrays["t"]), QPOS_SIZE):
+            raise InputError(f"{path}: 'qpos' has shape {qpos.shape}, expected [T,{QPOS_SIZE}] matching 't'")
+        rot = fk_numpy(*frame_from_qpos(qpos))[1]
+    return Track(np.asarray(arrays["t"], dtype=float), joints, fall=fall, rot=rot)
 
 
 def read_pedestrian(seg_dir: Path, log_dir: Path, segment: str, ped: str) -> PedestrianData:

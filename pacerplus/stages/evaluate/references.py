@@ -121,7 +121,8 @@ def on_frames(track: Track, keys: np.ndarray, origin: float) -> Track:
     if track.valid is not None:
         valid &= track.valid[idx_c]
     fall = None if track.fall is None else np.where(present, track.fall[idx_c], False)
-    return Track(origin + keys / FPS, joints, valid, fall)
+    rot = None if track.rot is None else np.where(present[:, None, None], track.rot[idx_c], np.array([1.0, 0.0, 0.0, 0.0]))
+    return Track(origin + keys / FPS, joints, valid, fall, rot)
 
 
 __all__ = ["FPS", "REFERENCE_KINDS", "Reference", "common_frames", "on_frames", "read_lidar_hkp", "reference_root", "select_reference"]

@@ -2,8 +2,7 @@
 
 Joint sets: `all` (every joint-frame the reference holds), `tracked` (those with mask = 1) and
 `infilled` (mask = 0). Foot, trajectory and fall metrics are whole-body and only on `all`.
-Foot points are the lowest points of the ankle and toe bodies, from the joint positions and the
-skeleton's foot boxes at rest (orientation of the foot ignored).
+Foot points: see feet.py.
 """
 
 from __future__ import annotations
@@ -15,9 +14,9 @@ from typing import Any
 import numpy as np
 
 from pacerplus.pipeline.heightgrid import HeightGrid
-from pacerplus.pipeline.skeleton import SKELETON
 from pacerplus.stages.evaluate import metrics as M
 from pacerplus.stages.evaluate.baselines import build_rows
+from pacerplus.stages.evaluate.feet import FOOT_INDEX, foot_points
 from pacerplus.stages.evaluate.inputs import FPS, PedestrianData, Track
 from pacerplus.stages.evaluate.references import (
     HIPS,
@@ -28,28 +27,11 @@ from pacerplus.stages.evaluate.references import (
     select_reference,
 )
 
-FOOT_JOINTS = ("L_Ankle", "L_Toe", "R_Ankle", "R_Toe")
 JOINT_SETS = ("all", "tracked", "infilled")
 METRIC_COLUMNS = (
     "mpjpe_mm", "g_mpjpe_mm", "pa_mpjpe_mm", "vel_mm", "accel_mm", "jitter_mm",
     "fs_mm", "fl_mm", "float_mm", "traj_m", "fall_frames", "fell",
 )
-
-
-def sole_offsets() -> np.ndarray:
-    """[4] z of each foot body's lowest box point relative to its joint, at rest (m)."""
-    out = []
-    for name in FOOT_JOINTS:
-        box = SKELETON.geoms[SKELETON.index(name)]["box"]
-        out.append(float(box["pos"][2]) - float(box["size"][2]))
-    return np.array(out)
-
-
-def foot_points(joints: np.ndarray) -> np.ndarray:
-    """[T, 4, 3] lowest points of the ankle and toe bodies (order FOOT_JOINTS)."""
-    pts = joints[:, SKELETON.indices(FOOT_JOINTS)].copy()
-    pts[..., 2] += sole_offsets()
-    return pts
 
 
 @dataclass(frozen=True)
@@ -69,11 +51,11 @@ class PedestrianScore:
 
 
 def _whole_body(row: Track, ref: Track, target_xy: np.ndarray, feet: FootContext) -> dict[str, Any]:
-    pts = foot_points(row.joints)
+    pts = foot_points(row.joints, row.rot)
     ground = feet.terrain.height_at(pts[..., :2])
-    ref_pts = foot_points(ref.joints)
+    ref_pts = foot_points(ref.joints, ref.rot)
     ref_ground = feet.terrain.height_at(ref_pts[..., :2])
-    ref_valid = ref.valid[:, SKELETON.indices(FOOT_JOINTS)]
+    ref_valid = ref.valid[:, FOOT_INDEX]
     ref_contact = M.foot_contact(ref_pts, ref_ground, feet.contact_height) & ref_valid
     pelvis_h = row.joints[:, 0, 2] - feet.terrain.height_at(row.joints[:, 0, :2])
     fallen = M.fall_frames(pelvis_h, row.fall, feet.fall_height)
