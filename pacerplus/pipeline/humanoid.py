@@ -194,6 +194,8 @@ def new_scene_spec(terrain: HeightGrid | None = None, timestep: float = 1 / 120)
     spec.visual.global_.offwidth = 1280
     spec.visual.global_.offheight = 960
     spec.worldbody.add_light(name="sun", pos=[0, 0, 6], dir=[0.3, 0.2, -1], type=mujoco.mjtLightType.mjLIGHT_DIRECTIONAL, diffuse=[0.8, 0.8, 0.8], castshadow=False)
+    spec.add_texture(name="sky", type=mujoco.mjtTexture.mjTEXTURE_SKYBOX, builtin=mujoco.mjtBuiltin.mjBUILTIN_GRADIENT,
+                     rgb1=[0.55, 0.7, 0.9], rgb2=[0.95, 0.97, 1.0], width=64, height=64)
     add_terrain(spec, terrain)
     return spec
 

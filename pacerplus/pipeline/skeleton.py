@@ -264,5 +264,42 @@ __all__ = [
     "load_skeleton",
     "rest_local_quat",
     "standing_root_height",
+    "foot_lowest_points",
+    "FOOT_JOINT_NAMES",
     "quat_mul",
 ]
+
+
+# ---------------------------------------------------------------------------------------------
+# Feet
+
+FOOT_JOINT_NAMES = ("L_Ankle", "L_Toe", "R_Ankle", "R_Toe")
+
+
+def _box_corners(j: int, skeleton: Skeleton = SKELETON) -> np.ndarray:
+    box = skeleton.geoms[j]["box"]
+    signs = np.array([[sx, sy, sz] for sx in (-1, 1) for sy in (-1, 1) for sz in (-1, 1)], float)
+    return signs * np.array(box["size"]) + np.array(box["pos"])
+
+
+def foot_lowest_points(
+    joint_pos: np.ndarray, world_quat: np.ndarray, skeleton: Skeleton = SKELETON, tol: float = 0.002
+) -> np.ndarray:
+    """[T, 4, 3] lowest point of each foot body's box (L_Ankle, L_Toe, R_Ankle, R_Toe) in world.
+
+    The mean of the box corners within `tol` of the lowest one, so a flat foot gives the centre
+    of its sole (stable) rather than a corner picked by rounding. Note: the evaluate stage's FS
+    uses the joint xy with the rest sole offset instead (orientation ignored).
+    """
+    joint_pos = np.asarray(joint_pos, float)
+    T = joint_pos.shape[0]
+    out = np.empty((T, len(FOOT_JOINT_NAMES), 3))
+    for f, name in enumerate(FOOT_JOINT_NAMES):
+        j = skeleton.index(name)
+        corners = _box_corners(j, skeleton)  # [8, 3]
+        rot = to_scipy(world_quat[:, j])
+        world = joint_pos[:, j, None, :] + np.stack([rot.apply(c) for c in corners], axis=1)  # [T, 8, 3]
+        zmin = world[..., 2].min(axis=1, keepdims=True)
+        near = (world[..., 2] <= zmin + tol)[..., None]
+        out[:, f] = (world * near).sum(axis=1) / near.sum(axis=1)
+    return out

@@ -1,0 +1,108 @@
+"""Analytic two-bone inverse kinematics (hip-knee-ankle, shoulder-elbow-wrist) on scipy rotations.
+
+The middle joint bends about one local hinge axis; the first joint's rotation comes from
+`Rotation.align_vectors` with the limb direction aligned exactly (infinite weight) and the middle
+joint pointed towards a pole direction (knee forward, elbow down/out).
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+from scipy.spatial.transform import Rotation
+
+from pacerplus.pipeline.skeleton import SKELETON
+
+
+@dataclass(frozen=True)
+class TwoBoneChain:
+    first: int  # joint index of the first joint (hip / shoulder)
+    mid: int  # knee / elbow
+    end: int  # ankle / wrist
+    hinge_axis: tuple[float, float, float]  # mid joint's flexion axis (its local frame)
+    flex_sign: float  # +1 if flexion is a positive rotation about hinge_axis
+
+    @property
+    def upper(self) -> np.ndarray:
+        return SKELETON.offsets[self.mid]
+
+    @property
+    def lower(self) -> np.ndarray:
+        return SKELETON.offsets[self.end]
+
+    @property
+    def max_reach(self) -> float:
+        return float(np.linalg.norm(self.upper) + np.linalg.norm(self.lower))
+
+
+def _chain(side: str, limb: str) -> TwoBoneChain:
+    idx = SKELETON.index
+    if limb == "leg":
+        return TwoBoneChain(idx(f"{side}_Hip"), idx(f"{side}_Knee"), idx(f"{side}_Ankle"), (0.0, 1.0, 0.0), 1.0)
+    return TwoBoneChain(
+        idx(f"{side}_Shoulder"), idx(f"{side}_Elbow"), idx(f"{side}_Wrist"), (0.0, 0.0, 1.0), -1.0 if side == "L" else 1.0
+    )
+
+
+LEGS = {"L": _chain("L", "leg"), "R": _chain("R", "leg")}
+ARMS = {"L": _chain("L", "arm"), "R": _chain("R", "arm")}
+
+
+def flexion_for_distance(chain: TwoBoneChain, distance: float) -> float:
+    """Mid-joint flexion angle (rad, signed about the hinge) giving |first -> end| = distance (clamped to reach)."""
+    a, b = chain.upper, chain.lower
+    n = np.asarray(chain.hinge_axis, float)
+    b_par = n * (b @ n)
+    b_perp = b - b_par
+    A = a @ b_perp
+    B = a @ np.cross(n, b_perp)
+    C = 0.5 * (distance**2 - a @ a - b @ b) - a @ b_par
+    R = np.hypot(A, B)
+    c = np.clip(C / R, -1.0, 1.0)
+    delta = np.arctan2(B, A)
+    candidates = np.array([delta + np.arccos(c), delta - np.arccos(c)])
+    candidates = (candidates + np.pi) % (2 * np.pi) - np.pi
+    flex = candidates * chain.flex_sign
+    ok = flex >= -1e-9
+    pick = candidates[ok][np.argmin(flex[ok])] if ok.any() else candidates[np.argmax(flex)]
+    return float(pick)
+
+
+def solve_two_bone(
+    chain: TwoBoneChain,
+    first_pos: np.ndarray,
+    parent_rot: Rotation,
+    target: np.ndarray,
+    pole: np.ndarray,
+    reach: float = 0.999,
+) -> tuple[Rotation, Rotation, float]:
+    """Local rotations (first, mid) putting the chain's end at `target` (world), middle joint towards `pole`.
+
+    `first_pos` is the first joint's world position, `parent_rot` its parent's world rotation,
+    `pole` a world direction. Targets beyond `reach` x full length are pulled in along the limb.
+    Returns (first_local, mid_local, residual distance to the target in m).
+    """
+    d_vec = np.asarray(target, float) - np.asarray(first_pos, float)
+    dist = float(np.linalg.norm(d_vec))
+    min_len = abs(np.linalg.norm(chain.upper) - np.linalg.norm(chain.lower)) + 0.02
+    d_use = float(np.clip(dist, min_len, reach * chain.max_reach))
+    theta = flexion_for_distance(chain, d_use)
+    mid_local = Rotation.from_rotvec(np.asarray(chain.hinge_axis) * theta)
+    v_local = chain.upper + mid_local.apply(chain.lower)
+    a_local = chain.upper
+    t_dir = d_vec / max(dist, 1e-9)
+    pole = np.asarray(pole, float)
+    pole_perp = pole - t_dir * (pole @ t_dir)
+    a_perp = a_local - v_local * (a_local @ v_local) / (v_local @ v_local)
+    if np.linalg.norm(pole_perp) < 1e-6 or np.linalg.norm(a_perp) < 1e-6:
+        first_world, _ = Rotation.align_vectors(t_dir[None], v_local[None])
+    else:
+        first_world, _ = Rotation.align_vectors(
+            np.stack([t_dir, pole_perp / np.linalg.norm(pole_perp)]),
+            np.stack([v_local / np.linalg.norm(v_local), a_perp / np.linalg.norm(a_perp)]),
+            weights=[np.inf, 1.0],
+        )
+    first_local = parent_rot.inv() * first_world
+    residual = abs(dist - d_use)
+    return first_local, mid_local, residual
