@@ -13,17 +13,24 @@ from pacerplus.pipeline.skeleton import SKELETON, foot_lowest_points
 FOOT = ("L_Ankle", "L_Toe", "R_Ankle", "R_Toe")
 
 
-def foot_points(joint_pos):
-    """Foot points as the evaluate stage defines them: joint xy, z lowered by the rest sole offset."""
+def foot_points(clip):
+    """Foot points as the evaluate stage defines them: xy = centre of each foot box's sole face,
+    z = its lowest corner (with the bodies' world orientation)."""
+    pos, quat = clip.fk()
     idx = SKELETON.indices(FOOT)
-    pts = joint_pos[:, idx].copy()
-    pts[..., 2] += [SKELETON.geoms[j]["box"]["pos"][2] - SKELETON.geoms[j]["box"]["size"][2] for j in idx]
-    return pts
+    low = foot_lowest_points(pos, quat)
+    out = np.empty((clip.num_frames, 4, 3))
+    for f, j in enumerate(idx):
+        box = SKELETON.geoms[j]["box"]
+        sole = np.array(box["pos"]) - [0.0, 0.0, box["size"][2]]
+        out[:, f] = pos[:, j] + to_scipy(quat[:, j]).apply(sole)
+    out[..., 2] = low[..., 2]
+    return out
 
 
-def foot_sliding_mm(joint_pos, height=lambda xy: np.zeros(xy.shape[:-1])):
+def foot_sliding_mm(clip, height=lambda xy: np.zeros(xy.shape[:-1])):
     """FS of CONVENTIONS.md (mm/frame): horizontal step of feet within 2 cm of the terrain at t and t+1."""
-    pts = foot_points(joint_pos)
+    pts = foot_points(clip)
     contact = pts[..., 2] - height(pts[..., :2]) <= 0.02
     events = contact[:-1] & contact[1:]
     step = np.linalg.norm(np.diff(pts[..., :2], axis=0), axis=-1)
@@ -43,7 +50,7 @@ def walk():
 
 def test_walking_feet_do_not_slide(walk):
     jp = walk.joint_positions()
-    fs, events = foot_sliding_mm(jp)
+    fs, events = foot_sliding_mm(walk)
     print(f"\nFS of a procedural 1.3 m/s walk with a 45-degree turn: {fs:.2f} mm/frame over {events} contact events")
     assert fs < 5.0
     assert events > 0.4 * 4 * walk.num_frames  # feet are on the ground most of the time
@@ -55,7 +62,7 @@ def test_walking_feet_do_not_slide(walk):
 
 
 def test_gait_alternates_feet_and_arms_swing(walk):
-    pts = foot_points(walk.joint_positions())
+    pts = foot_points(walk)
     contact = pts[..., 2] <= 0.02
     left_down, right_down = contact[:, 0] | contact[:, 1], contact[:, 2] | contact[:, 3]
     assert (~left_down).sum() > 20 and (~right_down).sum() > 20  # each foot swings
@@ -68,12 +75,12 @@ def test_gait_alternates_feet_and_arms_swing(walk):
 
 def test_running_has_flight_and_stop_and_go_stands_still():
     run = generate(PedestrianSpec(path=[(0, 0), (12, 0)], speed=3.0, seed=1, duration=3.0))
-    pts = foot_points(run.joint_positions())
+    pts = foot_points(run)
     airborne = ~(pts[..., 2] <= 0.02).any(axis=1)
     assert airborne.sum() > 5
     v = np.linalg.norm(np.diff(run.root_pos[:, :2], axis=0), axis=1) * run.fps
     assert v.mean() > 2.6
-    fs, _ = foot_sliding_mm(run.joint_positions())
+    fs, _ = foot_sliding_mm(run)
     assert fs < 5.0
     sg = generate(PedestrianSpec(path=[(0, 0), (6, 0)], speed=1.2, seed=2, stops=[Stop(1.0, 2.5)], duration=5.0))
     k0, k1 = int(2.6 * 30), int(3.4 * 30)
@@ -96,7 +103,7 @@ def test_curb_20cm_feet_stay_on_the_terrain():
     low = foot_lowest_points(pos, quat)
     clearance = low[..., 2] - grid.height_at(low[..., :2])
     assert clearance.min() > -0.01  # no foot goes into the curb or the ground
-    fs, _ = foot_sliding_mm(pos, grid.height_at)
+    fs, _ = foot_sliding_mm(clip, grid.height_at)
     print(f"\nFS over a 20 cm curb: {fs:.2f} mm/frame")
     assert fs < 5.0
     # ends standing on top of the curb, both feet planted on it
