@@ -55,7 +55,11 @@ keypoints:
   overlays: 4             # overlay PNGs written per pedestrian (evenly spaced frames)
 
 pose3d:
-  smoothing: 1.0       # temporal smoothing strength of the fitted joint rotations
+  smoothing: 1.0       # weight of the robust (Charbonnier) penalty on joint accelerations in the IK fit (0 = none)
+  iterations: 300      # Adam iterations of the whole-clip IK fit
+  min_confidence: 0.05 # joints below this keypoint confidence are left out of the IK data term
+  heading: box         # root heading from the 3D box track (box) or from the fitted 3D keypoints (keypoints)
+  threads: 1           # torch threads for the IK fit (0 = run.threads); the fit is small, 1 avoids thread spin on a busy machine
 
 masks:
   threshold_on: 0.5          # a joint becomes trusted when its confidence reaches this

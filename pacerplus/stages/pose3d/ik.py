@@ -1,0 +1,126 @@
+"""Inverse kinematics of the fixed 24-joint skeleton onto 3D joint targets, all frames at once.
+
+Unknowns: local rotations (axis-angle) of every joint at every frame, index 0 the Pelvis world
+orientation. Objective (torch, Adam):
+
+* data: confidence-weighted squared distance of the pelvis-relative FK joints to the targets
+  (the targets scaled once per clip to the skeleton's limb lengths);
+* smoothness: `smoothing` x a robust (Charbonnier) penalty on the joints' second differences in
+  time. Small jitter costs quadratically and is smoothed away; a real fast gesture costs only
+  linearly in its size, so it is kept rather than blurred;
+* a small pull towards the rest rotation (fixes bone twist and joints nothing observes), and soft
+  joint limits from the skeleton.
+Frames with no targets (weight 0) are filled by the smoothness term.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+from scipy.spatial.transform import Rotation
+
+from pacerplus.pipeline.rotations import from_scipy, to_rotvec
+from pacerplus.pipeline.skeleton import SKELETON, a_pose_local_quat, fk_torch, rest_local_quat
+
+# Limbs used to scale targets to the skeleton (parent, child) by name.
+_SCALE_LIMBS = (("L_Hip", "L_Knee"), ("L_Knee", "L_Ankle"), ("R_Hip", "R_Knee"), ("R_Knee", "R_Ankle"),
+                ("L_Shoulder", "L_Elbow"), ("L_Elbow", "L_Wrist"), ("R_Shoulder", "R_Elbow"), ("R_Elbow", "R_Wrist"),
+                ("Pelvis", "Neck"))
+
+
+# m^2 per m: makes `smoothing` = 1 weigh 2 cm of jitter about like 1 cm of data error.
+SMOOTH_SCALE = 0.05
+
+
+@dataclass(frozen=True)
+class IKConfig:
+    smoothing: float = 1.0  # weight of the robust smoothness term
+    smooth_eps: float = 0.02  # m: below this second difference the penalty is quadratic
+    prior: float = 1e-3  # pull of every rotation towards rest
+    limits: float = 1.0  # weight of the soft joint-limit penalty
+    iterations: int = 300
+    learning_rate: float = 0.05
+    min_weight: float = 0.05  # confidences below this are ignored in the data term
+
+
+def target_scale(targets: np.ndarray, weights: np.ndarray) -> float:
+    """Skeleton limb length / target limb length (weighted median over frames and limbs)."""
+    rest = SKELETON.rest_positions()
+    ratios, w = [], []
+    for a, b in _SCALE_LIMBS:
+        ia, ib = SKELETON.index(a), SKELETON.index(b)
+        length = np.linalg.norm(targets[:, ib] - targets[:, ia], axis=-1)
+        ok = (length > 1e-3) & np.isfinite(length)
+        ratios.append(np.linalg.norm(rest[ib] - rest[ia]) / np.where(ok, length, 1.0))
+        w.append(np.where(ok, np.minimum(weights[:, ia], weights[:, ib]), 0.0))
+    r, ww = np.concatenate(ratios), np.concatenate(w)
+    if ww.sum() <= 0:
+        return 1.0
+    order = np.argsort(r)
+    cum = np.cumsum(ww[order])
+    return float(r[order][np.searchsorted(cum, 0.5 * cum[-1])])
+
+
+def initial_root(targets: np.ndarray) -> np.ndarray:
+    """[F, 3] Pelvis axis-angle from each frame's hips (left axis) and spine (up axis)."""
+    left = targets[:, SKELETON.index("L_Hip")] - targets[:, SKELETON.index("R_Hip")]
+    up = targets[:, SKELETON.index("Neck")] - targets[:, SKELETON.index("Pelvis")]
+    out = np.zeros((len(targets), 3))
+    for t in range(len(targets)):
+        if np.isfinite(left[t]).all() and np.isfinite(up[t]).all() and np.linalg.norm(left[t]) > 1e-6:
+            rot, _ = Rotation.align_vectors(np.stack([up[t], left[t]]), np.array([[0, 0, 1.0], [0, 1.0, 0]]),
+                                            weights=[10.0, 1.0])
+            out[t] = rot.as_rotvec()
+    return out
+
+
+def _limit_bounds() -> tuple[np.ndarray, np.ndarray]:
+    lo = np.full((SKELETON.num_joints, 3), -np.pi)
+    hi = np.full((SKELETON.num_joints, 3), np.pi)
+    for j in range(1, SKELETON.num_joints):
+        lim = np.deg2rad(np.array(SKELETON.limits_deg(j)))
+        lo[j], hi[j] = lim[:, 0], lim[:, 1]
+    return lo, hi
+
+
+def fit_rotations(targets: np.ndarray, weights: np.ndarray, cfg: IKConfig = IKConfig(), seed: int = 0) -> np.ndarray:
+    """Local rotations [F, 24, 4] (wxyz) whose pelvis-relative FK best matches targets [F, 24, 3]."""
+    import torch
+    from kornia.geometry.conversions import axis_angle_to_quaternion
+
+    torch.manual_seed(seed)
+    F, J = targets.shape[:2]
+    w = np.where(np.isfinite(targets).all(-1) & (weights >= cfg.min_weight), weights, 0.0)
+    tgt = np.nan_to_num(targets - targets[:, :1])  # pelvis-relative
+    tgt = tgt * target_scale(tgt, w)
+    init = np.broadcast_to(to_rotvec(a_pose_local_quat()), (F, J, 3)).copy()
+    init[:, 0] = initial_root(np.where(w[..., None] > 0, tgt, np.nan))
+    dt = torch.float64
+    rv = torch.tensor(init, dtype=dt, requires_grad=True)
+    target_t = torch.tensor(tgt, dtype=dt)
+    w_t = torch.tensor(w, dtype=dt)
+    w_sum = w_t.sum().clamp_min(1e-6)
+    lo, hi = (torch.tensor(b, dtype=dt) for b in _limit_bounds())
+    zeros = torch.zeros((F, 3), dtype=dt)
+    eps = cfg.smooth_eps
+    opt = torch.optim.Adam([rv], lr=cfg.learning_rate)
+    for _ in range(cfg.iterations):
+        opt.zero_grad()
+        pos, _ = fk_torch(zeros, axis_angle_to_quaternion(rv))
+        data = (w_t * ((pos - target_t) ** 2).sum(-1)).sum() / w_sum
+        loss = data + cfg.prior * (rv[:, 1:] ** 2).sum() / F
+        if F >= 3 and cfg.smoothing > 0:
+            acc = pos[2:] - 2 * pos[1:-1] + pos[:-2]
+            robust = torch.sqrt((acc ** 2).sum(-1) + eps ** 2) - eps
+            loss = loss + cfg.smoothing * SMOOTH_SCALE * robust.mean()
+        if cfg.limits > 0:
+            over = torch.relu(rv[:, 1:] - hi[1:]) + torch.relu(lo[1:] - rv[:, 1:])
+            loss = loss + cfg.limits * (over ** 2).sum() / F
+        loss.backward()
+        opt.step()
+    rvn = rv.detach().numpy()
+    return from_scipy(Rotation.from_rotvec(rvn.reshape(-1, 3)), (F, J))
+
+
+__all__ = ["IKConfig", "fit_rotations", "initial_root", "rest_local_quat", "target_scale"]

@@ -1,0 +1,79 @@
+"""Root placement in the world: box track centre and heading, feet on the ground, 10 -> 30 Hz."""
+
+from __future__ import annotations
+
+import numpy as np
+
+from pacerplus.pipeline.heightgrid import HeightGrid
+from pacerplus.pipeline.rotations import quat_mul, slerp_series, to_scipy, yaw_of, yaw_quat
+from pacerplus.pipeline.skeleton import SKELETON, fk_numpy
+
+FOOT_JOINTS = ("L_Ankle", "R_Ankle", "L_Toe", "R_Toe")
+
+
+def with_heading(root_quat: np.ndarray, heading: np.ndarray) -> np.ndarray:
+    """Root rotations [T, 4] turned about world z so their forward axis has yaw `heading` [T]."""
+    return quat_mul(yaw_quat(np.asarray(heading) - yaw_of(root_quat)), root_quat)
+
+
+def resample_series(times: np.ndarray, values: np.ndarray, new_times: np.ndarray) -> np.ndarray:
+    """Linear interpolation of values [T, ...] along time (ends held)."""
+    flat = values.reshape(len(times), -1)
+    out = np.stack([np.interp(new_times, times, flat[:, k]) for k in range(flat.shape[1])], axis=1)
+    return out.reshape((len(new_times),) + values.shape[1:])
+
+
+def resample_heading(times: np.ndarray, heading: np.ndarray, new_times: np.ndarray) -> np.ndarray:
+    return np.interp(new_times, times, np.unwrap(heading))
+
+
+def uniform_times(t_first: float, t_last: float, fps: float) -> np.ndarray:
+    n = int(np.floor((t_last - t_first) * fps + 1e-6)) + 1
+    return t_first + np.arange(n) / fps
+
+
+def resample_rotations(times: np.ndarray, local_quat: np.ndarray, new_times: np.ndarray) -> np.ndarray:
+    return slerp_series(times, local_quat, new_times)
+
+
+def lowest_foot_points(root_pos: np.ndarray, local_quat: np.ndarray) -> np.ndarray:
+    """[T, 3] the lowest corner of the foot boxes (ankle and toe geoms) per frame."""
+    pos, quat = fk_numpy(root_pos, local_quat)
+    best = np.full((len(root_pos), 3), np.inf)
+    for name in FOOT_JOINTS:
+        j = SKELETON.index(name)
+        box = SKELETON.geoms[j]["box"]
+        c, h = np.array(box["pos"]), np.array(box["size"])
+        corners = np.array([[sx, sy, sz] for sx in (-1, 1) for sy in (-1, 1) for sz in (-1, 1)]) * h + c
+        rot = to_scipy(quat[:, j])
+        world = pos[:, j, None] + np.stack([rot.apply(k) for k in corners], axis=1)  # [T, 8, 3]
+        k = world[..., 2].argmin(axis=1)
+        cand = world[np.arange(len(world)), k]
+        lower = cand[:, 2] < best[:, 2]
+        best[lower] = cand[lower]
+    return best
+
+
+def feet_on_ground(root_xy: np.ndarray, local_quat: np.ndarray, ground: "GroundModel") -> np.ndarray:
+    """[T, 3] root positions at `root_xy` whose lowest foot point touches the ground."""
+    root = np.concatenate([root_xy, np.zeros((len(root_xy), 1))], axis=1)
+    low = lowest_foot_points(root, local_quat)
+    root[:, 2] = ground.height(low[:, :2], np.arange(len(root))) - low[:, 2]
+    return root
+
+
+class GroundModel:
+    """Ground height: the terrain height grid where there is one, else the 3D box bottom."""
+
+    def __init__(self, grid: HeightGrid | None, box_bottom: np.ndarray) -> None:
+        self.grid = grid
+        self.box_bottom = np.asarray(box_bottom, float)  # [T] at the output rate
+
+    def height(self, xy: np.ndarray, frames: np.ndarray) -> np.ndarray:
+        if self.grid is not None:
+            return self.grid.height_at(xy)
+        return self.box_bottom[frames]
+
+    @property
+    def source(self) -> str:
+        return "terrain/heightgrid.npz" if self.grid is not None else "box bottom"

@@ -1,0 +1,160 @@
+"""The pose3d stage: per pedestrian, a kinematic reference motion at 30 Hz in the world frame.
+
+Inputs: keypoints/<ped>/keypoints.npz (joints3d in the model's frame, conf, camera, box),
+ingest/{tracks,ego_poses}.parquet, ingest/cameras.json, and terrain/heightgrid.npz if present.
+Steps: model-frame 3D joints -> world-oriented vectors per frame (camera.py), IK of the fixed
+skeleton's rotations with robust temporal smoothing (ik.py), resampling 10 -> 30 Hz (slerp),
+root at the box track's centre with the box heading, feet on the ground (placement.py).
+Output: pose3d/<ped>/reference.npz: a MotionClip (root_pos, local_quat, joint_pos; meta fps 30,
+t0) plus `conf [T,24]` and `t [T]` at 30 Hz.
+"""
+
+from __future__ import annotations
+
+import logging
+from dataclasses import dataclass
+from typing import Any
+
+import numpy as np
+import pyarrow.compute as pc
+
+from pacerplus.pipeline.artefacts import provenance, read_json, read_npz, read_parquet, write_npz
+from pacerplus.pipeline.config import validate
+from pacerplus.pipeline.errors import InputError
+from pacerplus.pipeline.heightgrid import HeightGrid
+from pacerplus.pipeline.motion.clip import MotionClip
+from pacerplus.pipeline.skeleton import SKELETON
+from pacerplus.pipeline.stage import StageContext
+from pacerplus.stages.pose3d.camera import world_from_model
+from pacerplus.stages.pose3d.ik import IKConfig, fit_rotations
+from pacerplus.stages.pose3d.placement import (
+    GroundModel,
+    feet_on_ground,
+    resample_heading,
+    resample_rotations,
+    resample_series,
+    uniform_times,
+    with_heading,
+)
+
+log = logging.getLogger(__name__)
+FPS = 30.0
+META_SCHEMA = "artefacts/pose3d.schema.json"
+
+
+@dataclass(frozen=True)
+class Pose3DConfig:
+    """The `pose3d` config section."""
+
+    smoothing: float
+    iterations: int
+    min_confidence: float
+    heading: str  # box | keypoints
+    threads: int
+
+    @classmethod
+    def from_config(cls, config: dict[str, Any]) -> "Pose3DConfig":
+        p = config["pose3d"]
+        return cls(
+            smoothing=float(p["smoothing"]),
+            iterations=int(p["iterations"]),
+            min_confidence=float(p["min_confidence"]),
+            heading=str(p["heading"]),
+            threads=int(p["threads"]) or int(config.get("run", {}).get("threads", 1)),
+        )
+
+
+def _rows(table, ped: str) -> dict[str, np.ndarray]:
+    rows = table.filter(pc.equal(table.column("laser_object_id"), ped))
+    return {n: rows.column(n).to_numpy(zero_copy_only=False) for n in rows.column_names}
+
+
+def world_targets(kp: dict[str, np.ndarray], cameras: dict[int, dict[str, Any]], world_from_vehicle: dict[int, np.ndarray]) -> np.ndarray:
+    """[F, 24, 3] pelvis-relative world-oriented joint vectors (NaN where the frame has none)."""
+    j3d = kp["joints3d"].astype(np.float64)
+    out = np.full(j3d.shape, np.nan)
+    for f in range(len(j3d)):
+        cam = int(kp["camera"][f])
+        fi = int(kp["frame_index"][f])
+        if cam < 0 or not np.isfinite(j3d[f]).all() or fi not in world_from_vehicle:
+            continue
+        c = cameras[cam]
+        box = kp["box"][f]
+        centre = np.array([(box[0] + box[2]) / 2, (box[1] + box[3]) / 2])
+        rot = world_from_model(centre, np.asarray(c["intrinsic_vector"], float), np.asarray(c["vehicle_from_camera"], float),
+                               world_from_vehicle[fi])
+        rel = j3d[f] - j3d[f, :1]
+        out[f] = rel @ rot.T
+    return out
+
+
+def run(ctx: StageContext) -> None:
+    ped = ctx.pedestrian
+    assert ped is not None
+    cfg = Pose3DConfig.from_config(ctx.config)
+    import torch
+
+    torch.set_num_threads(max(1, cfg.threads))
+    kp_path = ctx.stage_dir("keypoints", ped) / "keypoints.npz"
+    kp, kp_meta = read_npz(kp_path)
+    if "joints3d" not in kp:
+        raise InputError(f"{kp_path}: no 'joints3d' array (the keypoint model gives no 3D landmarks; "
+                         "use a 3D model such as blazepose)")
+    ingest = ctx.stage_dir("ingest")
+    cameras = {int(c["camera_name"]): c for c in read_json(ingest / "cameras.json")["cameras"]}
+    ego = read_parquet(ingest / "ego_poses.parquet", ["frame_index", "world_from_vehicle"])
+    wfv = {int(fi): np.asarray(m, float).reshape(4, 4) for fi, m in
+           zip(ego.column("frame_index").to_pylist(), ego.column("world_from_vehicle").to_pylist())}
+    track = _rows(read_parquet(ingest / "tracks.parquet"), ped)
+    if len(track.get("frame_index", [])) == 0:
+        raise InputError(f"{ingest / 'tracks.parquet'}: no rows for laser_object_id '{ped}'")
+    order = np.argsort(track["frame_index"], kind="stable")
+    track = {k: v[order] for k, v in track.items()}
+    by_frame = {int(fi): k for k, fi in enumerate(track["frame_index"])}
+    rows = [by_frame.get(int(fi)) for fi in kp["frame_index"]]
+    if any(r is None for r in rows):
+        raise InputError(f"{kp_path}: frames not in {ingest / 'tracks.parquet'} for '{ped}'")
+
+    targets = world_targets(kp, cameras, wfv)
+    conf = kp["conf"].astype(np.float64)
+    weights = np.where(np.isfinite(targets).all(-1), conf, 0.0)
+    ik_cfg = IKConfig(smoothing=cfg.smoothing, iterations=cfg.iterations, min_weight=cfg.min_confidence)
+    local = fit_rotations(targets, weights, ik_cfg, seed=ctx.seed)
+
+    # 10 Hz -> 30 Hz on the pedestrian's own time base.
+    times = kp["timestamp_micros"].astype(np.float64) / 1e6
+    t30 = uniform_times(times[0], times[-1], FPS)
+    local30 = resample_rotations(times, local, t30) if len(times) > 1 else np.repeat(local, len(t30), 0)
+    conf30 = np.clip(resample_series(times, conf, t30), 0.0, 1.0)
+    trk = {k: np.asarray(track[k], float)[rows] for k in ("center_x", "center_y", "center_z", "height", "heading")}
+    xy30 = resample_series(times, np.stack([trk["center_x"], trk["center_y"]], -1), t30)
+    bottom30 = np.interp(t30, times, trk["center_z"] - trk["height"] / 2)
+    if cfg.heading == "box":
+        local30[:, 0] = with_heading(local30[:, 0], resample_heading(times, trk["heading"], t30))
+
+    grid_path = ctx.stage_dir("terrain") / "heightgrid.npz"
+    ground = GroundModel(HeightGrid.load(grid_path) if grid_path.exists() else None, bottom30)
+    root30 = feet_on_ground(xy30, local30, ground)
+    clip = MotionClip(root30, local30, fps=FPS, t0=float(t30[0]))
+    meta = clip.to_meta({
+        **provenance(ctx.config, ctx.seed),
+        "source": f"pose3d from {kp_meta.get('model', {}).get('kind', '?')} keypoints",
+        "segment": ctx.segment,
+        "pedestrian": ped,
+        "ground": ground.source,
+        "heading": cfg.heading,
+        "frames_with_pose": int(np.isfinite(targets).all(-1).any(-1).sum()),
+        "log_frames": int(len(times)),
+    })
+    validate(meta, "artefacts/motion_clip.schema.json", str(ctx.out_dir / "reference.npz"))
+    validate(meta, META_SCHEMA, str(ctx.out_dir / "reference.npz"))
+    write_npz(
+        ctx.out_dir / "reference.npz",
+        meta=meta,
+        root_pos=clip.root_pos,
+        local_quat=clip.local_quat,
+        joint_pos=clip.joint_positions().astype(np.float32),
+        conf=conf30.astype(np.float32),
+        t=t30,
+    )
+    log.info("pose3d %s/%s: %d frames at 30 Hz, ground from %s", ctx.segment, ped, len(t30), ground.source)
