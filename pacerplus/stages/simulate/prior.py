@@ -28,15 +28,13 @@ def interpolate_joint(local_quat: np.ndarray, valid: np.ndarray, fallback: np.nd
     if idx.size == 0:
         out[:] = fallback
         return out
-    T = len(valid)
     out[: idx[0]] = local_quat[idx[0]]
     out[idx[-1] + 1:] = local_quat[idx[-1]]
     gaps = np.flatnonzero(np.diff(idx) > 1)
     for g in gaps:
         a, b = idx[g], idx[g + 1]
         w = (np.arange(a + 1, b) - a) / (b - a)
-        out[a + 1:b] = slerp(np.repeat(local_quat[a][None], b - a - 1, 0), np.repeat(local_quat[b][None], b - a - 1, 0), w[:, None])
-    del T
+        out[a + 1:b] = slerp(local_quat[a][None], local_quat[b][None], w)
     return out
 
 

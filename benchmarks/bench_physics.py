@@ -1,0 +1,155 @@
+"""Physics tracking benchmark: the simulate stage's controller on procedural motions with ground truth.
+
+Cases (issue 9, item 6), 10 s each (`--quick`: 4 s): straight walk, 90-degree turn, stop-and-go,
+curb step up and down (10 cm), walking while waving, walking with the legs masked out for 3 s,
+run at 2.5 m/s. Per case it prints falls, trajectory error (m), MPJPE / G-MPJPE of tracked and of
+infilled joints (mm; infilled also for the linear-interpolation baseline), FS (mm/frame),
+FL (mm), accel error (mm/frame^2) and CPU seconds per simulated second. Ground truth = the
+procedural clip (the reference the controller gets is the same clip: no perception noise).
+
+    python benchmarks/bench_physics.py --quick            # ~4 s clips, the config's search budget
+    python benchmarks/bench_physics.py --beam 8 --samples 16
+"""
+
+from __future__ import annotations
+
+import argparse
+import os
+import time
+
+import numpy as np
+
+os.environ.setdefault("OMP_NUM_THREADS", "1")
+
+from pacerplus.pipeline.config import load_config  # noqa: E402
+from pacerplus.pipeline.heightgrid import HeightGrid  # noqa: E402
+from pacerplus.pipeline.humanoid import frame_from_qpos  # noqa: E402
+from pacerplus.pipeline.motion.clip import MotionClip  # noqa: E402
+from pacerplus.pipeline.motion.gestures import Gesture  # noqa: E402
+from pacerplus.pipeline.motion.procedural import PedestrianSpec, Stop, Style, generate  # noqa: E402
+from pacerplus.pipeline.skeleton import SKELETON, fk_numpy, foot_lowest_points  # noqa: E402
+from pacerplus.stages.evaluate import metrics  # noqa: E402
+from pacerplus.stages.simulate import run_variant, start_frame  # noqa: E402
+from pacerplus.stages.simulate.prior import linear_interpolation_baseline  # noqa: E402
+
+
+def curb_terrain() -> HeightGrid:
+    """A 10 cm curb: up at x = 3 m, down again at x = 7 m (2 cm cells)."""
+    cell = 0.02
+    xs = np.arange(-2.0, 30.0, cell)
+    ys = np.arange(-3.0, 3.0, cell)
+    h = np.where((xs >= 3.0) & (xs < 7.0), 0.10, 0.0)[None].repeat(len(ys), 0)
+    return HeightGrid(origin=(-2.0, -3.0), cell=cell, heights=h)
+
+
+def cases(duration: float) -> dict[str, tuple[PedestrianSpec, HeightGrid | None, str]]:
+    """name -> (motion spec, terrain, which mask)."""
+    style = Style()
+    far = (40.0, 0.0)
+    d = duration
+    return {
+        "straight": (PedestrianSpec(path=[(0, 0), far], speed=1.3, duration=d, style=style), None, "all"),
+        "turn90": (PedestrianSpec(path=[(0, 0), (0.4 * 1.3 * d, 0), (0.4 * 1.3 * d, 20)], speed=1.3, duration=d, style=style), None, "all"),
+        "stop_go": (PedestrianSpec(path=[(0, 0), far], speed=1.3, duration=d, stops=[Stop(0.3 * d, 0.25 * d)], style=style), None, "all"),
+        "curb": (PedestrianSpec(path=[(0, 0), far], speed=1.3, duration=d, style=style), curb_terrain(), "all"),
+        "wave": (PedestrianSpec(path=[(0, 0), far], speed=1.3, duration=d, style=style,
+                                gestures=[Gesture("wave", 0.2 * d, 0.8 * d, params={"side": "right"})]), None, "all"),
+        "legs_masked": (PedestrianSpec(path=[(0, 0), far], speed=1.3, duration=d, style=style), None, "legs_gap"),
+        "run": (PedestrianSpec(path=[(0, 0), (80, 0)], speed=2.5, duration=d, style=style), None, "all"),
+    }
+
+
+def make_mask(kind: str, clip: MotionClip) -> np.ndarray:
+    mask = np.ones((clip.num_frames, 24), bool)
+    if kind == "legs_gap":  # legs hidden for 3 s (or 30 % of a short clip) in the middle
+        gap = min(3.0, 0.3 * clip.duration)
+        t = clip.times - clip.t0
+        rows = (t >= 0.5 * clip.duration - gap / 2) & (t < 0.5 * clip.duration + gap / 2)
+        legs = [j for j in SKELETON.parts["lower"] if j != 0]
+        mask[np.ix_(rows, legs)] = False
+    return mask
+
+
+def ground_of(terrain: HeightGrid | None, xy: np.ndarray) -> np.ndarray:
+    return np.zeros(xy.shape[:-1]) if terrain is None else terrain.height_at(xy)
+
+
+def evaluate(qpos: np.ndarray, gt: MotionClip, mask: np.ndarray, terrain: HeightGrid | None, k0: int) -> dict[str, float]:
+    root, lq = frame_from_qpos(qpos)
+    pos, quat = fk_numpy(root, lq)
+    g_pos = gt.joint_positions()
+    sl = slice(k0, None)
+    pos, quat, g_pos, m = pos[sl], quat[sl], g_pos[sl], mask[sl]
+    feet = foot_lowest_points(pos, quat)
+    ground = ground_of(terrain, feet[..., :2])
+    pelvis_h = pos[:, 0, 2] - ground_of(terrain, pos[:, 0, :2])
+    mm = 1000.0
+    return {
+        "traj_m": metrics.trajectory_error(pos[:, 0, :2], g_pos[:, 0, :2]),
+        "final_m": float(np.linalg.norm(pos[-1, 0, :2] - g_pos[-1, 0, :2])),
+        "mpjpe_tr": mm * metrics.mpjpe(pos, g_pos, m),
+        "gmpjpe_tr": mm * metrics.g_mpjpe(pos, g_pos, m),
+        "mpjpe_inf": mm * metrics.mpjpe(pos, g_pos, ~m),
+        "gmpjpe_inf": mm * metrics.g_mpjpe(pos, g_pos, ~m),
+        "fs": mm * metrics.foot_sliding(feet, ground),
+        "fl": mm * metrics.foot_penetration(feet, ground),
+        "accel": mm * metrics.accel_error(pos, g_pos),
+        "fall_frames": int(metrics.fall_frames(pelvis_h).sum()),
+    }
+
+
+def main() -> None:
+    ap = argparse.ArgumentParser(description=__doc__.split("\n")[0])
+    ap.add_argument("--quick", action="store_true", help="4 s clips instead of 10 s")
+    ap.add_argument("--duration", type=float, default=None, help="clip length (s), overrides --quick")
+    ap.add_argument("--cases", nargs="*", default=None, help="subset of case names")
+    ap.add_argument("--beam", type=int, default=None)
+    ap.add_argument("--samples", type=int, default=None)
+    ap.add_argument("--lookahead", type=int, default=None, help="lookahead control steps")
+    ap.add_argument("--controller", default=None, choices=["pd", "balance"])
+    ap.add_argument("--threads", type=int, default=1)
+    ap.add_argument("--seed", type=int, default=0)
+    args = ap.parse_args()
+    duration = args.duration or (4.0 if args.quick else 10.0)
+    search = {k: v for k, v in (("beam", args.beam), ("samples", args.samples), ("lookahead_steps", args.lookahead)) if v is not None}
+    over: dict = {"simulate": {"search": search}}
+    if args.controller:
+        over["simulate"]["controller"] = args.controller
+    section = load_config(overrides=over)["simulate"]
+    s = section["search"]
+    print(f"# bench_physics: {duration:.0f} s clips, controller={section['controller']}, beam={s['beam']} x samples={s['samples']}, "
+          f"segment={s['segment_steps']} + lookahead={s['lookahead_steps']} steps @30 Hz, physics dt={section['timestep']:.5f} s, "
+          f"threads={args.threads}, seed={args.seed}")
+    print("# metrics vs the procedural ground truth at 30 Hz; tr = tracked joints (mask 1), inf = infilled (mask 0); "
+          "lin = linear interpolation baseline for the infilled joints")
+    head = ("case", "falls", "traj_m", "final_m", "MPJPE_tr", "GMPJPE_tr", "MPJPE_inf", "MPJPE_inf_lin", "GMPJPE_inf", "FS", "FL", "accel", "cpu_s/s", "wall_s")
+    print("| " + " | ".join(head) + " |")
+    print("|" + "---|" * len(head))
+    todo = cases(duration)
+    names = args.cases or list(todo)
+    for name in names:
+        spec, terrain, mask_kind = todo[name]
+        gt = generate(spec, terrain)
+        mask = make_mask(mask_kind, gt)
+        k0 = start_frame(mask)
+        variant = "masked" if mask_kind != "all" else "full"
+        t_wall = time.time()
+        res, arrays, _ = run_variant(gt, mask, variant, section, terrain, args.seed, args.threads, k0)
+        wall = time.time() - t_wall
+        ev = evaluate(arrays["qpos"], gt, mask, terrain, k0)
+        lin = linear_interpolation_baseline(gt, mask)
+        lin_pos = lin.joint_positions()
+        lin_inf = 1000.0 * metrics.mpjpe(lin_pos[k0:], gt.joint_positions()[k0:], ~mask[k0:])
+        sim_s = gt.duration - k0 / 30.0
+        row = (name, f"{len(res.falls)}", f"{ev['traj_m']:.2f}", f"{ev['final_m']:.2f}", f"{ev['mpjpe_tr']:.0f}", f"{ev['gmpjpe_tr']:.0f}",
+               _f(ev["mpjpe_inf"]), _f(lin_inf), _f(ev["gmpjpe_inf"]), f"{ev['fs']:.1f}", f"{ev['fl']:.1f}", f"{ev['accel']:.1f}",
+               f"{res.cpu_seconds / sim_s:.1f}", f"{wall:.0f}")
+        print("| " + " | ".join(row) + " |", flush=True)
+
+
+def _f(x: float) -> str:
+    return "n/a" if not np.isfinite(x) else f"{x:.0f}"
+
+
+if __name__ == "__main__":
+    main()
