@@ -67,18 +67,9 @@ def procrustes_align(source: np.ndarray, target: np.ndarray) -> np.ndarray:
     return scale * rotated + mu_t
 
 
-def pa_mpjpe(
-    pred: np.ndarray,
-    ref: np.ndarray,
-    select: np.ndarray | None = None,
-    align_on: np.ndarray | None = None,
-) -> float:
-    """PA-MPJPE (m): per-frame similarity alignment of `pred` onto `ref`, then mean joint error.
-
-    The alignment of frame t uses the joints `align_on[t]` (default all, at least 3 needed);
-    the error averages `select` (default all). Frames with fewer than 3 alignment joints are skipped.
-    """
-    sel = _select(pred.shape[:2], select)
+def pa_errors(pred: np.ndarray, ref: np.ndarray, align_on: np.ndarray | None = None) -> tuple[np.ndarray, np.ndarray]:
+    """Per joint-frame errors (m) after aligning each frame of `pred` onto `ref` by similarity,
+    using the joints `align_on[t]` (default all, at least 3), and [T, J] where that was possible."""
     align = _select(pred.shape[:2], align_on)
     err = np.zeros(pred.shape[:2])
     usable = np.zeros(pred.shape[:2], dtype=bool)
@@ -91,7 +82,24 @@ def pa_mpjpe(
         full[on] = aligned
         err[t] = np.linalg.norm(full - ref[t], axis=-1)
         usable[t] = on
-    return _masked_mean(err, sel & usable)
+    return err, usable
+
+
+def pa_mpjpe(
+    pred: np.ndarray,
+    ref: np.ndarray,
+    select: np.ndarray | None = None,
+    align_on: np.ndarray | None = None,
+) -> float:
+    """PA-MPJPE (m): per-frame similarity alignment of `pred` onto `ref` (on `align_on`, see
+    `pa_errors`), then the mean joint error over `select` (default all)."""
+    err, usable = pa_errors(pred, ref, align_on)
+    return mean_where(err, _select(pred.shape[:2], select) & usable)
+
+
+def mean_where(values: np.ndarray, select: np.ndarray) -> float:
+    """Mean of `values` where `select` (NaN where nothing is selected)."""
+    return _masked_mean(values, np.asarray(select, dtype=bool))
 
 
 def _diff_select(select: np.ndarray, span: int) -> np.ndarray:

@@ -76,15 +76,14 @@ def _root_known(ref: Reference, ref_track: Track) -> np.ndarray:
     return ref_track.valid[:, :1]
 
 
-def _joint_errors(row: Track, ref: Reference, ref_track: Track, select: np.ndarray) -> dict[str, float]:
-    align_on = ref_track.valid
+def _joint_errors(row: Track, ref: Reference, ref_track: Track, select: np.ndarray, pa: tuple[np.ndarray, np.ndarray]) -> dict[str, float]:
     pred_root = reference_root(row.joints, ref.root)
     ref_root = reference_root(ref_track.joints, ref.root)
     rel_select = select & _root_known(ref, ref_track)
     return {
         "mpjpe_mm": 1000 * M.mpjpe(row.joints, ref_track.joints, rel_select, pred_root, ref_root),
         "g_mpjpe_mm": 1000 * M.g_mpjpe(row.joints, ref_track.joints, select),
-        "pa_mpjpe_mm": 1000 * M.pa_mpjpe(row.joints, ref_track.joints, select, align_on),
+        "pa_mpjpe_mm": 1000 * M.mean_where(pa[0], select & pa[1]),
         "vel_mm": 1000 * M.velocity_error(row.joints, ref_track.joints, select),
         "accel_mm": 1000 * M.accel_error(row.joints, ref_track.joints, select),
         "jitter_mm": 1000 * M.jitter(row.joints, select),
@@ -115,6 +114,7 @@ def score_pedestrian(
     curves: dict[str, np.ndarray] = {"t": ref_track.t}
     for name, row in rows.items():
         whole = _whole_body(row, ref_track, target_xy, feet)
+        pa = M.pa_errors(row.joints, ref_track.joints, ref_track.valid)  # aligned once, averaged per set
         for joint_set, select in selects.items():
             rec: dict[str, Any] = {
                 "pedestrian": data.pedestrian,
@@ -125,7 +125,7 @@ def score_pedestrian(
                 "fps": FPS,
                 "n_frames": int(len(keys)),
                 "n_joint_frames": int(select.sum()),
-                **_joint_errors(row, reference, ref_track, select),
+                **_joint_errors(row, reference, ref_track, select, pa),
             }
             if joint_set == "all":
                 rec.update(whole)

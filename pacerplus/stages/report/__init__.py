@@ -29,7 +29,15 @@ from pacerplus.pipeline.skeleton import PART_NAMES, SKELETON
 from pacerplus.pipeline.stage import StageContext
 from pacerplus.stages.report import plots
 from pacerplus.stages.report.html import PedestrianSection, page
-from pacerplus.stages.report.render import BodyRenderer, VideoConfig, camera_crops, encode_mp4, held_panels, label
+from pacerplus.stages.report.render import (
+    BodyRenderer,
+    VideoConfig,
+    camera_crops,
+    encode_mp4,
+    held_panels,
+    label,
+    terrain_window,
+)
 
 PER_PEDESTRIAN = False
 FPS = 30.0
@@ -123,6 +131,8 @@ def _video(
                     crops.append(label(crop, "camera"))
                     crop_t.append(t_of[s])
     cam_panels = held_panels(t, np.array(crop_t), crops, blank) if crops else [blank] * len(t)
+    if terrain is not None:
+        terrain = terrain_window(terrain, np.concatenate([ref.root_pos[ri, :2], sim["qpos"][si, :2]]), 4.0, 80)
     body = BodyRenderer(terrain, cfg.panel_width, cfg.panel_height, cfg.camera_distance)
     try:
         frames = []

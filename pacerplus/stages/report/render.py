@@ -31,6 +31,25 @@ class VideoConfig:
     crop_margin: float  # fraction of the box size added on each side of a camera crop
 
 
+def terrain_window(terrain: HeightGrid, xy: np.ndarray, margin: float, max_cells: int) -> HeightGrid:
+    """The part of `terrain` within `margin` of the path `xy [T, 2]`, decimated to at most
+    `max_cells` per side (rendering a fine hfield with osmesa is slow; looks do not need it)."""
+    xs, ys = terrain.cell_centres()
+    lo, hi = np.min(xy, axis=0) - margin, np.max(xy, axis=0) + margin
+    ix = np.flatnonzero((xs >= lo[0]) & (xs <= hi[0]))
+    iy = np.flatnonzero((ys >= lo[1]) & (ys <= hi[1]))
+    if len(ix) < 2 or len(iy) < 2:
+        return terrain
+    step = max(1, int(np.ceil(max(len(ix), len(iy)) / max_cells)))
+    ix, iy = ix[::step], iy[::step]
+    if len(ix) < 2 or len(iy) < 2:
+        return terrain
+    cell = terrain.cell * step
+    heights = terrain.heights[np.ix_(iy, ix)]
+    origin = (float(xs[ix[0]] - cell / 2), float(ys[iy[0]] - cell / 2))
+    return HeightGrid(origin=origin, cell=cell, heights=heights)
+
+
 class BodyRenderer:
     """Renders the humanoid at a given qpos on the terrain, camera following the pelvis."""
 
