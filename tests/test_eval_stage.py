@@ -233,3 +233,12 @@ def test_bad_mask_names_the_file(tmp_path):
     write_npz(bad, mask=np.ones((T, 5), bool), t=gt_clip().times)
     with pytest.raises(InputError, match="mask.npz"):
         evaluate(log, run)
+
+
+def test_only_the_pedestrians_ingest_lists_are_scored(tmp_path):
+    from pacerplus.pipeline.artefacts import write_json
+
+    log, run = make_run(tmp_path, peds=("ped_a", "ped_b"))
+    write_json(run / SEG / "ingest" / "segment.json", {"pedestrians": ["ped_b"]})
+    out = evaluate(log, run)
+    assert {k[0] for k in records(out)} == {"ped_b"}

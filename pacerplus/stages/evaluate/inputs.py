@@ -11,7 +11,7 @@ from pathlib import Path
 
 import numpy as np
 
-from pacerplus.pipeline.artefacts import read_npz
+from pacerplus.pipeline.artefacts import read_json, read_npz
 from pacerplus.pipeline.errors import InputError
 from pacerplus.pipeline.heightgrid import HeightGrid
 from pacerplus.pipeline.motion.clip import MotionClip
@@ -118,8 +118,14 @@ def read_pedestrian(seg_dir: Path, log_dir: Path, segment: str, ped: str) -> Ped
 
 
 def list_pedestrians(seg_dir: Path, only: list[str] | None = None) -> list[str]:
-    """Pedestrians with a pose3d reference (sorted), restricted to `only` when given."""
+    """Pedestrians with a pose3d reference (sorted): those of ingest/segment.json when it exists
+    (so a stale folder of an earlier run is not scored), restricted to `only` when given."""
     found = sorted(p.parent.name for p in (seg_dir / "pose3d").glob("*/reference.npz"))
+    seg_json = seg_dir / "ingest" / "segment.json"
+    if seg_json.exists():
+        listed = read_json(seg_json).get("pedestrians", [])
+        ids = {str(p["id"]) if isinstance(p, dict) else str(p) for p in listed}
+        found = [p for p in found if p in ids]
     return [p for p in found if not only or p in only]
 
 
