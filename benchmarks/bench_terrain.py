@@ -4,8 +4,9 @@
     python benchmarks/bench_terrain.py --synth DIR     # + every segment of a `pacerplus synth` log
 
 Per case: mean and 95th percentile absolute height error on observed cells (cells on a true
-step edge excluded), the curb height error (mean |estimated - true step| 15 cm either side of
-every true step edge), the observed fraction, and wall time (whole stage for synthetic logs:
+step edge excluded), the curb height error (mean |estimated - true step|, probing 15 cm either
+side of each true step edge: over edges whose two probes are observed, and over all edges on the
+grid, filled cells included), the observed fraction, and wall time (whole stage for synthetic logs:
 LiDAR decoding, accumulation, ground extraction, rasterising, writing the artefacts).
 """
 
@@ -35,11 +36,13 @@ from pacerplus.stages.terrain.settings import TerrainSettings  # noqa: E402
 
 def _row(name: str, acc: Accuracy, observed: float, seconds: float) -> str:
     curb = "-" if acc.curb_error is None else f"{acc.curb_error * 100:6.2f} ({acc.curb_true_height * 100:.0f} cm, {acc.curb_edges} edges)"
-    return (f"{name:44s} {acc.mean_abs_error * 100:7.2f} {acc.p95_abs_error * 100:7.2f}  {curb:28s}"
+    curb_all = "-" if acc.curb_error_all is None else f"{acc.curb_error_all * 100:6.2f} ({acc.curb_edges_all})"
+    return (f"{name:44s} {acc.mean_abs_error * 100:7.2f} {acc.p95_abs_error * 100:7.2f}  {curb:27s} {curb_all:15s}"
             f" {observed * 100:6.1f} {acc.observed_cells:8d} {seconds:8.2f}")
 
 
-HEADER = f"{'case':44s} {'mean cm':>7s} {'p95 cm':>7s}  {'curb err cm':28s} {'obs %':>6s} {'cells':>8s} {'time s':>8s}"
+HEADER = (f"{'case':44s} {'mean cm':>7s} {'p95 cm':>7s}  {'curb err cm (observed)':27s} {'curb err (all)':15s}"
+          f" {'obs %':>6s} {'cells':>8s} {'time s':>8s}")
 
 
 def bench_scenes(seeds: int) -> None:

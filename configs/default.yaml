@@ -21,6 +21,7 @@ terrain:
   grid_margin: 0.5     # extra border (m) of the height grid beyond the corridor's bounding box
   box_margin: 0.3      # grow every labelled object box by this much (m) on each side before dropping its returns
   max_range: 75.0      # ignore returns farther than this (m, xy) from the vehicle at their frame
+  max_height_from_feet: 1.0  # drop returns more than this (m) above/below the nearest pedestrian foot height (box bottom); 0 = off
   voxel_size: 0.03     # open3d voxel downsampling size (m) before ground extraction
   outlier_neighbors: 16      # open3d statistical outlier removal: neighbours per point
   outlier_std_ratio: 3.0     # ... and the std-dev multiple beyond which a return is dropped
@@ -32,8 +33,8 @@ terrain:
   max_height_above_envelope: 0.35  # a ground return lies at most this high (m) above the envelope (keeps curbs)
   min_points_per_cell: 1     # ground returns a cell needs to count as observed
   fill_radius: 0.25          # gaps up to this far (m) from observed cells take their neighbours' median; larger holes are interpolated
-  pedestrian_check_radius: 1.0         # radius (m) around each path where ground returns are counted
-  min_ground_points_per_pedestrian: 20 # fewer ground returns than this around a pedestrian's path is an error
+  pedestrian_check_radius: 1.5         # radius (m) around each path where ground returns (after voxel downsampling) are counted
+  min_ground_points_per_pedestrian: 5  # fewer ground returns than this around a pedestrian's path is an error (no terrain to stand on)
   on_missing_lidar: flat     # log without a lidar component: 'flat' (ground at the pedestrians' feet, said in terrain.json) or 'error'
   fallback_size: 10.0        # border (m) around the pedestrians' paths of the flat fallback grid
   mesh_stride: 1             # terrain.ply uses every n-th grid vertex (1 = full resolution)
@@ -53,6 +54,8 @@ keypoints:
   margin: 0.25            # crop margin: fraction of the box size added on every side
   min_box_height: 24      # skip frames whose person box is shorter than this (pixels)
   overlays: 4             # overlay PNGs written per pedestrian (evenly spaced frames)
+  left_right: box_heading # box_heading: relabel left/right where the 3D box heading says the model saw a
+                          # front view as a back view (or back as front) | none: keep the model's labels
 
 pose3d:
   smoothing: 1.0       # weight of the robust (Charbonnier) penalty on joint accelerations in the IK fit (0 = none)

@@ -113,3 +113,21 @@ def test_same_input_gives_identical_grid() -> None:
     _, b = _build("curb", seed=3)
     assert np.array_equal(a.grid.heights, b.grid.heights)
     assert np.array_equal(a.grid.observed, b.grid.observed)
+
+
+def test_foot_heights_reject_high_returns_where_lidar_is_too_sparse() -> None:
+    rng = np.random.default_rng(5)
+    # Sparse far-range rings of ground, and a 4 x 4 m awning 3.5 m up over the path that hides
+    # the ground under it: wider than the envelope window, so only the foot heights can tell.
+    ring_x = np.arange(-6.0, 6.01, 0.8)
+    ground = np.array([[x, y, 0.0] for x in ring_x for y in np.arange(-3.0, 3.01, 0.3)])
+    ground = ground[(np.abs(ground[:, 0]) > 2.0) | (np.abs(ground[:, 1]) > 2.0)]
+    awning = np.column_stack([rng.uniform(-2, 2, 6000), rng.uniform(-2, 2, 6000), np.full(6000, 3.5)])
+    pts = np.concatenate([ground, awning])
+    path = np.column_stack([np.linspace(-4, 4, 20), np.zeros(20)])
+    s = TerrainSettings(min_ground_points_per_pedestrian=1)
+    plain = terrain_from_points(pts, {"p": path}, s)
+    with_feet = terrain_from_points(pts, {"p": np.column_stack([path, np.zeros(20)])}, s)
+    assert plain.grid.heights.max() > 3.0  # without the foot prior, the awning passes as ground
+    assert with_feet.grid.heights.max() < 0.01
+    assert with_feet.ground_points_per_pedestrian["p"] > 0

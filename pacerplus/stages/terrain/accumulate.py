@@ -65,26 +65,40 @@ def inside_boxes(points: np.ndarray, boxes: Boxes, margin: float) -> np.ndarray:
 
 
 def trajectory_samples(trajectories: Iterable[np.ndarray], spacing: float) -> np.ndarray:
-    """xy points [M,2] along each trajectory polyline ([T,2] world xy), at most `spacing` apart."""
+    """Points [M,D] along each trajectory polyline ([T,D], D = 2 (xy) or 3 (xy + foot z)), at most
+    `spacing` apart in xy; every column is interpolated linearly."""
     out = []
     for traj in trajectories:
-        traj = np.asarray(traj, dtype=float)[:, :2]
+        traj = np.asarray(traj, dtype=float)
         if len(traj) == 0:
             continue
         out.append(traj[:1])
         for a, b in zip(traj[:-1], traj[1:]):
-            n = int(np.ceil(np.linalg.norm(b - a) / spacing))
+            n = int(np.ceil(np.linalg.norm(b[:2] - a[:2]) / spacing))
             if n > 0:
                 t = (np.arange(1, n + 1) / n)[:, None]
                 out.append(a + t * (b - a))
     return np.concatenate(out) if out else np.zeros((0, 2))
 
 
+def near_feet(points: np.ndarray, feet: np.ndarray, max_dz: float) -> np.ndarray:
+    """[N] bool: within `max_dz` (m, vertically) of the foot height of the nearest (xy) path sample.
+
+    A pedestrian's box bottom is on the ground, so walkable ground near its path cannot be far
+    above or below it: this rejects building faces, canopies and multipath returns wherever the
+    LiDAR is too sparse for normals and the envelope to decide.
+    """
+    if len(points) == 0 or len(feet) == 0:
+        return np.ones(len(points), dtype=bool)
+    _, idx = cKDTree(feet[:, :2]).query(points[:, :2], k=1)
+    return np.abs(points[:, 2] - feet[idx, 2]) <= max_dz
+
+
 def in_corridor(points_xy: np.ndarray, samples_xy: np.ndarray, radius: float) -> np.ndarray:
     """[N] bool: within `radius` (xy) of a trajectory sample (samples denser than radius/4)."""
     if len(samples_xy) == 0:
         return np.zeros(len(points_xy), dtype=bool)
-    dist, _ = cKDTree(samples_xy).query(points_xy, k=1, distance_upper_bound=radius)
+    dist, _ = cKDTree(samples_xy[:, :2]).query(points_xy, k=1, distance_upper_bound=radius)
     return np.isfinite(dist)
 
 

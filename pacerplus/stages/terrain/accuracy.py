@@ -14,9 +14,11 @@ class Accuracy:
     mean_abs_error: float  # m, over observed cells inside the truth's area
     p95_abs_error: float  # m
     observed_cells: int
-    curb_error: float | None  # m, mean |estimated step - true step| across true step edges
+    curb_error: float | None  # m, mean |estimated step - true step| at true step edges with both probes observed
     curb_true_height: float | None  # m, mean true step height there
-    curb_edges: int
+    curb_edges: int  # edges counted in curb_error
+    curb_error_all: float | None  # m, the same over every true step edge on the grid, filled cells included
+    curb_edges_all: int
 
 
 def _inside(grid: HeightGrid, xy: np.ndarray, pad: float = 0.0) -> np.ndarray:
@@ -70,8 +72,22 @@ def step_heights(grid: HeightGrid, edges: np.ndarray, offset: float) -> np.ndarr
     return grid.height_at(p + offset * n) - grid.height_at(p - offset * n)
 
 
+def observed_at(grid: HeightGrid, xy: np.ndarray) -> np.ndarray:
+    """[...] bool: the cell holding each xy point is observed (all True without a flag)."""
+    if grid.observed is None:
+        return np.ones(xy.shape[:-1], dtype=bool)
+    ny, nx = grid.shape
+    ix = np.clip(np.floor((xy[..., 0] - grid.origin[0]) / grid.cell).astype(int), 0, nx - 1)
+    iy = np.clip(np.floor((xy[..., 1] - grid.origin[1]) / grid.cell).astype(int), 0, ny - 1)
+    return grid.observed[iy, ix]
+
+
 def evaluate(estimate: HeightGrid, truth: HeightGrid, step_offset: float = 0.15) -> Accuracy:
-    """Mean / 95th percentile cell error on observed cells and the curb height error."""
+    """Mean / 95th percentile cell error on observed cells and the curb height error.
+
+    The curb error probes `step_offset` m either side of every true step edge; `curb_error`
+    keeps the edges whose two probes fall in observed cells, `curb_error_all` keeps them all.
+    """
     err = cell_errors(estimate, truth, exclude_steps=estimate.cell)
     edges = step_edges(truth)
     if len(edges):
@@ -79,17 +95,21 @@ def evaluate(estimate: HeightGrid, truth: HeightGrid, step_offset: float = 0.15)
             truth, edges[:, :2], pad=step_offset + truth.cell
         )
         edges = edges[inside]
-    curb_err = curb_true = None
+    curb = {"curb_error": None, "curb_true_height": None, "curb_edges": 0, "curb_error_all": None, "curb_edges_all": 0}
     if len(edges):
-        true_steps = step_heights(truth, edges, step_offset)
-        est_steps = step_heights(estimate, edges, step_offset)
-        curb_err = float(np.mean(np.abs(est_steps - true_steps)))
-        curb_true = float(np.mean(true_steps))
+        p, n = edges[:, :2], edges[:, 2:]
+        seen = observed_at(estimate, p + step_offset * n) & observed_at(estimate, p - step_offset * n)
+        miss = np.abs(step_heights(estimate, edges, step_offset) - step_heights(truth, edges, step_offset))
+        curb.update(curb_error_all=float(miss.mean()), curb_edges_all=int(len(edges)))
+        if seen.any():
+            curb.update(
+                curb_error=float(miss[seen].mean()),
+                curb_true_height=float(step_heights(truth, edges[seen], step_offset).mean()),
+                curb_edges=int(seen.sum()),
+            )
     return Accuracy(
         mean_abs_error=float(err.mean()) if err.size else float("nan"),
         p95_abs_error=float(np.percentile(err, 95)) if err.size else float("nan"),
         observed_cells=int(err.size),
-        curb_error=curb_err,
-        curb_true_height=curb_true,
-        curb_edges=int(len(edges)),
+        **curb,
     )

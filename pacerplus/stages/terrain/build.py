@@ -10,7 +10,7 @@ from scipy.spatial import cKDTree
 
 from pacerplus.pipeline.errors import InputError
 from pacerplus.pipeline.heightgrid import HeightGrid
-from pacerplus.stages.terrain.accumulate import in_corridor, trajectory_samples
+from pacerplus.stages.terrain.accumulate import in_corridor, near_feet, trajectory_samples
 from pacerplus.stages.terrain.ground import GroundStats, extract_ground
 from pacerplus.stages.terrain.raster import grid_frame, rasterise
 from pacerplus.stages.terrain.settings import TerrainSettings
@@ -46,7 +46,7 @@ def ground_near_pedestrians(ground: np.ndarray, trajectories: dict[str, np.ndarr
         if tree is None or len(samples) == 0:
             counts[ped] = 0
             continue
-        near = tree.query_ball_point(samples, radius)
+        near = tree.query_ball_point(samples[:, :2], radius)
         counts[ped] = len(set().union(*map(set, near)))
     return counts
 
@@ -68,16 +68,20 @@ def terrain_from_points(
     """HeightGrid over the pedestrians' corridor from accumulated world returns [N,3].
 
     `points` are already outside the labelled boxes; `trajectories` maps pedestrian id -> path
-    [T,2+] in the same world frame. Raises InputError if a pedestrian has no ground around it.
+    [T,2] (xy) or [T,3] (xy + foot height: then returns farther than `max_height_from_feet` from
+    the nearest foot height are dropped first) in the same world frame. Raises InputError if a
+    pedestrian has no ground around it.
     """
     if not trajectories:
         raise InputError(f"{source}: no pedestrian trajectories to build terrain around")
     samples = corridor_samples(trajectories, s)
     pts = np.asarray(points, dtype=float).reshape(-1, 3)
     pts = pts[in_corridor(pts[:, :2], samples, s.corridor_radius)]
+    if samples.shape[1] >= 3 and s.max_height_from_feet > 0:
+        pts = pts[near_feet(pts, samples, s.max_height_from_feet)]
     ground, gstats = extract_ground(pts, s)
     counts = ground_near_pedestrians(ground, trajectories, s.pedestrian_check_radius)
     check_pedestrians_have_ground(counts, s.min_ground_points_per_pedestrian, source)
-    origin, shape = grid_frame(samples, s.corridor_radius + s.grid_margin, s.cell_size)
+    origin, shape = grid_frame(samples[:, :2], s.corridor_radius + s.grid_margin, s.cell_size)
     grid = rasterise(ground, origin, shape, s.cell_size, s.min_points_per_cell, s.fill_radius)
     return TerrainResult(grid, ground, gstats, counts)

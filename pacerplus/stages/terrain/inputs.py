@@ -34,6 +34,10 @@ class PedestrianTracks:
     origin_shift: np.ndarray  # [3] subtracted from Waymo world coordinates
     source: str  # the tracks file, for messages
 
+    def feet_paths(self) -> dict[str, np.ndarray]:
+        """id -> [T,3]: path xy with the foot height as third column."""
+        return {pid: np.column_stack([xy, self.foot_z[pid]]) for pid, xy in self.paths.items()}
+
 
 def read_tracks(ingest_dir: Path, only: list[str] | None = None) -> PedestrianTracks:
     """Pedestrian paths of a segment from ingest's tracks.parquet and segment.json."""

@@ -15,6 +15,7 @@ class TerrainSettings:
     grid_margin: float = 0.5
     box_margin: float = 0.3
     max_range: float = 75.0
+    max_height_from_feet: float = 1.0
     voxel_size: float = 0.03
     outlier_neighbors: int = 16
     outlier_std_ratio: float = 3.0
@@ -26,8 +27,8 @@ class TerrainSettings:
     max_height_above_envelope: float = 0.35
     min_points_per_cell: int = 1
     fill_radius: float = 0.25
-    pedestrian_check_radius: float = 1.0
-    min_ground_points_per_pedestrian: int = 20
+    pedestrian_check_radius: float = 1.5
+    min_ground_points_per_pedestrian: int = 5
     on_missing_lidar: str = "flat"
     fallback_size: float = 10.0
     mesh_stride: int = 1

@@ -26,12 +26,13 @@ FILES = ("heightgrid.npz", "height.png", "terrain.ply", "terrain.json")
 
 
 def _lidar_terrain(ctx: StageContext, tracks, s: TerrainSettings) -> tuple[HeightGrid, dict[str, Any]]:
-    samples = corridor_samples(tracks.paths, s)
+    paths = tracks.feet_paths()
+    samples = corridor_samples(paths, s)
     sweeps = iter_sweeps(ctx.log_dir, ctx.segment, tracks.origin_shift)
     points, acc = accumulate(sweeps, samples, s.corridor_radius, s.box_margin, s.max_range)
     if acc.frames == 0:
         raise InputError(f"{lidar_path(ctx.log_dir, ctx.segment)}: no LiDAR frame decoded for segment {ctx.segment}")
-    result = terrain_from_points(points, tracks.paths, s, source=str(lidar_path(ctx.log_dir, ctx.segment)))
+    result = terrain_from_points(points, paths, s, source=str(lidar_path(ctx.log_dir, ctx.segment)))
     return result.grid, {"source": "lidar", "fallback_reason": None, "points": asdict(acc), **result.summary()}
 
 
