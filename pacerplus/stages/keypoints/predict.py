@@ -22,6 +22,7 @@ class KeypointsConfig:
     margin: float  # crop margin, fraction of the box size added on each side
     min_box_height: float  # boxes shorter than this (px) are skipped (no keypoints that frame)
     overlays: int  # overlay PNGs per pedestrian (evenly spaced frames)
+    left_right: str = "box_heading"  # box_heading: fix left/right swaps from the 3D box heading | none
 
     @classmethod
     def from_config(cls, config: dict[str, Any]) -> "KeypointsConfig":
@@ -34,6 +35,7 @@ class KeypointsConfig:
             margin=float(k["margin"]),
             min_box_height=float(k["min_box_height"]),
             overlays=int(k["overlays"]),
+            left_right=str(k["left_right"]),
         )
 
 

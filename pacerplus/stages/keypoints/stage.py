@@ -27,8 +27,15 @@ from pacerplus.pipeline.stage import StageContext
 from pacerplus.pipeline.waymo.reader import SegmentReader
 from pacerplus.pipeline.waymo.schema import CAMERA, CAMERA_NAMES, TIMESTAMP
 from pacerplus.stages.keypoints.crops import Crop
+from pacerplus.stages.keypoints.facing import (
+    detected_left_offset,
+    expected_left_offset,
+    mirror_index,
+    needs_swap,
+    swap_left_right,
+)
 from pacerplus.stages.keypoints.overlay import crop_view, draw_skeleton
-from pacerplus.stages.keypoints.predict import KeypointEstimator, KeypointsConfig
+from pacerplus.stages.keypoints.predict import KeypointEstimator, Keypoints, KeypointsConfig
 
 log = logging.getLogger(__name__)
 IMAGE_COLUMN = "[CameraImageComponent].image"
@@ -118,6 +125,38 @@ def gather_crops(
     return crops, pixels, backgrounds  # type: ignore[return-value]
 
 
+def resolve_left_right(kp: Keypoints, est: KeypointEstimator, choices: list[FrameChoice], track: dict[str, np.ndarray],
+                       cameras: dict[int, dict], world_from_vehicle: dict[int, np.ndarray]) -> tuple[Keypoints, np.ndarray]:
+    """Keypoints with left/right relabelled where the box heading says the model swapped them,
+    and [N] bool: which frames were swapped (facing.py)."""
+    names = est.model.landmark_names
+    mirror = mirror_index(names)
+    by_frame = {int(fi): k for k, fi in enumerate(track["frame_index"])}
+    lm_uv, lm_conf = kp.landmarks_uv.copy(), kp.landmarks_conf.copy()
+    lm_xyz = None if kp.landmarks3d is None else kp.landmarks3d.copy()
+    swapped = np.zeros(len(choices), bool)
+    for k, c in enumerate(choices):
+        r = by_frame.get(c.frame_index)
+        if r is None or c.frame_index not in world_from_vehicle or not np.isfinite(track["heading"][r]):
+            continue
+        cam = cameras[c.camera_name]
+        centre = np.array([track["center_x"][r], track["center_y"][r], track["center_z"][r]], float)
+        expected = expected_left_offset(centre, float(track["heading"][r]), world_from_vehicle[c.frame_index],
+                                        np.asarray(cam["vehicle_from_camera"], float), np.asarray(cam["intrinsic_vector"], float))
+        detected = detected_left_offset(lm_uv[k], lm_conf[k], names)
+        if needs_swap(expected, detected, float(c.box[2] - c.box[0])):
+            swapped[k] = True
+            lm_uv[k], lm_conf[k], x = swap_left_right(lm_uv[k], lm_conf[k], None if lm_xyz is None else lm_xyz[k], mirror)
+            if lm_xyz is not None:
+                lm_xyz[k] = x
+    m = est.mapping
+    fixed = Keypoints(
+        uv=m.positions(lm_uv), conf=m.confidences(lm_conf), landmarks_uv=lm_uv, landmarks_conf=lm_conf,
+        landmarks3d=lm_xyz, joints3d=None if lm_xyz is None else m.positions(lm_xyz), crops=kp.crops,
+    )
+    return fixed, swapped
+
+
 def _pedestrian_rows(table, ped: str, path: str) -> dict[str, np.ndarray]:
     rows = table.filter(pc.equal(table.column("laser_object_id"), ped))
     return {name: rows.column(name).to_numpy(zero_copy_only=False) for name in rows.column_names}
@@ -147,6 +186,13 @@ def run(ctx: StageContext) -> None:
     reader = SegmentReader(ctx.log_dir, ctx.segment)
     crops, pixels, backgrounds = gather_crops(reader, choices, est, cfg.margin, overlay_at)
     kp = est.run_crops(crops, pixels)
+    swapped = np.zeros(len(choices), bool)
+    if cfg.left_right == "box_heading" and choices:
+        ego = read_parquet(ingest / "ego_poses.parquet", ["frame_index", "world_from_vehicle"])
+        wfv = {int(fi): np.asarray(mtx, float).reshape(4, 4) for fi, mtx in
+               zip(ego.column("frame_index").to_pylist(), ego.column("world_from_vehicle").to_pylist())}
+        cams = {int(c["camera_name"]): c for c in cameras["cameras"]}
+        kp, swapped = resolve_left_right(kp, est, choices, tracks, cams, wfv)
     log.info("keypoints %s/%s: %d of %d frames seen", ctx.segment, ped, len(choices), len(frame_index))
 
     F, J, L = len(frame_index), SKELETON.num_joints, len(est.model.landmark_names)
@@ -188,6 +234,8 @@ def run(ctx: StageContext) -> None:
         "landmarks3d_frame": "model (BlazePose: hip-centred metres, x image right, y image down, z away from the camera)"
         if "landmarks3d" in arrays else None,
         "frames_seen": len(choices),
+        "left_right": cfg.left_right,
+        "frames_left_right_swapped": int(swapped.sum()),
         "frames": F,
     }
     validate(meta, META_SCHEMA, str(ctx.out_dir / "keypoints.npz"))
