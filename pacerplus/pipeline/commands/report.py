@@ -1,6 +1,7 @@
 """`pacerplus report RUN_DIR`: print a run's main tables (from every segment's evaluate/metrics.parquet).
 
 With several segments it also writes the run-level summary RUN/summary/table.{md,csv,tex}.
+`--rerun FILE.rrd [--log LOG]` also exports the run for 3D inspection (needs rerun-sdk).
 """
 
 from __future__ import annotations
@@ -21,6 +22,9 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
     p.add_argument("run_dir", type=Path, help="run folder (the --out of `pacerplus run`)")
     p.add_argument("--format", choices=("text", "md", "csv", "tex"), default="text", help="how to print the tables")
     p.add_argument("--split", action="store_true", help="also print the tracked vs infilled table")
+    p.add_argument("--rerun", type=Path, default=None, metavar="FILE.rrd",
+                   help="also export the run (terrain, LiDAR, boxes, skeletons) as a rerun recording")
+    p.add_argument("--log", type=Path, default=None, help="the run's log folder (LiDAR and ground truth for --rerun)")
 
 
 def run_records(run_dir: Path) -> tuple[list[dict[str, Any]], list[str]]:
@@ -55,6 +59,12 @@ def run(args: argparse.Namespace) -> int:
         "tex": lambda: T.to_latex(printed),
     }[args.format]()
     print(text)
+    if args.rerun is not None:
+        from pacerplus.stages.report.rerun_export import export_rerun
+
+        counts = export_rerun(args.run_dir, args.log, args.rerun)
+        print(f"rerun recording written to {args.rerun}: {counts['pedestrians']} pedestrian(s), "
+              f"{counts['lidar_frames']} LiDAR frame(s), {counts['segments']} segment(s)")
     if len(segments) > 1:
         print(f"run-level summary of {len(segments)} segments written to {args.run_dir / 'summary'}/table.{{md,csv,tex}}")
     return 0

@@ -1,0 +1,47 @@
+"""Optional rerun export: terrain, LiDAR, boxes and skeletons of a run in one .rrd file."""
+
+import subprocess
+import sys
+
+import numpy as np
+import pyarrow as pa
+import pytest
+
+from pacerplus.pipeline.artefacts import write_json, write_parquet
+from pacerplus.pipeline.cli import main
+from pacerplus.pipeline.waymo.testing import write_test_log
+from pacerplus.stages.report.rerun_export import bone_strips, terrain_mesh
+from pacerplus.pipeline.heightgrid import HeightGrid
+from test_eval_stage import SEG, T0, evaluate, make_run
+
+rr = pytest.importorskip("rerun")
+
+
+def test_terrain_mesh_and_bones_shapes():
+    grid = HeightGrid.flat((0.0, 0.0), 1.0, 0.25, z=0.3)
+    verts, tris = terrain_mesh(grid)
+    assert verts.shape == (16, 3) and np.allclose(verts[:, 2], 0.3)
+    assert tris.shape == (2 * 9, 3) and tris.max() == 15
+    assert bone_strips(np.arange(72, dtype=float).reshape(24, 3)).shape == (23, 2, 3)
+
+
+def test_report_exports_a_rerun_recording(tmp_path, capsys):
+    log, run = make_run(tmp_path)
+    test_log = write_test_log(log, segment=SEG, n_frames=3, n_pedestrians=1, seed=1)
+    write_json(run / SEG / "ingest" / "segment.json", {"pedestrians": ["ped_a"], "origin_shift": [0.0, 0.0, 0.0]})
+    t = T0 + 0.1 * np.arange(3)
+    write_parquet(run / SEG / "ingest" / "tracks.parquet", pa.table({
+        "t": t, "laser_object_id": ["ped_a"] * 3, "center_x": [0.0, 0.1, 0.2], "center_y": [0.0] * 3,
+        "center_z": [0.9] * 3, "length": [0.5] * 3, "width": [0.5] * 3, "height": [1.8] * 3, "heading": [0.0] * 3}))
+    evaluate(log, run)
+    out = tmp_path / "run.rrd"
+    assert main(["report", str(run), "--rerun", str(out), "--log", str(log)]) == 0
+    said = capsys.readouterr().out
+    assert "1 pedestrian(s), 3 LiDAR frame(s)" in said
+    assert len(test_log.timestamps) == 3
+    printed = subprocess.run([sys.executable, "-m", "rerun", "rrd", "print", "--verbose", str(out)],
+                             capture_output=True, text=True, timeout=120)
+    assert printed.returncode == 0, printed.stderr[-1000:]
+    for entity in ("seg0/terrain", "seg0/lidar", "seg0/boxes", "seg0/ped_a/reference", "seg0/ped_a/sim_masked",
+                   "seg0/ped_a/ground_truth"):
+        assert entity in printed.stdout, entity
