@@ -9,16 +9,13 @@ rest, xy = the joint's.
 
 from __future__ import annotations
 
-import itertools
-
 import numpy as np
 
 from pacerplus.pipeline.rotations import to_scipy
-from pacerplus.pipeline.skeleton import SKELETON
+from pacerplus.pipeline.skeleton import FOOT_JOINT_NAMES, SKELETON, foot_lowest_points
 
-FOOT_JOINTS = ("L_Ankle", "L_Toe", "R_Ankle", "R_Toe")
+FOOT_JOINTS = tuple(FOOT_JOINT_NAMES)
 FOOT_INDEX = SKELETON.indices(FOOT_JOINTS)
-_SIGNS = np.array(list(itertools.product((-1.0, 1.0), repeat=3)))  # the 8 box corners
 
 
 def foot_boxes() -> tuple[np.ndarray, np.ndarray]:
@@ -37,9 +34,7 @@ def foot_points(joints: np.ndarray, rot: np.ndarray | None = None) -> np.ndarray
         return out
     out = np.empty_like(pos)
     for f, j in enumerate(FOOT_INDEX):
-        r = to_scipy(rot[:, j])
         sole = centre[f] - np.array([0.0, 0.0, half[f, 2]])
-        out[:, f] = pos[:, f] + r.apply(sole)
-        lowest = np.min([(pos[:, f] + r.apply(centre[f] + s * half[f]))[:, 2] for s in _SIGNS], axis=0)
-        out[:, f, 2] = lowest
+        out[:, f] = pos[:, f] + to_scipy(rot[:, j]).apply(sole)
+    out[..., 2] = foot_lowest_points(joints, rot, tol=0.0)[..., 2]  # exactly the lowest corner
     return out
