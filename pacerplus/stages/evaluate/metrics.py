@@ -10,6 +10,8 @@ nothing is NaN (the table shows "n/a"), never 0.
 
 from __future__ import annotations
 
+import warnings
+
 import numpy as np
 from scipy.spatial.transform import Rotation
 
@@ -60,7 +62,9 @@ def procrustes_align(source: np.ndarray, target: np.ndarray) -> np.ndarray:
     """`source` [N, 3] moved by the similarity (scale, rotation, translation) best fitting `target`."""
     mu_s, mu_t = source.mean(axis=0), target.mean(axis=0)
     s0, t0 = source - mu_s, target - mu_t
-    rot, _ = Rotation.align_vectors(t0, s0)  # rotation taking source onto target
+    with warnings.catch_warnings():  # near-collinear joints: the rotation is still a least-squares optimum
+        warnings.simplefilter("ignore", UserWarning)
+        rot, _ = Rotation.align_vectors(t0, s0)  # rotation taking source onto target
     rotated = rot.apply(s0)
     denom = float((s0**2).sum())
     scale = float((rotated * t0).sum()) / denom if denom > 0 else 1.0
