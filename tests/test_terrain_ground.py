@@ -7,7 +7,7 @@ import pytest
 
 from pacerplus.pipeline.errors import InputError
 from pacerplus.stages.terrain import scenes
-from pacerplus.stages.terrain.accumulate import Boxes, inside_boxes
+from pacerplus.stages.terrain.accumulate import Boxes, in_corridor, inside_boxes, trajectory_samples
 from pacerplus.stages.terrain.accuracy import evaluate, step_edges, step_heights
 from pacerplus.stages.terrain.build import TerrainResult, terrain_from_points
 from pacerplus.stages.terrain.ground import extract_ground
@@ -43,9 +43,12 @@ def test_every_cell_is_near_truth_including_filled_ones(built) -> None:
     xy = np.stack(np.meshgrid(xs, ys), axis=-1)
     x0, x1, y0, y1 = scenes.EXTENT
     inside = (xy[..., 0] > x0 + 0.1) & (xy[..., 0] < x1 - 0.1) & (xy[..., 1] > y0 + 0.1) & (xy[..., 1] < y1 - 0.1)
-    # Away from the curb edge, even the holes (under the cars, under the pedestrian) are filled sensibly.
+    # In the corridor and away from the curb edge, even the holes (under the cars, under the
+    # pedestrian) are filled sensibly.
+    samples = trajectory_samples(scene.trajectories, 0.1)
+    corridor = in_corridor(xy.reshape(-1, 2), samples, SETTINGS.corridor_radius).reshape(inside.shape)
     away = np.abs(xy[..., 1] - scenes.CURB_Y) > 0.3 if scene.kind == "curb" else np.ones(inside.shape, bool)
-    err = np.abs(grid.heights - scenes.ground_height(scene.kind, xy))[inside & away]
+    err = np.abs(grid.heights - scenes.ground_height(scene.kind, xy))[inside & away & corridor]
     assert np.percentile(err, 99) < 0.05
     assert err.max() < 0.15  # no car roof (1.5 m), pole or wall survived
 

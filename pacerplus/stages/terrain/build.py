@@ -12,7 +12,7 @@ from pacerplus.pipeline.errors import InputError
 from pacerplus.pipeline.heightgrid import HeightGrid
 from pacerplus.stages.terrain.accumulate import in_corridor, near_feet, trajectory_samples
 from pacerplus.stages.terrain.ground import GroundStats, extract_ground
-from pacerplus.stages.terrain.raster import grid_frame, rasterise
+from pacerplus.stages.terrain.raster import corridor_region, grid_frame, rasterise
 from pacerplus.stages.terrain.settings import TerrainSettings
 
 
@@ -83,5 +83,6 @@ def terrain_from_points(
     counts = ground_near_pedestrians(ground, trajectories, s.pedestrian_check_radius)
     check_pedestrians_have_ground(counts, s.min_ground_points_per_pedestrian, source)
     origin, shape = grid_frame(samples[:, :2], s.corridor_radius + s.grid_margin, s.cell_size)
-    grid = rasterise(ground, origin, shape, s.cell_size, s.min_points_per_cell, s.fill_radius)
+    region = corridor_region(samples[:, :2], origin, shape, s.cell_size, s.corridor_radius)
+    grid = rasterise(ground, origin, shape, s.cell_size, s.min_points_per_cell, s.fill_radius, region)
     return TerrainResult(grid, ground, gstats, counts)

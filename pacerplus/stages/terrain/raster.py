@@ -9,6 +9,18 @@ from scipy.interpolate import griddata
 from pacerplus.pipeline.heightgrid import HeightGrid
 
 
+def corridor_region(
+    samples_xy: np.ndarray, origin: tuple[float, float], shape: tuple[int, int], cell: float, radius: float
+) -> np.ndarray:
+    """[ny,nx] bool: cells whose centre lies within about `radius` of a path sample (distance transform)."""
+    ny, nx = shape
+    ix = np.clip(np.floor((samples_xy[:, 0] - origin[0]) / cell).astype(int), 0, nx - 1)
+    iy = np.clip(np.floor((samples_xy[:, 1] - origin[1]) / cell).astype(int), 0, ny - 1)
+    off_path = np.ones(shape, dtype=bool)
+    off_path[iy, ix] = False
+    return ndimage.distance_transform_edt(off_path) * cell <= radius + cell
+
+
 def grid_frame(xy: np.ndarray, pad: float, cell: float) -> tuple[tuple[float, float], tuple[int, int]]:
     """Origin (snapped to whole cells) and (ny, nx) of a grid covering `xy` [N,2] plus `pad`."""
     lo = np.floor((xy.min(axis=0) - pad) / cell) * cell
@@ -39,64 +51,94 @@ def cell_medians(
     return med.reshape(shape), counts.reshape(shape)
 
 
+_NEIGHBOURS = np.array([(dy, dx) for dy in (-1, 0, 1) for dx in (-1, 0, 1) if dy or dx])
+
+
+def _neighbour_values(h: np.ndarray, iy: np.ndarray, ix: np.ndarray) -> np.ndarray:
+    """[8, M] heights of the 8 neighbours of cells (iy, ix); NaN beyond the border or unknown."""
+    ny, nx = h.shape
+    y = iy[None, :] + _NEIGHBOURS[:, :1]
+    x = ix[None, :] + _NEIGHBOURS[:, 1:]
+    inside = (y >= 0) & (y < ny) & (x >= 0) & (x < nx)
+    vals = np.full(y.shape, np.nan)
+    vals[inside] = h[y[inside], x[inside]]
+    return vals
+
+
 def grow_median(
     heights: np.ndarray, known: np.ndarray, iterations: int, min_spread: float = 0.0
 ) -> tuple[np.ndarray, np.ndarray]:
-    """Fill unknown cells by the median of their known 8-neighbours (at least 3), `iterations` times.
+    """Fill unknown cells from their known 8-neighbours, `iterations` rings deep.
 
-    Only where those neighbours span more than `min_spread` m (a step runs through them): a
-    median keeps a step a step, a missing cell beside a curb takes one side's height. On smooth
-    ground a median is biased on a ramp, so those cells are left to `fill_holes`'s linear step.
+    Where those neighbours span more than `min_spread` m (a step runs through them) and at least
+    3 are known: their median (the lower one on a tie), so a missing cell beside a curb takes one
+    side's height and the step stays a step. Elsewhere (smooth ground): the mean of the midpoints
+    of the opposite neighbour pairs that are both known, which is exact on planes and ramps
+    (a median is not: it is biased on a ramp). Cells with neither are left unknown.
     """
     h = np.where(known, heights, np.nan)
     known = known.copy()
-    ny, nx = h.shape
+    frontier = ~known & ndimage.binary_dilation(known, structure=np.ones((3, 3), bool))
     for _ in range(max(0, iterations)):
-        if known.all():
+        iy, ix = np.nonzero(frontier)
+        if iy.size == 0:
             break
-        pad = np.pad(h, 1, constant_values=np.nan)
-        shifts = np.stack(
-            [pad[1 + dy : 1 + dy + ny, 1 + dx : 1 + dx + nx] for dy in (-1, 0, 1) for dx in (-1, 0, 1) if dy or dx]
-        )
-        count = np.sum(np.isfinite(shifts), axis=0)
-        grow = ~known & (count >= 3)
-        if grow.any() and min_spread > 0:
-            spread = np.zeros_like(h)
-            sub = shifts[:, grow]
-            spread[grow] = np.nanmax(sub, axis=0) - np.nanmin(sub, axis=0)
-            grow &= spread > min_spread
+        vals = _neighbour_values(h, iy, ix)
+        finite = np.isfinite(vals)
+        lo = np.where(finite, vals, np.inf).min(axis=0)
+        hi = np.where(finite, vals, -np.inf).max(axis=0)
+        stepped = (finite.sum(axis=0) >= 3) & (hi - lo > min_spread)
+        pairs = finite & finite[::-1]  # neighbour k and its opposite 7 - k both known
+        n_pairs = pairs.sum(axis=0)
+        smooth = ~stepped & (n_pairs > 0) & (hi - lo <= min_spread)
+        grow = stepped | smooth
         if not grow.any():
             break
-        med = np.full_like(h, np.nan)
-        med[grow] = np.nanquantile(shifts[:, grow], 0.5, axis=0, method="lower")
-        h[grow] = med[grow]
-        known |= grow
+        value = np.full(iy.size, np.nan)
+        if stepped.any():
+            value[stepped] = np.nanquantile(vals[:, stepped], 0.5, axis=0, method="lower")
+        if smooth.any():
+            mids = np.where(pairs, 0.5 * (vals + vals[::-1]), 0.0)
+            value[smooth] = mids[:, smooth].sum(axis=0) / n_pairs[smooth]
+        gy, gx = iy[grow], ix[grow]
+        h[gy, gx] = value[grow]
+        known[gy, gx] = True
+        # Next frontier: unknown neighbours of the cells just grown (and the cells that did not grow).
+        new = np.zeros_like(known)
+        new[gy, gx] = True
+        frontier = (frontier | ndimage.binary_dilation(new, structure=np.ones((3, 3), bool))) & ~known
     return h, known
 
 
 def fill_holes(
-    heights: np.ndarray, observed: np.ndarray, grow_iterations: int, step: float = 0.05
+    heights: np.ndarray,
+    observed: np.ndarray,
+    grow_iterations: int,
+    step: float = 0.05,
+    region: np.ndarray | None = None,
 ) -> np.ndarray:
     """Heights with unobserved cells filled; observed cells are returned unchanged.
 
     Gaps beside a step (neighbours differing by more than `step` m), up to `grow_iterations`
     cells from observed ones, take the median of their neighbours (the step stays sharp); other
-    gaps and larger holes (under a parked car) are interpolated linearly
-    over a Delaunay triangulation of the holes' rims (scipy, exact on planes and ramps); what
-    lies outside every rim's hull takes the nearest known height.
+    gaps and larger holes (under a parked car) inside `region` (default: everywhere; the stage
+    passes the pedestrians' corridor) are interpolated linearly over a Delaunay triangulation of
+    the holes' rims (scipy, exact on planes and ramps); everything else takes the nearest height.
     """
     if not observed.any():
         raise ValueError("no observed cell to fill from")
+    region = np.ones_like(observed) if region is None else region
     h, known = grow_median(heights, observed, grow_iterations, min_spread=step)
     if known.all():
         return h
-    rim = known & ndimage.binary_dilation(~known, structure=np.ones((3, 3), bool))
-    rim_idx = np.argwhere(rim)
-    hole_idx = np.argwhere(~known)
-    values = np.full(len(hole_idx), np.nan)
-    if len(rim_idx) >= 3 and np.linalg.matrix_rank(rim_idx - rim_idx.mean(axis=0)) == 2:
-        values = griddata(rim_idx.astype(float), h[rim], hole_idx.astype(float), method="linear")
-    h[~known] = values
+    holes = ~known & region
+    if holes.any():
+        near_holes = ndimage.binary_dilation(holes, structure=np.ones((3, 3), bool))
+        rim = known & near_holes
+        rim_idx = np.argwhere(rim)
+        hole_idx = np.argwhere(holes)
+        if len(rim_idx) >= 3 and np.linalg.matrix_rank(rim_idx - rim_idx.mean(axis=0)) == 2:
+            h[holes] = griddata(rim_idx.astype(float), h[rim], hole_idx.astype(float), method="linear")
     missing = ~np.isfinite(h)
     if missing.any():
         _, (iy, ix) = ndimage.distance_transform_edt(missing, return_indices=True)
@@ -111,9 +153,13 @@ def rasterise(
     cell: float,
     min_points: int,
     fill_radius: float,
+    region: np.ndarray | None = None,
 ) -> HeightGrid:
-    """A HeightGrid from ground returns: observed where a cell holds >= `min_points` returns."""
+    """A HeightGrid from ground returns: observed where a cell holds >= `min_points` returns.
+
+    `region` [ny,nx] bool marks the cells worth interpolating (see `fill_holes`).
+    """
     med, counts = cell_medians(ground, origin, shape, cell)
     observed = counts >= max(1, min_points)
-    heights = fill_holes(np.where(observed, med, 0.0), observed, int(round(fill_radius / cell)))
+    heights = fill_holes(np.where(observed, med, 0.0), observed, int(round(fill_radius / cell)), region=region)
     return HeightGrid(origin=origin, cell=cell, heights=heights, observed=observed)
