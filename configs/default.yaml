@@ -10,7 +10,7 @@ run:
 
 ingest:
   min_track_frames: 5  # drop pedestrian tracks seen in fewer log frames than this
-  origin_shift: first_pose  # world origin of the artefacts: first_pose (subtract the first ego position) | none
+  origin_shift: none   # subtracted from world positions in artefacts: none (Waymo world as is; ground truth compares directly) | first_pose (first ego position, smaller numbers)
   boxes2d: auto        # 2D boxes: auto (camera_box via camera_to_lidar_box_association if present, else projected) | camera_box | projected | none
   min_box2d_px: 4.0    # projected 2D boxes narrower or shorter than this (px, after clipping to the image) are dropped
   count_lidar_points: true  # decode every range image to count LiDAR points per frame for lidar.json

@@ -31,7 +31,7 @@ def _run(log_root, run_dir, pedestrian=None, **overrides):
 def ingested(tmp_path_factory):
     root = tmp_path_factory.mktemp("log")
     log = write_test_log(root, segment=SEG, n_frames=8, n_pedestrians=3, seed=5)
-    out = _run(root, tmp_path_factory.mktemp("run"))
+    out = _run(root, tmp_path_factory.mktemp("run"), origin_shift="first_pose")
     return log, out
 
 
@@ -66,6 +66,15 @@ def test_segment_time_base_and_origin(ingested):
     poses = np.array(ego.column("world_from_vehicle").to_pylist()).reshape(-1, 4, 4)
     np.testing.assert_allclose(poses[:, :3, 3], log.world_from_vehicle[:, :3, 3] - seg["origin_shift"], atol=1e-9)
     np.testing.assert_allclose(ego.column("yaw").to_numpy(), 0.3)
+
+
+def test_default_keeps_the_waymo_world_frame(ingested, tmp_path):
+    log, _ = ingested
+    out = _run(log.root, tmp_path)
+    assert read_json(out / "segment.json")["origin_shift"] == [0.0, 0.0, 0.0]
+    tracks = _table(out, "tracks.parquet")
+    first = tracks.filter(pa.compute.equal(tracks.column("laser_object_id"), "ped_00"))
+    np.testing.assert_allclose(first.column("center_x").to_numpy(), log.pedestrians["ped_00"][:, 0], atol=1e-9)
 
 
 def test_tracks_in_world_frame(ingested):
@@ -164,7 +173,7 @@ def test_nan_box_fails_only_that_pedestrian(tmp_path):
 
 def test_same_input_gives_byte_identical_artefacts(ingested, tmp_path):
     log, out = ingested
-    again = _run(log.root, tmp_path)
+    again = _run(log.root, tmp_path, origin_shift="first_pose")
     for f in sorted(out.iterdir()):
         if f.is_file():
             assert (again / f.name).read_bytes() == f.read_bytes(), f.name

@@ -51,7 +51,7 @@ WORLD_FRAME = "Waymo world frame of the segment minus origin_shift (z up, metres
 @dataclass(frozen=True)
 class IngestConfig:
     min_track_frames: int = 5
-    origin_shift: str = "first_pose"  # first_pose | none
+    origin_shift: str = "none"  # none | first_pose
     boxes2d: str = "auto"  # auto | camera_box | projected | none
     min_box2d_px: float = 4.0
     count_lidar_points: bool = True

@@ -6,8 +6,6 @@ import argparse
 import json
 from pathlib import Path
 
-from pacerplus.pipeline.waymo.summary import format_summary, summarise_log
-
 NAME = "inspect"
 HELP = "summarise a Waymo v2 log (segments, frames, cameras, LiDAR, pedestrians) and check it"
 
@@ -18,6 +16,8 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
 
 
 def run(args: argparse.Namespace) -> int:
+    from pacerplus.pipeline.waymo.summary import format_summary, summarise_log
+
     summaries = summarise_log(args.log)
     if args.json:
         print(json.dumps(summaries, indent=2, sort_keys=True))

@@ -21,7 +21,6 @@ simulated LiDAR write range images that `points_from_range_image` turns back int
 from __future__ import annotations
 
 import numpy as np
-from scipy.spatial.transform import Rotation
 
 
 def beam_inclinations(height: int, inc_min: float, inc_max: float, values: np.ndarray | None = None) -> np.ndarray:
@@ -67,6 +66,8 @@ def ray_directions(height: int, width: int, extrinsic: np.ndarray, inclinations:
 
 def pose_matrices(pixel_pose: np.ndarray) -> np.ndarray:
     """[H, W, 6] (roll, pitch, yaw, x, y, z) -> [H, W, 4, 4] world_from_vehicle per pixel."""
+    from scipy.spatial.transform import Rotation  # imported here: scipy is slow to import
+
     pp = np.asarray(pixel_pose, dtype=np.float64)
     flat = pp.reshape(-1, 6)
     rot = Rotation.from_euler("ZYX", flat[:, [2, 1, 0]]).as_matrix()  # R = Rz(yaw) Ry(pitch) Rx(roll)

@@ -1,0 +1,24 @@
+# pacerplus workflow: ingest -> terrain -> keypoints -> pose3d -> masks -> simulate -> evaluate -> report.
+#
+# Run it through `pacerplus run LOG --out RUN` (pacerplus/pipeline/snakemake_driver.py), which calls
+#   snakemake --snakefile Snakefile --directory RUN --config log=LOG run=RUN [config_file=F]
+#             [until=STAGE] [pedestrians=ID,...] [exclude=SEG:ID,...] python=PYTHON
+# Every rule runs `pacerplus stage NAME --log LOG --run RUN --segment SEG [--pedestrian ID] [--config F]`.
+# Wildcards: segment (from the log's files), pedestrian (from the ingest checkpoint's segment.json).
+# Outputs are paths relative to RUN (the working directory); logs go to RUN/logs/.
+
+include: "workflow/rules/common.smk"
+include: "workflow/rules/ingest.smk"
+include: "workflow/rules/terrain.smk"
+include: "workflow/rules/keypoints.smk"
+include: "workflow/rules/pose3d.smk"
+include: "workflow/rules/masks.smk"
+include: "workflow/rules/simulate.smk"
+include: "workflow/rules/evaluate.smk"
+include: "workflow/rules/report.smk"
+
+
+rule all:
+    default_target: True
+    input:
+        final_targets,

@@ -1,0 +1,69 @@
+"""`pacerplus run LOG --out RUN`: the whole pipeline with Snakemake; ends with the main table and report path."""
+
+from __future__ import annotations
+
+import argparse
+from pathlib import Path
+
+from pacerplus.pipeline.stage import STAGES
+
+NAME = "run"
+HELP = "run the pipeline (ingest -> ... -> report) on a log with Snakemake"
+
+
+def add_arguments(p: argparse.ArgumentParser) -> None:
+    p.add_argument("log", type=Path, help="log root folder (Waymo v2 layout <root>/<component>/<segment>.parquet)")
+    p.add_argument("--out", type=Path, required=True, help="run folder RUN (artefacts under RUN/<segment>/<stage>/)")
+    p.add_argument("--cores", type=int, default=2, help="CPU cores Snakemake may use (jobs run in parallel)")
+    p.add_argument("--config", type=Path, default=None, help="user config merged over configs/default.yaml")
+    p.add_argument("--until", choices=STAGES, default=None, help="stop after this stage (default: the last stage available)")
+    p.add_argument("--pedestrians", default="", help="comma-separated pedestrian ids to run (default: all)")
+    p.add_argument("--dry-run", action="store_true", help="show what would run, run nothing")
+    p.add_argument("--force", choices=STAGES, default=None, help="rerun this stage (and what depends on it) even if up to date")
+    p.add_argument("--profile", default="local", help="Snakemake profile: a name under configs/profiles/ or a folder")
+    p.add_argument("--executor", default=None, help="override the profile's Snakemake executor (e.g. local, slurm)")
+
+
+def run(args: argparse.Namespace) -> int:
+    from pacerplus.pipeline.snakemake_driver import Progress, RunOptions, run_workflow
+
+    opts = RunOptions(
+        log=args.log, out=args.out, cores=args.cores, config_file=args.config, until=args.until,
+        pedestrians=tuple(p for p in args.pedestrians.split(",") if p), dry_run=args.dry_run,
+        force=args.force, profile=args.profile, executor=args.executor,
+    )
+    progress = Progress()
+    console = progress.console
+    result = run_workflow(opts, progress, on_pass=lambda n: console.print(
+        f"pass {n}: jobs failed; running what does not depend on them", highlight=False))
+    if args.dry_run and result.job_stats:
+        console.print("would run (jobs after the ingest checkpoint are planned once it has run):", highlight=False)
+        console.print("\n".join(result.job_stats), highlight=False, markup=False)
+    if result.unknown_pedestrians:
+        console.print(f"pacerplus run: error: pedestrian(s) {', '.join(result.unknown_pedestrians)} "
+                      f"not found in any segment of {args.log}", highlight=False)
+    if result.failures:
+        console.print(f"\n{len(result.failures)} job(s) failed:", highlight=False)
+        for f in result.failures:
+            console.print(f"  {f.describe()}", highlight=False, markup=False)
+            if f.log is not None:
+                console.print(f"    log: {f.log}", highlight=False, markup=False)
+    elif result.returncode != 0:
+        console.print(f"pacerplus run: error: Snakemake exited with {result.returncode} "
+                      f"(see {args.out / 'logs' / 'snakemake.log'})", highlight=False, markup=False)
+    if not args.dry_run:
+        _print_outputs(args.out, result.segments)
+    return 0 if result.ok else 1
+
+
+def _print_outputs(run_dir: Path, segments: list[str]) -> None:
+    for seg in segments:
+        table = run_dir / seg / "evaluate" / "table.md"
+        if table.exists():
+            print(f"\n{table}:\n")
+            print(table.read_text())
+        report = run_dir / seg / "report" / "index.html"
+        if report.exists():
+            print(f"report: {report.resolve()}")
+        elif not table.exists():
+            print(f"{seg}: artefacts under {(run_dir / seg).resolve()}")

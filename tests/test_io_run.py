@@ -1,0 +1,187 @@
+"""`pacerplus run` through Snakemake (up to ingest): rerun, resume after SIGKILL, failures, options, profiles."""
+
+from __future__ import annotations
+
+import os
+import signal
+import subprocess
+import sys
+import time
+from pathlib import Path
+
+import pyarrow as pa
+import pyarrow.parquet as pq
+import pytest
+
+from pacerplus.pipeline.snakemake_driver import OutputFollower, error_line
+from pacerplus.pipeline.waymo.testing import write_test_log
+
+
+def _pacerplus(*args, timeout=240):
+    return subprocess.run([sys.executable, "-m", "pacerplus", "run", *map(str, args)],
+                          capture_output=True, text=True, timeout=timeout)
+
+
+def _artefacts(run_dir: Path) -> dict[str, bytes]:
+    """Every artefact under RUN/<segment>/ (not Snakemake's metadata, not logs)."""
+    out = {}
+    for p in sorted(run_dir.rglob("*")):
+        rel = p.relative_to(run_dir)
+        if p.is_file() and rel.parts[0] not in (".snakemake", "logs"):
+            out[str(rel)] = p.read_bytes()
+    return out
+
+
+@pytest.fixture(scope="module")
+def two_segments(tmp_path_factory):
+    root = tmp_path_factory.mktemp("log2")
+    for i, seg in enumerate(("seg_a", "seg_b")):
+        write_test_log(root, segment=seg, n_frames=6, n_pedestrians=2, seed=i)
+    return root
+
+
+def test_run_then_rerun_does_nothing_then_force(two_segments, tmp_path):
+    run_dir = tmp_path / "run"
+    proc = _pacerplus(two_segments, "--out", run_dir, "--until", "ingest", "--cores", "2")
+    assert proc.returncode == 0, proc.stderr
+    files = _artefacts(run_dir)
+    for seg in ("seg_a", "seg_b"):
+        assert f"{seg}/ingest/segment.json" in files and f"{seg}/ingest/tracks.parquet" in files
+        assert f"{seg}/ingest/ped_00/track.json" in files and f"{seg}/ingest/ped_01/track.json" in files
+    assert "started ingest" in proc.stderr and "eta" in proc.stderr, proc.stderr
+    mtimes = {p: p.stat().st_mtime_ns for p in run_dir.rglob("*.parquet")}
+    again = _pacerplus(two_segments, "--out", run_dir, "--until", "ingest")
+    assert again.returncode == 0, again.stderr
+    assert "nothing to run" in again.stderr, again.stderr
+    assert {p: p.stat().st_mtime_ns for p in run_dir.rglob("*.parquet")} == mtimes
+    forced = _pacerplus(two_segments, "--out", run_dir, "--until", "ingest", "--force", "ingest")
+    assert forced.returncode == 0, forced.stderr
+    assert all(p.stat().st_mtime_ns != m for p, m in mtimes.items()), forced.stderr
+    assert _artefacts(run_dir) == files  # same inputs -> byte-identical artefacts
+
+
+def test_killed_run_resumes_to_the_same_artefacts(tmp_path):
+    log = tmp_path / "log"
+    for i in range(3):
+        write_test_log(log, segment=f"seg_{i}", n_frames=5, n_pedestrians=2, seed=10 + i)
+    reference = tmp_path / "reference"
+    assert _pacerplus(log, "--out", reference, "--until", "ingest", "--cores", "1").returncode == 0
+    run_dir = tmp_path / "killed"
+    proc = subprocess.Popen([sys.executable, "-m", "pacerplus", "run", str(log), "--out", str(run_dir),
+                             "--until", "ingest", "--cores", "1"],
+                            stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL, start_new_session=True)
+    deadline = time.monotonic() + 120
+    while not list(run_dir.glob("seg_*/ingest/segment.json")) and time.monotonic() < deadline:
+        time.sleep(0.05)
+    os.killpg(proc.pid, signal.SIGKILL)  # the driver, Snakemake and the running stage job
+    proc.wait()
+    partial = _artefacts(run_dir)
+    assert 0 < len(partial) < len(_artefacts(reference))  # killed midway
+    resumed = _pacerplus(log, "--out", run_dir, "--until", "ingest", "--cores", "1")
+    assert resumed.returncode == 0, resumed.stderr
+    assert _artefacts(run_dir) == _artefacts(reference)
+    assert not list(run_dir.rglob(".*.tmp"))
+
+
+@pytest.mark.slow
+def test_failures_are_summarised_and_others_finish(tmp_path):
+    log = tmp_path / "log"
+    write_test_log(log, segment="seg_ok", n_frames=6, n_pedestrians=2)
+    write_test_log(log, segment="seg_truncated", n_frames=6, n_pedestrians=1)
+    # seg_ok: NaN in ped_01's box.
+    path = log / "lidar_box" / "seg_ok.parquet"
+    table = pq.read_table(path)
+    col = "[LiDARBoxComponent].size.y".replace("size", "box.size")
+    ids = table.column("key.laser_object_id").to_pylist()
+    values = table.column(col).to_pylist()
+    values[ids.index("ped_01")] = float("nan")
+    pq.write_table(table.set_column(table.schema.get_field_index(col), col, pa.array(values, pa.float64())), path)
+    # seg_truncated: its lidar_box file cut in half.
+    bad = log / "lidar_box" / "seg_truncated.parquet"
+    bad.write_bytes(bad.read_bytes()[:200])
+    run_dir = tmp_path / "run"
+    proc = _pacerplus(log, "--out", run_dir, "--until", "ingest")
+    assert proc.returncode == 1
+    err = proc.stderr
+    assert "2 job(s) failed" in err
+    assert "ingest_pedestrian (segment=seg_ok, pedestrian=ped_01)" in err
+    assert "lidar_box/seg_ok.parquet: pedestrian ped_01: non-finite" in err
+    assert "ingest (segment=seg_truncated)" in err and "seg_truncated.parquet: not a readable Parquet file" in err
+    assert (run_dir / "seg_ok" / "ingest" / "ped_00" / "track.json").exists()
+    assert not (run_dir / "seg_ok" / "ingest" / "ped_01" / "track.json").exists()
+
+
+@pytest.mark.slow
+def test_pedestrian_filter_dry_run_and_unknown_ids(two_segments, tmp_path):
+    run_dir = tmp_path / "run"
+    dry = _pacerplus(two_segments, "--out", run_dir, "--until", "ingest", "--dry-run")
+    assert dry.returncode == 0, dry.stderr
+    assert not list(run_dir.glob("seg_*"))
+    proc = _pacerplus(two_segments, "--out", run_dir, "--until", "ingest", "--pedestrians", "ped_01")
+    assert proc.returncode == 0, proc.stderr
+    assert sorted(str(p.relative_to(run_dir)) for p in run_dir.glob("seg_*/ingest/*/track.json")) == [
+        "seg_a/ingest/ped_01/track.json", "seg_b/ingest/ped_01/track.json"]
+    unknown = _pacerplus(two_segments, "--out", run_dir, "--until", "ingest", "--pedestrians", "nobody")
+    assert unknown.returncode == 1
+    assert "pedestrian(s) nobody not found" in unknown.stderr
+
+
+@pytest.mark.slow
+def test_profile_from_a_folder_with_local_executor(two_segments, tmp_path):
+    profile = tmp_path / "my_profile"
+    profile.mkdir()
+    (profile / "config.yaml").write_text(
+        "executor: local\nlatency-wait: 1\ndefault-resources:\n  mem_mb: 100\n"
+        "set-resources:\n  ingest:\n    mem_mb: 200\nset-threads:\n  ingest: 1\n")
+    run_dir = tmp_path / "run"
+    proc = _pacerplus(two_segments, "--out", run_dir, "--until", "ingest", "--profile", profile, "--executor", "local")
+    assert proc.returncode == 0, proc.stderr
+    log = (run_dir / "logs" / "snakemake.log").read_text()
+    assert "mem_mb=200" in log  # the profile's per-rule resources were applied
+    assert (run_dir / "seg_b" / "ingest" / "segment.json").exists()
+    bad = _pacerplus(two_segments, "--out", run_dir, "--profile", tmp_path / "missing")
+    assert bad.returncode == 2 and "no Snakemake profile" in bad.stderr
+
+
+def test_bad_log_is_one_line(tmp_path):
+    proc = _pacerplus(tmp_path / "nope", "--out", tmp_path / "run")
+    assert proc.returncode == 2
+    assert proc.stderr.strip().count("\n") == 0 and "log folder not found" in proc.stderr
+
+
+def test_output_follower_parses_snakemake_lines(tmp_path):
+    (tmp_path / "logs").mkdir()
+    (tmp_path / "logs" / "k.log").write_text("Traceback ...\npacerplus stage: error: x.parquet: bad\n")
+    lines = """Job stats:
+job          count
+---------  -------
+ingest           1
+
+[Sat Dec 12 13:34:37 2026]
+localrule keypoints:
+    output: s/keypoints/p1/keypoints.npz
+    log: logs/k.log
+    jobid: 7
+    wildcards: segment=s, pedestrian=p1
+    resources: tmpdir=/tmp
+[Sat Dec 12 13:34:38 2026]
+Error in rule keypoints:
+    message: None
+    jobid: 7
+    output: s/keypoints/p1/keypoints.npz
+    log: logs/k.log (check log file(s) for error details)
+    shell: ...
+        (one of the commands exited with non-zero exit code)
+[Sat Dec 12 13:34:39 2026]
+Finished jobid: 3 (Rule: terrain)
+2 of 5 steps (40%) done
+"""
+    f = OutputFollower(tmp_path)
+    events = [f.feed(line) for line in lines.splitlines(keepends=True)]
+    assert "start" in events and "fail" in events and events[-1] == "finish"
+    assert (f.done, f.total) == (2, 5)
+    assert f.job_stats[-1].split() == ["ingest", "1"]
+    (fail,) = f.failures()
+    assert fail.rule == "keypoints" and fail.pedestrian == "p1"
+    assert fail.message == "pacerplus stage: error: x.parquet: bad"
+    assert error_line(None) == "failed (no log)"
