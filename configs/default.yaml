@@ -37,7 +37,8 @@ terrain:
   min_ground_points_per_pedestrian: 5  # fewer ground returns than this around a pedestrian's path is an error (no terrain to stand on)
   on_missing_lidar: flat     # log without a lidar component: 'flat' (ground at the pedestrians' feet, said in terrain.json) or 'error'
   fallback_size: 10.0        # border (m) around the pedestrians' paths of the flat fallback grid
-  mesh_stride: 1             # terrain.ply uses every n-th grid vertex (1 = full resolution)
+  mesh_stride: 1             # terrain.ply uses every n-th grid vertex (1 = full resolution) ...
+  mesh_max_vertices: 1000000 # ... or a coarser stride, so that the mesh has at most this many vertices
   png_max_side: 2048         # height.png is downscaled to at most this many pixels per side
 
 keypoints:

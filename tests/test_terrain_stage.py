@@ -87,3 +87,15 @@ def test_missing_ingest_output_is_a_named_error(ingested: tuple[Path, Path], tmp
     log, _ = ingested
     with pytest.raises(InputError, match=r"segment\.json"):
         run_stage(_ctx("terrain", log, tmp_path / "empty_run"))
+
+
+def test_mesh_stride_caps_the_vertex_count() -> None:
+    from pacerplus.stages.terrain.export import grid_mesh, mesh_stride
+
+    assert mesh_stride((100, 100), 1, 10_000) == 1
+    stride = mesh_stride((1000, 3000), 1, 100_000)
+    assert stride == 6 and (-(-1000 // 6)) * (-(-3000 // 6)) <= 100_000 < (-(-1000 // 5)) * (-(-3000 // 5))
+    grid = HeightGrid((0.0, 0.0), 0.05, np.arange(12.0).reshape(3, 4))
+    mesh = grid_mesh(grid, 1)
+    assert len(mesh.vertices) == 12 and len(mesh.triangles) == 2 * 2 * 3
+    assert np.allclose(np.asarray(mesh.vertices)[:, 2], np.arange(12.0))

@@ -60,6 +60,14 @@ def grid_mesh(grid: HeightGrid, stride: int = 1) -> o3d.geometry.TriangleMesh:
     return mesh
 
 
+def mesh_stride(shape: tuple[int, int], stride: int, max_vertices: int) -> int:
+    """The smallest stride >= `stride` whose mesh has at most `max_vertices` vertices."""
+    ny, nx = shape
+    while -(-ny // stride) * -(-nx // stride) > max_vertices:
+        stride += 1
+    return stride
+
+
 def write_mesh_ply(path: Path, grid: HeightGrid, stride: int = 1) -> Path:
     """Binary PLY of `grid_mesh`, written atomically (open3d needs a .ply name, so via a temp dir)."""
     mesh = grid_mesh(grid, stride)

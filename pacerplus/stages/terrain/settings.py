@@ -32,6 +32,7 @@ class TerrainSettings:
     on_missing_lidar: str = "flat"
     fallback_size: float = 10.0
     mesh_stride: int = 1
+    mesh_max_vertices: int = 1_000_000
     png_max_side: int = 2048
 
     @classmethod

@@ -14,7 +14,7 @@ from pacerplus.pipeline.heightgrid import HeightGrid
 from pacerplus.pipeline.stage import StageContext
 from pacerplus.stages.terrain.accumulate import accumulate
 from pacerplus.stages.terrain.build import corridor_samples, terrain_from_points
-from pacerplus.stages.terrain.export import write_height_png, write_mesh_ply
+from pacerplus.stages.terrain.export import mesh_stride, write_height_png, write_mesh_ply
 from pacerplus.stages.terrain.fallback import feet_height, flat_terrain
 from pacerplus.stages.terrain.inputs import has_lidar, iter_sweeps, lidar_path, read_tracks
 from pacerplus.stages.terrain.settings import TerrainSettings
@@ -64,7 +64,8 @@ def run(ctx: StageContext) -> None:
     out = ctx.out_dir
     grid.save(out / "heightgrid.npz")
     write_height_png(out / "height.png", grid, s.png_max_side)
-    write_mesh_ply(out / "terrain.ply", grid, s.mesh_stride)
+    stride = mesh_stride(grid.shape, s.mesh_stride, s.mesh_max_vertices)
+    write_mesh_ply(out / "terrain.ply", grid, stride)
     x0, x1, y0, y1 = grid.extent
     meta = {
         **prov,
@@ -77,6 +78,7 @@ def run(ctx: StageContext) -> None:
         "pedestrians": sorted(tracks.paths),
         "settings": asdict(s),
         "files": list(FILES),
+        "mesh_stride": stride,
         **summary,
     }
     write_json(out / "terrain.json", meta, schema="artefacts/terrain.schema.json")
