@@ -159,10 +159,15 @@ def test_joint_mapping_rows_and_confidence_rule() -> None:
     jc = m.confidences(conf)
     i = {n: k for k, n in enumerate(BLAZEPOSE_33)}
     assert jc[SKELETON.index("L_Shoulder")] == conf[i["left_shoulder"]]
-    assert jc[SKELETON.index("Spine")] == min(conf[i[n]] for n in ("left_hip", "right_hip", "left_shoulder", "right_shoulder"))
+    assert jc[SKELETON.index("Spine")] == min(conf[i[n]] for n in ("left_shoulder", "right_shoulder"))
+    assert jc[SKELETON.index("Pelvis")] == min(conf[i[n]] for n in ("left_hip", "right_hip"))
+    assert jc[SKELETON.index("L_Hip")] == conf[i["left_hip"]]
+    assert jc[SKELETON.index("L_Hand")] == min(conf[i[n]] for n in ("left_index", "left_pinky"))
     lm = np.random.default_rng(1).normal(size=(5, 33, 2))
-    pel = m.positions(lm)[:, SKELETON.index("Pelvis")]
-    assert np.allclose(pel, 0.5 * (lm[:, i["left_hip"]] + lm[:, i["right_hip"]]))
+    pos = m.positions(lm)
+    hips = 0.5 * (lm[:, i["left_hip"]] + lm[:, i["right_hip"]])
+    shoulders = 0.5 * (lm[:, i["left_shoulder"]] + lm[:, i["right_shoulder"]])
+    assert np.allclose(pos[:, SKELETON.index("Pelvis")], hips + 0.15 * (shoulders - hips))
 
 
 def test_keypoints_command_writes_json_and_overlay(tmp_path: Path) -> None:

@@ -5,9 +5,11 @@ Each 24-joint position is a fixed linear combination of the model's landmarks (a
 landmarks. Confidence of a joint (documented rule, see docs/stages/perception.md):
 
 * a joint the model has (shoulder, elbow, knee...) takes that landmark's confidence;
-* a joint derived from several landmarks (Pelvis, Torso, Spine, Chest, Neck, Head, thoraxes,
-  hands and toes of BlazePose) takes the *lowest* confidence of the landmarks it is built from:
-  it is only as reliable as its weakest source;
+* a joint derived from several landmarks (Pelvis, hips, Torso, Spine, Chest, Neck, Head,
+  thoraxes, hands and toes of BlazePose) takes the *lowest* confidence of the landmarks that
+  carry at least `SOURCE_WEIGHT` of its position: it is only as reliable as its weakest main
+  source (the Pelvis and Torso depend on the hips, Spine and Chest on the shoulders, a hip joint
+  on its own hip landmark);
 * a joint the model has no landmark near (hands and toes of COCO-17) is extrapolated from its
   neighbours and its confidence is the lowest source confidence times `EXTRAPOLATED_FACTOR`.
 """
@@ -21,6 +23,8 @@ import numpy as np
 from pacerplus.pipeline.skeleton import SKELETON
 
 EXTRAPOLATED_FACTOR = 0.5
+# A landmark counts as a source of a joint's confidence when it carries at least this weight.
+SOURCE_WEIGHT = 0.25
 
 BLAZEPOSE_33: tuple[str, ...] = (
     "nose", "left_eye_inner", "left_eye", "left_eye_outer", "right_eye_inner", "right_eye",
@@ -39,10 +43,14 @@ COCO_17: tuple[str, ...] = (
 
 LANDMARK_SETS: dict[str, tuple[str, ...]] = {"blazepose33": BLAZEPOSE_33, "coco17": COCO_17}
 
-# Skeleton geometry at rest, as fractions of the pelvis -> shoulder-midpoint segment.
+# Skeleton geometry at rest. Models mark the hips at the hip-joint level, so the segment from
+# the hips' midpoint H up to the shoulders' midpoint S (0.577 m at rest) carries the trunk: the
+# skeleton's Pelvis joint is 0.088 m above H (15 %), Torso 37 %, Spine 62 %, Chest 72 %, the
+# thoraxes 93 %. The skeleton's hip joints are 0.125 m apart, models' hips ~0.19 m: 65 % of the way
+# from H to each hip landmark.
 _HIPS = {"left_hip": 0.5, "right_hip": 0.5}
 _SHOULDERS = {"left_shoulder": 0.5, "right_shoulder": 0.5}
-
+HIP_INSET = 0.65
 
 def _lerp(a: dict[str, float], b: dict[str, float], t: float) -> dict[str, float]:
     """Weights of (1 - t) * a + t * b."""
@@ -57,13 +65,13 @@ def _lerp(a: dict[str, float], b: dict[str, float], t: float) -> dict[str, float
 def _side(side: str) -> dict[str, dict[str, float]]:
     s, o = ("left", "right") if side == "L" else ("right", "left")
     return {
-        "Hip": {f"{s}_hip": 1.0},
+        "Hip": {f"{s}_hip": 0.5 + HIP_INSET / 2, f"{o}_hip": 0.5 - HIP_INSET / 2},
         "Knee": {f"{s}_knee": 1.0},
         "Ankle": {f"{s}_ankle": 1.0},
         # The toe joint sits at the ball of the foot, ~70 % of the way from ankle to toe tip.
         "Toe": {f"{s}_ankle": 0.3, f"{s}_foot_index": 0.7},
-        # Thorax (collar) ~37 % of the way from the shoulder midpoint to this shoulder.
-        "Thorax": {f"{s}_shoulder": 0.685, f"{o}_shoulder": 0.315},
+        # Thorax (collar): 93 % of the way up the trunk, 37 % of the way out to this shoulder.
+        "Thorax": _lerp(_HIPS, {f"{s}_shoulder": 0.685, f"{o}_shoulder": 0.315}, 0.93),
         "Shoulder": {f"{s}_shoulder": 1.0},
         "Elbow": {f"{s}_elbow": 1.0},
         "Wrist": {f"{s}_wrist": 1.0},
@@ -84,10 +92,10 @@ def _side_fallback(side: str) -> dict[str, dict[str, float]]:
 def joint_recipes() -> dict[str, list[tuple[dict[str, float], float]]]:
     """Per 24-joint name: recipes (landmark weights, confidence factor), preferred first."""
     recipes: dict[str, list[tuple[dict[str, float], float]]] = {
-        "Pelvis": [(_HIPS, 1.0)],
-        "Torso": [(_lerp(_HIPS, _SHOULDERS, 0.26), 1.0)],
-        "Spine": [(_lerp(_HIPS, _SHOULDERS, 0.55), 1.0)],
-        "Chest": [(_lerp(_HIPS, _SHOULDERS, 0.675), 1.0)],
+        "Pelvis": [(_lerp(_HIPS, _SHOULDERS, 0.15), 1.0)],
+        "Torso": [(_lerp(_HIPS, _SHOULDERS, 0.37), 1.0)],
+        "Spine": [(_lerp(_HIPS, _SHOULDERS, 0.62), 1.0)],
+        "Chest": [(_lerp(_HIPS, _SHOULDERS, 0.72), 1.0)],
         "Neck": [(_lerp(_SHOULDERS, {"left_ear": 0.5, "right_ear": 0.5}, 0.4), 1.0),
                  (_lerp(_SHOULDERS, {"nose": 1.0}, 0.3), 1.0)],
         "Head": [({"left_ear": 0.5, "right_ear": 0.5}, 1.0), ({"nose": 1.0}, 1.0)],
@@ -137,4 +145,4 @@ def joint_mapping(landmark_names: tuple[str, ...]) -> JointMapping:
                 break
         else:
             raise ValueError(f"landmark set lacks what joint {name} needs ({recipes[name]})")
-    return JointMapping(landmark_names, weights, np.abs(weights) > 1e-9, factor)
+    return JointMapping(landmark_names, weights, np.abs(weights) >= SOURCE_WEIGHT, factor)
