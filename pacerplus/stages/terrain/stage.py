@@ -62,7 +62,6 @@ def run(ctx: StageContext) -> None:
     validate({**grid_meta, "origin": list(grid.origin), "cell": grid.cell},
              "artefacts/terrain_heightgrid.schema.json", str(ctx.out_dir / "heightgrid.npz"))
     out = ctx.out_dir
-    grid.save(out / "heightgrid.npz")
     write_height_png(out / "height.png", grid, s.png_max_side)
     stride = mesh_stride(grid.shape, s.mesh_stride, s.mesh_max_vertices)
     write_mesh_ply(out / "terrain.ply", grid, stride)
@@ -82,4 +81,6 @@ def run(ctx: StageContext) -> None:
         **summary,
     }
     write_json(out / "terrain.json", meta, schema="artefacts/terrain.schema.json")
+    # heightgrid.npz last: it is the Snakefile's output, so its presence means the stage finished.
+    grid.save(out / "heightgrid.npz")
     LOG.info("terrain %s: %s grid %s in %.1f s", ctx.segment, summary["source"], grid.shape, time.perf_counter() - started)
