@@ -1,0 +1,160 @@
+"""Waymo-style labels from the posed scene: 3D boxes, 2D boxes, keypoints and joint visibility.
+
+Visibility comes from the renderer's segmentation: a joint is visible in a camera when it projects
+inside the image and the segmentation around its pixel shows a shape of that joint's own body
+part (its body, parent or children), so occlusion by cars, other people or the pedestrian's own
+torso is caught. Head surface keypoints (nose, forehead) also need to face the camera.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import mujoco
+import numpy as np
+
+from pacerplus.pipeline.rotations import quat_apply, yaw_of
+from pacerplus.pipeline.skeleton import SKELETON
+from pacerplus.synth.sensors import project
+
+# Waymo keypoint type -> (skeleton joint, offset in that joint's frame, is a surface point)
+KEYPOINTS: dict[int, tuple[str, tuple[float, float, float], bool]] = {
+    1: ("Head", (0.105, 0.0, -0.015), True),  # NOSE
+    5: ("L_Shoulder", (0, 0, 0), False), 6: ("L_Elbow", (0, 0, 0), False), 7: ("L_Wrist", (0, 0, 0), False),
+    8: ("L_Hip", (0, 0, 0), False), 9: ("L_Knee", (0, 0, 0), False), 10: ("L_Ankle", (0, 0, 0), False),
+    13: ("R_Shoulder", (0, 0, 0), False), 14: ("R_Elbow", (0, 0, 0), False), 15: ("R_Wrist", (0, 0, 0), False),
+    16: ("R_Hip", (0, 0, 0), False), 17: ("R_Knee", (0, 0, 0), False), 18: ("R_Ankle", (0, 0, 0), False),
+    19: ("Head", (0.085, 0.0, 0.06), True),  # FOREHEAD
+    20: ("Head", (0, 0, 0), False),  # HEAD_CENTER
+}
+KEYPOINT_TYPES = np.array(sorted(KEYPOINTS), dtype=int)
+MIN_BOX_PIXELS = 20  # a pedestrian covering fewer pixels gets no camera box
+
+
+def keypoints_world(joint_pos: np.ndarray, joint_rot: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """Waymo keypoints [K, 3] (world), their joint index [K] and outward normal [K, 3] (0 = inner)."""
+    pts, jidx, normals = [], [], []
+    for t in KEYPOINT_TYPES:
+        joint, offset, surface = KEYPOINTS[int(t)]
+        j = SKELETON.index(joint)
+        off = quat_apply(joint_rot[j], np.asarray(offset, float))
+        pts.append(joint_pos[j] + off)
+        jidx.append(j)
+        normals.append(off / np.linalg.norm(off) if surface else np.zeros(3))
+    return np.array(pts), np.array(jidx), np.array(normals)
+
+
+def _geom_support(model: mujoco.MjModel, data: mujoco.MjData, g: int, axes: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """Centre projections [3] and half-extents [3] of geom g along the rows of `axes`."""
+    c = data.geom_xpos[g]
+    rot = data.geom_xmat[g].reshape(3, 3)
+    size = model.geom_size[g]
+    local = axes @ rot  # each axis in the geom frame
+    gtype = model.geom_type[g]
+    if gtype == mujoco.mjtGeom.mjGEOM_SPHERE:
+        half = np.full(3, size[0])
+    elif gtype == mujoco.mjtGeom.mjGEOM_CAPSULE:
+        half = np.abs(local[:, 2]) * size[1] + size[0]
+    elif gtype == mujoco.mjtGeom.mjGEOM_BOX:
+        half = np.abs(local) @ size
+    elif gtype == mujoco.mjtGeom.mjGEOM_ELLIPSOID:
+        half = np.sqrt((local ** 2) @ (size ** 2))
+    else:
+        raise ValueError(f"geom {g}: unsupported type {gtype} for pedestrian boxes")
+    return axes @ c, half
+
+
+@dataclass
+class Box3D:
+    centre: np.ndarray  # [3] world
+    size: np.ndarray  # [3] length (along heading), width, height
+    heading: float  # world yaw (rad)
+
+    def corners(self) -> np.ndarray:
+        """[8, 3] world corners."""
+        c, s = np.cos(self.heading), np.sin(self.heading)
+        axes = np.array([[c, s, 0.0], [-s, c, 0.0], [0.0, 0.0, 1.0]])
+        signs = np.array([[sx, sy, sz] for sx in (-1, 1) for sy in (-1, 1) for sz in (-1, 1)], float)
+        return self.centre + (signs * self.size / 2) @ axes
+
+
+def pedestrian_box(model: mujoco.MjModel, data: mujoco.MjData, geoms: np.ndarray, pelvis_quat: np.ndarray) -> Box3D:
+    """The tightest heading-aligned box around all of a pedestrian's shapes (exact support functions)."""
+    heading = float(yaw_of(pelvis_quat))
+    c, s = np.cos(heading), np.sin(heading)
+    axes = np.array([[c, s, 0.0], [-s, c, 0.0], [0.0, 0.0, 1.0]])
+    lo, hi = np.full(3, np.inf), np.full(3, -np.inf)
+    for g in geoms:
+        centre, half = _geom_support(model, data, int(g), axes)
+        lo, hi = np.minimum(lo, centre - half), np.maximum(hi, centre + half)
+    return Box3D(centre=((lo + hi) / 2) @ axes, size=hi - lo, heading=heading)
+
+
+def mask_box(mask: np.ndarray) -> tuple[np.ndarray, np.ndarray] | None:
+    """(centre uv, size uv) of the tight pixel box around a boolean mask [H, W], None if too small."""
+    if mask.sum() < MIN_BOX_PIXELS:
+        return None
+    rows, cols = np.nonzero(mask)
+    u0, u1, v0, v1 = cols.min(), cols.max() + 1, rows.min(), rows.max() + 1
+    return np.array([(u0 + u1) / 2, (v0 + v1) / 2], float), np.array([u1 - u0, v1 - v0], float)
+
+
+def part_neighbours() -> list[set[int]]:
+    """For each joint: itself, its parent and its children (the shapes that meet at the joint)."""
+    out = []
+    for j in range(SKELETON.num_joints):
+        near = {j, *SKELETON.children(j)}
+        if SKELETON.parents[j] >= 0:
+            near.add(int(SKELETON.parents[j]))
+        out.append(near)
+    return out
+
+
+NEIGHBOURS = part_neighbours()
+
+
+def point_visibility(uv: np.ndarray, in_front: np.ndarray, joint_idx: np.ndarray, seg_joint: np.ndarray,
+                     window: int = 1) -> np.ndarray:
+    """[N] bool: projected inside the image and the segmentation near `uv` shows one of the joint's parts.
+
+    seg_joint [H, W] holds, per pixel, the joint index of this pedestrian's shape seen there (-1 else).
+    """
+    h, w = seg_joint.shape
+    out = np.zeros(len(uv), bool)
+    for i, ((u, v), front, j) in enumerate(zip(uv, in_front, joint_idx)):
+        if not front or not (0 <= u < w and 0 <= v < h):
+            continue
+        col, row = int(np.floor(u)), int(np.floor(v))
+        patch = seg_joint[max(row - window, 0): row + window + 1, max(col - window, 0): col + window + 1]
+        out[i] = bool(np.isin(patch, list(NEIGHBOURS[int(j)])).any())
+    return out
+
+
+def camera_points(points_world: np.ndarray, world_from_vehicle: np.ndarray, vehicle_from_camera: np.ndarray) -> np.ndarray:
+    """World points [N, 3] in the Waymo camera frame."""
+    camera_from_world = np.linalg.inv(world_from_vehicle @ vehicle_from_camera)
+    return points_world @ camera_from_world[:3, :3].T + camera_from_world[:3, 3]
+
+
+def project_world(points_world: np.ndarray, world_from_vehicle: np.ndarray, vehicle_from_camera: np.ndarray,
+                  intr: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    return project(camera_points(points_world, world_from_vehicle, vehicle_from_camera), intr)
+
+
+def facing(points_world: np.ndarray, normals: np.ndarray, eye_world: np.ndarray) -> np.ndarray:
+    """[N] bool: surface points whose normal faces the eye (inner points, normal 0, always pass)."""
+    to_eye = eye_world - points_world
+    inner = np.linalg.norm(normals, axis=1) == 0
+    return inner | (np.einsum("ij,ij->i", normals, to_eye) > 0)
+
+
+def box_in_view(corners_world: np.ndarray, world_from_vehicle: np.ndarray, vehicle_from_camera: np.ndarray,
+                intr: np.ndarray, width: int, height: int) -> bool:
+    """Whether any part of a 3D box can appear in the image (conservative: near-plane crossings count)."""
+    p = camera_points(corners_world, world_from_vehicle, vehicle_from_camera)
+    if not (p[:, 0] > 0.05).any():
+        return False
+    if (p[:, 0] <= 0.05).any():
+        return True
+    uv, _ = project(p, intr)
+    return bool(uv[:, 0].max() >= 0 and uv[:, 0].min() < width and uv[:, 1].max() >= 0 and uv[:, 1].min() < height)
