@@ -2,12 +2,13 @@
 
 from __future__ import annotations
 
+import os
 from pathlib import Path
 
 import mujoco
 import numpy as np
 
-from pacerplus.pipeline.artefacts import atomic_path, write_png
+from pacerplus.pipeline.artefacts import write_png
 from pacerplus.pipeline.heightgrid import HeightGrid
 from pacerplus.pipeline.humanoid import build_humanoid, set_state_from_frame
 from pacerplus.pipeline.motion.clip import MotionClip
@@ -43,18 +44,22 @@ def render_video(clip: MotionClip, path: str | Path, terrain: HeightGrid | None 
     import imageio.v2 as imageio
 
     path = Path(path)
+    path.parent.mkdir(parents=True, exist_ok=True)
+    tmp = path.with_name(f".{path.stem}.{os.getpid()}.tmp{path.suffix}")  # ffmpeg needs the .mp4 suffix
     r = ClipRenderer(terrain, width, height, **camera)
     try:
-        with atomic_path(path) as tmp:
-            writer = imageio.get_writer(tmp, format="FFMPEG", fps=fps or clip.fps, codec="libx264",
-                                        pixelformat="yuv420p", macro_block_size=8)
-            try:
-                for k in range(clip.num_frames):
-                    writer.append_data(r.frame(clip, k))
-            finally:
-                writer.close()
+        writer = imageio.get_writer(tmp, format="FFMPEG", fps=fps or clip.fps, codec="libx264",
+                                    pixelformat="yuv420p", macro_block_size=8, ffmpeg_log_level="error")
+        try:
+            for k in range(clip.num_frames):
+                writer.append_data(r.frame(clip, k))
+        finally:
+            writer.close()
+        os.replace(tmp, path)
     finally:
         r.close()
+        if tmp.exists():
+            tmp.unlink()
     return path
 
 
