@@ -15,6 +15,7 @@ from pacerplus.pipeline.heightgrid import HeightGrid
 
 COLORMAP = "viridis"
 UNOBSERVED_SHADE = 0.55  # filled (never observed) cells are drawn this much darker
+MIN_SIDE = 600  # px: small grids are enlarged to at least this long side
 
 
 def height_colours(grid: HeightGrid) -> np.ndarray:
@@ -29,12 +30,19 @@ def height_colours(grid: HeightGrid) -> np.ndarray:
 
 
 def height_image(grid: HeightGrid, max_side: int) -> np.ndarray:
-    """RGB uint8 height map, +y up (image row 0 = the grid's last row), at most `max_side` px a side."""
+    """RGB uint8 height map, +y up (image row 0 = the grid's last row), at most `max_side` px a side.
+
+    Small grids are blown up by a whole factor (nearest) to at least MIN_SIDE px, so cells stay visible.
+    """
     img = np.round(height_colours(grid)[::-1] * 255).astype(np.uint8)
-    scale = max_side / max(img.shape[:2])
-    if scale < 1:
+    longest = max(img.shape[:2])
+    if longest > max_side:
+        scale = max_side / longest
         size = (max(1, int(img.shape[1] * scale)), max(1, int(img.shape[0] * scale)))
         img = cv2.resize(img, size, interpolation=cv2.INTER_AREA)
+    elif longest < MIN_SIDE:
+        factor = min(-(-MIN_SIDE // longest), max_side // longest)
+        img = np.repeat(np.repeat(img, factor, axis=0), factor, axis=1)
     return img
 
 
