@@ -4,9 +4,7 @@ Unknowns: local rotations (axis-angle) of every joint at every frame, index 0 th
 orientation. Objective (torch, Adam):
 
 * data: confidence-weighted squared distance of the pelvis-relative FK joints to the targets
-  (the targets scaled once per clip to the skeleton's limb lengths), made robust (Geman-McClure,
-  scale `robust_scale`) after the first third of the iterations, so frames where the model
-  swapped the legs or misplaced a limb are outvoted by their neighbours;
+  (the targets scaled once per clip to the skeleton's limb lengths);
 * smoothness: `smoothing` x a robust (Charbonnier) penalty on the joints' second differences in
   time. Small jitter costs quadratically and is smoothed away; a real fast gesture costs only
   linearly in its size, so it is kept rather than blurred;
@@ -44,7 +42,6 @@ class IKConfig:
     iterations: int = 300
     learning_rate: float = 0.05
     min_weight: float = 0.05  # confidences below this are ignored in the data term
-    robust_scale: float = 0.12  # m: data residuals well past this are outliers (Geman-McClure), 0 = plain L2
 
 
 def target_scale(targets: np.ndarray, weights: np.ndarray) -> float:
@@ -108,14 +105,10 @@ def fit_rotations(targets: np.ndarray, weights: np.ndarray, cfg: IKConfig = IKCo
     zeros = torch.zeros((F, 3), dtype=dt)
     eps = cfg.smooth_eps
     opt = torch.optim.Adam([rv], lr=cfg.learning_rate)
-    sigma2 = cfg.robust_scale ** 2
-    for it in range(cfg.iterations):
+    for _ in range(cfg.iterations):
         opt.zero_grad()
         pos, _ = fk_torch(zeros, axis_angle_to_quaternion(rv))
-        r2 = ((pos - target_t) ** 2).sum(-1)
-        if sigma2 > 0 and it >= cfg.iterations // 3:  # L2 first, then outliers (swapped legs) fade out
-            r2 = sigma2 * r2 / (r2 + sigma2)
-        data = (w_t * r2).sum() / w_sum
+        data = (w_t * ((pos - target_t) ** 2).sum(-1)).sum() / w_sum
         loss = data + cfg.prior * (rv[:, 1:] ** 2).sum() / F
         if F >= 3 and cfg.smoothing > 0:
             acc = pos[2:] - 2 * pos[1:-1] + pos[:-2]
