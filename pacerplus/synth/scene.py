@@ -81,6 +81,6 @@ def build_scene(scenario: Scenario) -> Scene:
             joint[g] = SKELETON.index(name.split("/")[2])
     ego_body = mujoco.mj_name2id(model, mujoco.mjtObj.mjOBJ_BODY, EGO_BODY)
     cams = {c.name: mujoco.mj_name2id(model, mujoco.mjtObj.mjOBJ_CAMERA, f"cam/{c.name}") for c in scenario.cameras}
-    ped_mocap = np.array([pedestrian_mocap_ids(model, p) for p in ped_ids], dtype=int).reshape(len(ped_ids), -1)
+    ped_mocap = np.array([pedestrian_mocap_ids(model, p) for p in ped_ids], dtype=int).reshape(len(ped_ids), SKELETON.num_joints)
     return Scene(model=model, data=data, geom_owner=owner, geom_joint=joint, ped_ids=ped_ids, ped_mocap=ped_mocap,
                  ego_mocap=int(model.body_mocapid[ego_body]), camera_ids=cams)
