@@ -5,7 +5,8 @@
 #             [until=STAGE] [pedestrians=ID,...] [exclude=SEG:ID,...] python=PYTHON
 # Every rule runs `pacerplus stage NAME --log LOG --run RUN --segment SEG [--pedestrian ID] [--config F]`.
 # Wildcards: segment (from the log's files), pedestrian (from the ingest checkpoint's segment.json).
-# Outputs are paths relative to RUN (the working directory); logs go to RUN/logs/.
+# Outputs are paths relative to RUN (the working directory); logs go to RUN/logs/, per-job wall time
+# and peak memory (Snakemake benchmark files) to RUN/benchmarks/.
 
 include: "workflow/rules/common.smk"
 include: "workflow/rules/ingest.smk"

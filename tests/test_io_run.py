@@ -23,11 +23,11 @@ def _pacerplus(*args, timeout=240):
 
 
 def _artefacts(run_dir: Path) -> dict[str, bytes]:
-    """Every artefact under RUN/<segment>/ (not Snakemake's metadata, not logs)."""
+    """Every artefact under RUN/<segment>/ (not Snakemake metadata, logs or benchmarks)."""
     out = {}
     for p in sorted(run_dir.rglob("*")):
         rel = p.relative_to(run_dir)
-        if p.is_file() and rel.parts[0] not in (".snakemake", "logs"):
+        if p.is_file() and rel.parts[0] not in (".snakemake", "logs", "benchmarks"):
             out[str(rel)] = p.read_bytes()
     return out
 

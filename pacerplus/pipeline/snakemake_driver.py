@@ -323,6 +323,8 @@ def clear_stale_lock(run_dir: Path) -> bool:
 
 def _stream(cmd: list[str], follower: OutputFollower, progress: Progress, raw_log: Path) -> int:
     env = dict(os.environ, PYTHONUNBUFFERED="1")
+    env.setdefault("MUJOCO_GL", "osmesa")  # stages render headless (report videos)
+    env.setdefault("PYOPENGL_PLATFORM", env["MUJOCO_GL"])
     raw_log.parent.mkdir(parents=True, exist_ok=True)
     with open(raw_log, "a") as raw, subprocess.Popen(cmd, stdout=subprocess.PIPE, stderr=subprocess.STDOUT,
                                                      text=True, env=env, bufsize=1) as proc:

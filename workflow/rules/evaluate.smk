@@ -16,6 +16,8 @@ if "evaluate" in AVAILABLE and wanted("evaluate"):
             settings=settings_hash("evaluate"),
         log:
             "logs/{segment}/evaluate.log",
+        benchmark:
+            "benchmarks/{segment}/evaluate.tsv",
         threads: 1
         resources:
             mem_mb=1500,

@@ -15,6 +15,8 @@ checkpoint ingest:
         settings=settings_hash("ingest"),
     log:
         "logs/{segment}/ingest.log",
+    benchmark:
+        "benchmarks/{segment}/ingest.tsv",
     threads: 1
     resources:
         mem_mb=1000,
@@ -31,6 +33,8 @@ rule ingest_pedestrian:
         settings=settings_hash("ingest"),
     log:
         "logs/{segment}/ingest/{pedestrian}.log",
+    benchmark:
+        "benchmarks/{segment}/ingest/{pedestrian}.tsv",
     threads: 1
     resources:
         mem_mb=300,

@@ -13,6 +13,8 @@ if "keypoints" in AVAILABLE and wanted("keypoints"):
             settings=settings_hash("keypoints"),
         log:
             "logs/{segment}/keypoints/{pedestrian}.log",
+        benchmark:
+            "benchmarks/{segment}/keypoints/{pedestrian}.tsv",
         threads: threads_for("keypoints")
         resources:
             mem_mb=1500,

@@ -11,6 +11,8 @@ if "masks" in AVAILABLE and wanted("masks"):
             settings=settings_hash("masks"),
         log:
             "logs/{segment}/masks/{pedestrian}.log",
+        benchmark:
+            "benchmarks/{segment}/masks/{pedestrian}.tsv",
         threads: 1
         resources:
             mem_mb=500,

@@ -12,6 +12,8 @@ if "pose3d" in AVAILABLE and wanted("pose3d"):
             settings=settings_hash("pose3d"),
         log:
             "logs/{segment}/pose3d/{pedestrian}.log",
+        benchmark:
+            "benchmarks/{segment}/pose3d/{pedestrian}.tsv",
         threads: threads_for("pose3d")
         resources:
             mem_mb=1500,

@@ -13,6 +13,8 @@ if "report" in AVAILABLE and wanted("report"):
             settings=settings_hash("report"),
         log:
             "logs/{segment}/report.log",
+        benchmark:
+            "benchmarks/{segment}/report.tsv",
         threads: 1
         resources:
             mem_mb=2000,

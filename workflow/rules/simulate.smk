@@ -13,6 +13,8 @@ if "simulate" in AVAILABLE and wanted("simulate"):
             settings=settings_hash("simulate"),
         log:
             "logs/{segment}/simulate/{pedestrian}.log",
+        benchmark:
+            "benchmarks/{segment}/simulate/{pedestrian}.tsv",
         threads: threads_for("simulate")
         resources:
             mem_mb=2000,

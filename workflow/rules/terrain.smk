@@ -12,6 +12,8 @@ if "terrain" in AVAILABLE and wanted("terrain"):
             settings=settings_hash("terrain"),
         log:
             "logs/{segment}/terrain.log",
+        benchmark:
+            "benchmarks/{segment}/terrain.tsv",
         threads: 1
         resources:
             mem_mb=2000,
