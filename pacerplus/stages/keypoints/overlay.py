@@ -40,3 +40,11 @@ def crop_view(image: np.ndarray, window: tuple[float, float, float, float]) -> t
     if x1 <= x0 or y1 <= y0:
         return image, np.zeros(2)
     return image[y0:y1, x0:x1], np.array([x0, y0], float)
+
+
+def enlarged(image: np.ndarray, min_height: int = 320) -> tuple[np.ndarray, int]:
+    """`image` scaled up by an integer factor to at least `min_height` rows, and the factor."""
+    factor = max(1, int(np.ceil(min_height / max(image.shape[0], 1))))
+    if factor == 1:
+        return image, 1
+    return cv2.resize(image, (image.shape[1] * factor, image.shape[0] * factor), interpolation=cv2.INTER_LINEAR), factor

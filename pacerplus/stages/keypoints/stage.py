@@ -34,7 +34,7 @@ from pacerplus.stages.keypoints.facing import (
     needs_swap,
     swap_left_right,
 )
-from pacerplus.stages.keypoints.overlay import crop_view, draw_skeleton
+from pacerplus.stages.keypoints.overlay import crop_view, draw_skeleton, enlarged
 from pacerplus.stages.keypoints.predict import KeypointEstimator, Keypoints, KeypointsConfig
 
 log = logging.getLogger(__name__)
@@ -241,5 +241,6 @@ def run(ctx: StageContext) -> None:
     validate(meta, META_SCHEMA, str(ctx.out_dir / "keypoints.npz"))
     write_npz(ctx.out_dir / "keypoints.npz", meta=meta, **arrays)
     for k, (bg, offset) in sorted(backgrounds.items()):
-        picture = draw_skeleton(bg, kp.uv[k] - offset, kp.conf[k], choices[k].box - np.tile(offset, 2))
+        big, f = enlarged(bg)
+        picture = draw_skeleton(big, f * (kp.uv[k] - offset), kp.conf[k], f * (choices[k].box - np.tile(offset, 2)))
         write_png(ctx.out_dir / f"overlay_{choices[k].frame_index:04d}.png", picture)
