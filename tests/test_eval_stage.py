@@ -242,3 +242,26 @@ def test_only_the_pedestrians_ingest_lists_are_scored(tmp_path):
     write_json(run / SEG / "ingest" / "segment.json", {"pedestrians": ["ped_b"]})
     out = evaluate(log, run)
     assert {k[0] for k in records(out)} == {"ped_b"}
+
+
+def test_ground_truth_is_moved_into_the_run_frame_by_the_origin_shift(tmp_path):
+    from pacerplus.pipeline.artefacts import write_json
+
+    log, run = make_run(tmp_path)
+    shift = np.array([100.0, -50.0, 2.0])
+    gt = gt_clip()
+    MotionClip(gt.root_pos + shift, gt.local_quat, fps=30.0, t0=T0).save(log / "ground_truth" / SEG / "pedestrians" / "ped_a.npz")
+    write_json(run / SEG / "ingest" / "segment.json", {"pedestrians": ["ped_a"], "origin_shift": shift.tolist()})
+    rec = records(evaluate(log, run))
+    assert rec[("ped_a", "kinematic", "all")]["g_mpjpe_mm"] == pytest.approx(100.0)
+    assert rec[("ped_a", "physics_full", "all")]["g_mpjpe_mm"] == pytest.approx(0.0, abs=1e-6)
+
+
+def test_a_reference_on_another_time_base_is_one_clear_error(tmp_path):
+    from pacerplus.pipeline.errors import InputError
+
+    log, run = make_run(tmp_path)
+    gt = gt_clip()
+    MotionClip(gt.root_pos, gt.local_quat, fps=30.0, t0=0.0).save(log / "ground_truth" / SEG / "pedestrians" / "ped_a.npz")
+    with pytest.raises(InputError, match="shares no 30 Hz frame"):
+        evaluate(log, run)

@@ -49,11 +49,22 @@ class PedestrianData:
     ground_truth: Track | None = None
 
 
-def clip_track(path: Path) -> Track:
+def origin_shift(seg_dir: Path) -> np.ndarray:
+    """[3] what ingest subtracted from the log's world frame (segment.json `origin_shift`; 0 without it).
+    Run artefacts are in the shifted frame; the log's ground truth is not."""
+    path = seg_dir / "ingest" / "segment.json"
+    shift = read_json(path).get("origin_shift") if path.exists() else None
+    return np.zeros(3) if shift is None else np.asarray(shift, dtype=float).reshape(3)
+
+
+def clip_track(path: Path, shift: np.ndarray | None = None) -> Track:
+    """A MotionClip file as a 30 Hz track, moved by -`shift` (log frame -> run frame)."""
     clip = MotionClip.load(path)
     if abs(clip.fps - FPS) > 1e-6:
         clip = clip.resample(FPS)
     joints, rot = clip.fk()
+    if shift is not None:
+        joints = joints - shift
     return Track(clip.times, joints, rot=rot)
 
 
@@ -113,7 +124,7 @@ def read_pedestrian(seg_dir: Path, log_dir: Path, segment: str, ped: str) -> Ped
         if sim_path.exists():
             sims[variant] = read_sim(sim_path)
     gt_path = log_dir / "ground_truth" / segment / "pedestrians" / f"{ped}.npz"
-    ground_truth = clip_track(gt_path) if gt_path.exists() else None
+    ground_truth = clip_track(gt_path, origin_shift(seg_dir)) if gt_path.exists() else None
     return PedestrianData(ped, reference, conf, mask, sims, ground_truth)
 
 
@@ -131,10 +142,12 @@ def list_pedestrians(seg_dir: Path, only: list[str] | None = None) -> list[str]:
 
 def read_terrain(seg_dir: Path, log_dir: Path, segment: str) -> tuple[HeightGrid, str]:
     """The run's terrain (what the simulator stood on), else the log's ground-truth terrain."""
-    for path, label in (
-        (seg_dir / "terrain" / "heightgrid.npz", "terrain/heightgrid.npz"),
-        (log_dir / "ground_truth" / segment / "terrain.npz", "ground_truth terrain.npz"),
-    ):
-        if path.exists():
-            return HeightGrid.load(path), label
+    run_grid = seg_dir / "terrain" / "heightgrid.npz"
+    if run_grid.exists():
+        return HeightGrid.load(run_grid), "terrain/heightgrid.npz"
+    gt_grid = log_dir / "ground_truth" / segment / "terrain.npz"
+    if gt_grid.exists():
+        grid, shift = HeightGrid.load(gt_grid), origin_shift(seg_dir)
+        moved = HeightGrid((grid.origin[0] - shift[0], grid.origin[1] - shift[1]), grid.cell, grid.heights - shift[2], grid.observed)
+        return moved, "ground_truth terrain.npz (origin-shifted)"
     raise InputError(f"{seg_dir / 'terrain' / 'heightgrid.npz'}: file not found (and no ground-truth terrain)")

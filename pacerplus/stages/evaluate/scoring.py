@@ -13,6 +13,7 @@ from typing import Any
 
 import numpy as np
 
+from pacerplus.pipeline.errors import InputError
 from pacerplus.pipeline.heightgrid import HeightGrid
 from pacerplus.stages.evaluate import metrics as M
 from pacerplus.stages.evaluate.baselines import build_rows
@@ -103,6 +104,12 @@ def score_pedestrian(
     origin = float(data.reference.t[0])
     keys = common_frames([data.reference, *rows.values()], origin)
     ref_track = on_frames(reference.track, keys, origin)
+    if not ref_track.valid.any():
+        rt, ot = reference.track.t, data.reference.t
+        raise InputError(
+            f"pedestrian {data.pedestrian}: the {reference.kind} reference ({rt[0]:.3f}..{rt[-1]:.3f} s) shares no "
+            f"30 Hz frame with the rows ({ot[0]:.3f}..{ot[-1]:.3f} s): different time bases?"
+        )
     rows = {name: on_frames(tr, keys, origin) for name, tr in rows.items()}
     mask = on_frames(Track(data.reference.t, data.reference.joints, data.mask), keys, origin).valid if data.mask is not None else None
     target_xy = on_frames(data.reference, keys, origin).joints[:, 0, :2]

@@ -175,6 +175,8 @@ def run(ctx: StageContext) -> None:
     trajectories: dict[str, dict[str, np.ndarray]] = {}
     written: list[str] = []
     parts = {p: SKELETON.parts[p] for p in PART_NAMES}
+    seg_json = ctx.stage_dir("ingest") / "segment.json"
+    shift = np.asarray(read_json(seg_json).get("origin_shift") or [0.0, 0.0, 0.0], float) if seg_json.exists() else np.zeros(3)
     for ped, info in sorted(summary["pedestrians"].items()):
         curves, _ = read_npz(eval_dir / ped / "curves.npz")
         ref_path = ctx.stage_dir("pose3d", ped) / "reference.npz"
@@ -210,8 +212,8 @@ def run(ctx: StageContext) -> None:
         traj = {"kinematic": ref.root_pos[:, :2]}
         traj.update({f"physics_{v}": np.asarray(s["joint_pos"])[:, 0, :2] for v, s in sims.items()})
         gt_path = ctx.log_dir / "ground_truth" / ctx.segment / "pedestrians" / f"{ped}.npz"
-        if gt_path.exists():
-            traj["ground_truth"] = MotionClip.load(gt_path).root_pos[:, :2]
+        if gt_path.exists():  # the log's frame -> the run's (ingest's origin shift)
+            traj["ground_truth"] = MotionClip.load(gt_path).root_pos[:, :2] - shift[:2]
         trajectories[ped] = traj
         if cfg.video:
             if "masked" in sims and len(curves["t"]):

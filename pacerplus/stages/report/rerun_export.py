@@ -58,7 +58,7 @@ def _log_lidar(rr, rec, log_dir: Path, segment: str, seg_dir: Path, max_points: 
     reader = SegmentReader(log_dir, segment)
     if not reader.has("lidar"):
         return 0
-    shift = np.asarray(read_json(seg_dir / "ingest" / "segment.json").get("origin_shift", [0, 0, 0]), float)
+    shift = origin_shift(seg_dir)
     frames = 0
     for ts, clouds in iter_point_clouds(reader, world=True):
         pts = np.concatenate([c for c in clouds.values() if len(c)] or [np.zeros((0, 3))]) - shift
@@ -68,6 +68,12 @@ def _log_lidar(rr, rec, log_dir: Path, segment: str, seg_dir: Path, max_points: 
         rec.log(f"{segment}/lidar", rr.Points3D(pts, radii=0.02, colors=[(120, 120, 200)]))
         frames += 1
     return frames
+
+
+def origin_shift(seg_dir: Path) -> np.ndarray:
+    """[3] ingest's origin shift (log world frame -> run frame); 0 without segment.json."""
+    path = seg_dir / "ingest" / "segment.json"
+    return np.asarray((read_json(path).get("origin_shift") if path.exists() else None) or [0.0, 0.0, 0.0], float)
 
 
 def _log_boxes(rr, rec, segment: str, seg_dir: Path) -> None:
@@ -122,7 +128,8 @@ def export_rerun(run_dir: Path, log_dir: Path | None, out: Path, max_points: int
             gt_path = None if log_dir is None else log_dir / "ground_truth" / segment / "pedestrians" / f"{ped}.npz"
             if gt_path is not None and gt_path.exists():
                 gt = MotionClip.load(gt_path)
-                _log_skeletons(rr, rec, f"{segment}/{ped}/ground_truth", gt.times, gt.joint_positions(), COLOURS["ground_truth"])
+                gt_joints = gt.joint_positions() - origin_shift(seg_dir)
+                _log_skeletons(rr, rec, f"{segment}/{ped}/ground_truth", gt.times, gt_joints, COLOURS["ground_truth"])
             counts["pedestrians"] += 1
     rec.flush()
     rec.disconnect()
