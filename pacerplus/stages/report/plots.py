@@ -89,7 +89,7 @@ def terrain_map(terrain: HeightGrid, trajectories: dict[str, dict[str, np.ndarra
     if hi - lo < MIN_HEIGHT_SPAN:
         mid = 0.5 * (lo + hi)
         lo, hi = mid - MIN_HEIGHT_SPAN / 2, mid + MIN_HEIGHT_SPAN / 2
-    im = ax.imshow(terrain.heights, origin="lower", extent=[x0, x1, y0, y1], cmap="terrain", vmin=lo, vmax=hi)
+    im = ax.imshow(terrain.heights, origin="lower", extent=[x0, x1, y0, y1], cmap="viridis", vmin=lo, vmax=hi)
     fig.colorbar(im, ax=ax, label="ground height (m)", fraction=0.04)
     labelled: set[str] = set()
     for ped, rows in trajectories.items():
