@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import importlib.util
 import os
 import signal
 import subprocess
@@ -185,3 +186,15 @@ Finished jobid: 3 (Rule: terrain)
     assert fail.rule == "keypoints" and fail.pedestrian == "p1"
     assert fail.message == "pacerplus stage: error: x.parquet: bad"
     assert error_line(None) == "failed (no log)"
+
+
+@pytest.mark.skipif(importlib.util.find_spec("snakemake_executor_plugin_slurm") is None,
+                    reason="snakemake-executor-plugin-slurm not installed (pip install '.[cluster]')")
+def test_slurm_profile_is_accepted_with_its_per_rule_resources(two_segments, tmp_path):
+    run_dir = tmp_path / "run"
+    proc = _pacerplus(two_segments, "--out", run_dir, "--until", "ingest", "--profile", "slurm", "--dry-run")
+    assert proc.returncode == 0, proc.stderr
+    log = (run_dir / "logs" / "snakemake.log").read_text()
+    assert "configs/profiles/slurm" in log
+    assert "slurm_partition=CHANGE_ME, runtime=15" in log  # set-resources of the ingest rule
+    assert not list(run_dir.glob("seg_*"))

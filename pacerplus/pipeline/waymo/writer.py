@@ -66,7 +66,12 @@ class _ComponentFile:
     def flush(self) -> None:
         if self.writer is None:
             self.path.parent.mkdir(parents=True, exist_ok=True)
-            self.writer = pq.ParquetWriter(self.tmp, self.spec.schema, compression="snappy")
+            # Dictionary encoding and statistics only on the key columns: on range images and
+            # JPEG bytes they cost ~20x the write time for nothing.
+            keys = list(self.spec.keys)
+            strings = [k for k in keys if self.spec.schema.field(k).type == pa.string()]
+            self.writer = pq.ParquetWriter(self.tmp, self.spec.schema, compression="snappy",
+                                           use_dictionary=strings, write_statistics=keys)
         if self.buffer:
             self.writer.write_table(rows_to_table(self.spec, self.buffer))
             self.buffer = []
