@@ -262,12 +262,40 @@ def foot_site_names(prefix: str = "") -> list[str]:
     return [f"{prefix}{n}_sole" for n in FOOT_JOINTS]
 
 
+def _hinge_limits() -> np.ndarray:
+    """[23, 3, 2] hinge ranges (rad) of joints 1..23."""
+    return np.deg2rad(np.array([SKELETON.limits_deg(j) for j in range(1, SKELETON.num_joints)], float))
+
+
+def _wrap(a: np.ndarray) -> np.ndarray:
+    return (a + np.pi) % (2 * np.pi) - np.pi
+
+
 def local_quat_to_hinges(local_quat: np.ndarray) -> np.ndarray:
-    """[..., 24, 4] local rotations -> [..., 69] hinge angles (intrinsic XYZ Euler of joints 1..23)."""
+    """[..., 24, 4] local rotations -> [..., 69] hinge angles (intrinsic XYZ Euler of joints 1..23).
+
+    Every rotation has two XYZ Euler solutions, (x, y, z) and (x + pi, pi - y, z + pi); per joint
+    the one inside (or least outside) the joint limits is taken, and over a sequence [T, 24, 4]
+    ties go to the one closest to the previous frame, so hinge targets stay continuous (knees
+    bent past 90 degrees would otherwise flip to x = z = 180 degrees).
+    """
     lq = np.asarray(local_quat, float)
     lead = lq.shape[:-2]
-    ang = to_scipy(lq[..., 1:, :]).as_euler(EULER_SEQ)
-    return ang.reshape(*lead, NUM_HINGES)
+    a = to_scipy(lq[..., 1:, :]).as_euler(EULER_SEQ).reshape(-1, SKELETON.num_joints - 1, 3)
+    b = _wrap(np.stack([a[..., 0] + np.pi, np.pi - a[..., 1], a[..., 2] + np.pi], axis=-1))
+    lim = _hinge_limits()
+    def violation(e: np.ndarray) -> np.ndarray:
+        return (np.maximum(lim[..., 0] - e, 0) + np.maximum(e - lim[..., 1], 0)).sum(-1)
+    va, vb = violation(a), violation(b)
+    out = np.where((vb < va - 1e-9)[..., None], b, a)
+    tie = np.abs(va - vb) <= 1e-9
+    for k in range(1, len(out)):
+        prev = out[k - 1]
+        da = np.abs(_wrap(a[k] - prev)).sum(-1)
+        db = np.abs(_wrap(b[k] - prev)).sum(-1)
+        pick_b = tie[k] & (db < da)
+        out[k] = np.where(pick_b[:, None], b[k], out[k])
+    return out.reshape(*lead, NUM_HINGES)
 
 
 def hinges_to_local_quat(hinges: np.ndarray) -> np.ndarray:

@@ -16,7 +16,7 @@ from scipy.spatial.transform import Rotation
 
 from pacerplus.pipeline.errors import InputError
 from pacerplus.pipeline.motion.clip import MotionClip
-from pacerplus.pipeline.motion.retarget import distribute, retarget
+from pacerplus.pipeline.motion.retarget import distribute, project_to_hinge, retarget
 from pacerplus.pipeline.paths import DATA_DIR
 from pacerplus.pipeline.rotations import to_scipy
 from pacerplus.pipeline.skeleton import SKELETON
@@ -82,6 +82,8 @@ def load_deepmimic(path: str | Path, fps: float = 30.0, cycles: int = 1) -> Moti
     local_quat = retarget(world_rot, src_dir, pelvis_axes, T)
     local_quat = distribute(local_quat, ["Torso", "Spine", "Chest"])
     local_quat = distribute(local_quat, ["Neck", "Head"])
+    local_quat = project_to_hinge(local_quat, ["L_Knee", "R_Knee"], (0.0, 1.0, 0.0))
+    local_quat = project_to_hinge(local_quat, ["L_Elbow", "R_Elbow"], (0.0, 0.0, 1.0))
     # DeepMimic's times are uneven only by rounding; resample onto the uniform grid
     duration = times[-1]
     raw = MotionClip(root_pos, local_quat, fps=(T - 1) / duration, t0=0.0, meta={"source": str(path.name)})

@@ -22,6 +22,7 @@ class TwoBoneChain:
     end: int  # ankle / wrist
     hinge_axis: tuple[float, float, float]  # mid joint's flexion axis (its local frame)
     flex_sign: float  # +1 if flexion is a positive rotation about hinge_axis
+    pole_axis: tuple[float, float, float]  # first joint's local direction the middle joint points to (knee: forward)
 
     @property
     def upper(self) -> np.ndarray:
@@ -39,9 +40,10 @@ class TwoBoneChain:
 def _chain(side: str, limb: str) -> TwoBoneChain:
     idx = SKELETON.index
     if limb == "leg":
-        return TwoBoneChain(idx(f"{side}_Hip"), idx(f"{side}_Knee"), idx(f"{side}_Ankle"), (0.0, 1.0, 0.0), 1.0)
+        return TwoBoneChain(idx(f"{side}_Hip"), idx(f"{side}_Knee"), idx(f"{side}_Ankle"), (0.0, 1.0, 0.0), 1.0, (1.0, 0.0, 0.0))
     return TwoBoneChain(
-        idx(f"{side}_Shoulder"), idx(f"{side}_Elbow"), idx(f"{side}_Wrist"), (0.0, 0.0, 1.0), -1.0 if side == "L" else 1.0
+        idx(f"{side}_Shoulder"), idx(f"{side}_Elbow"), idx(f"{side}_Wrist"), (0.0, 0.0, 1.0), -1.0 if side == "L" else 1.0,
+        (-1.0, 0.0, 0.0),
     )
 
 
@@ -65,8 +67,9 @@ def flexion_for_distance(chain: TwoBoneChain, distance: float) -> float:
     candidates = (candidates + np.pi) % (2 * np.pi) - np.pi
     flex = candidates * chain.flex_sign
     ok = flex >= -1e-9
-    pick = candidates[ok][np.argmin(flex[ok])] if ok.any() else candidates[np.argmax(flex)]
-    return float(pick)
+    if not ok.any():  # beyond the reach of the unbent limb: stay straight (no hyperextension)
+        return 0.0
+    return float(candidates[ok][np.argmin(flex[ok])])
 
 
 def solve_two_bone(
@@ -80,7 +83,8 @@ def solve_two_bone(
     """Local rotations (first, mid) putting the chain's end at `target` (world), middle joint towards `pole`.
 
     `first_pos` is the first joint's world position, `parent_rot` its parent's world rotation,
-    `pole` a world direction. Targets beyond `reach` x full length are pulled in along the limb.
+    `pole` a world direction the middle joint should point to. Targets beyond `reach` x full
+    length are pulled in along the limb; the middle joint never bends backwards (flexion >= 0).
     Returns (first_local, mid_local, residual distance to the target in m).
     """
     d_vec = np.asarray(target, float) - np.asarray(first_pos, float)
@@ -90,11 +94,12 @@ def solve_two_bone(
     theta = flexion_for_distance(chain, d_use)
     mid_local = Rotation.from_rotvec(np.asarray(chain.hinge_axis) * theta)
     v_local = chain.upper + mid_local.apply(chain.lower)
-    a_local = chain.upper
     t_dir = d_vec / max(dist, 1e-9)
     pole = np.asarray(pole, float)
     pole_perp = pole - t_dir * (pole @ t_dir)
-    a_perp = a_local - v_local * (a_local @ v_local) / (v_local @ v_local)
+    # twist: the limb's own 'bend side' (knee forward / elbow back), independent of how bent it is
+    axis = np.asarray(chain.pole_axis, float)
+    a_perp = axis - v_local * (axis @ v_local) / (v_local @ v_local)
     if np.linalg.norm(pole_perp) < 1e-6 or np.linalg.norm(a_perp) < 1e-6:
         first_world, _ = Rotation.align_vectors(t_dir[None], v_local[None])
     else:

@@ -309,7 +309,7 @@ def _foot_geometry(side: str) -> FootGeometry:
     bottom_t = toe[2] + tb["pos"][2] - tb["size"][2]
     sole = -min(bottom_a, bottom_t)
     heel = np.array([ab["pos"][0] - ab["size"][0], ab["pos"][1], bottom_a])
-    ball = np.array([toe[0] + 0.015, ab["pos"][1], bottom_a])
+    ball = np.array([ab["pos"][0] + ab["size"][0] - 0.005, ab["pos"][1], bottom_a])  # near the front edge of the sole
     return FootGeometry(sole, heel, toe, ball, -heel[0], toe[0] + tb["pos"][0] + tb["size"][0])
 
 
@@ -330,6 +330,7 @@ class FootState:
     next_strike: int
     planted: Footstep
     strike_phase: float = -10.0  # phase of the last landing
+    lift_at: float | None = None  # phase of the next lift-off, fixed at landing (None: from the current speed)
     swinging: bool = False
     lift_phase: float = 0.0
     lift_ankle: np.ndarray | None = None
@@ -345,6 +346,7 @@ class FootPose:
     toe_angle: float  # toe local flexion about y (rad)
     stance: bool  # planted (fixed on the ground)
     ground: float  # support ground height
+    reach_limited: bool = False  # the pelvis must keep this ankle reachable (planted or just lifted)
 
 
 def _flat_rot(yaw: float, pitch: float) -> Rotation:
@@ -387,9 +389,9 @@ def _planted_pose(fs: FootState, phi: float, s_swing: float, roll: float, run: f
     u_hs = (phi - fs.strike_phase) / 0.15
     beta = 0.25 * roll * (1 - run) * (1 - _smoothstep(u_hs)) if u_hs < 1 else 0.0
     # heel off: heel rising about the toe joint before lift-off
-    lift_at = fs.next_strike - s_swing
+    lift_at = fs.lift_at if fs.lift_at is not None else fs.next_strike - s_swing
     u_ho = (phi - (lift_at - 0.3)) / 0.3
-    alpha = 0.45 * roll * _smoothstep(u_ho) if u_ho > 0 else 0.0
+    alpha = 0.85 * roll * _smoothstep(u_ho) if u_ho > 0 else 0.0
     if beta > 0:
         rot = flat * Rotation.from_euler("y", -beta)
         heel_w = p.ankle + flat.apply(geo.heel)
@@ -425,13 +427,14 @@ def _swing_pose(fs: FootState, phi: float, height: HeightFn, clearance: float, r
     fwd = np.array([np.cos(yaw), np.sin(yaw)])
     probe = xy[None] + np.linspace(-geo.length_back, geo.length_front + 0.12, 6)[:, None] * fwd[None]
     env = float(_ground(height, probe).max()) + geo.sole + 0.01
-    bump = np.sin(np.pi * u) ** 0.8
-    lift = clearance * (1 + 0.8 * run) * bump
+    bump = np.sin(np.pi * min(1.0, u ** (1.0 - 0.4 * run))) ** 0.8  # running: the heel rises early, behind
+    lift = clearance * (1 + 0.5 * run) * bump
     z = max(z, env * float(_smoothstep(u / 0.3)) + (1 - float(_smoothstep(u / 0.3))) * z) + lift
     z = max(z, z if u >= 0.95 else env * (u < 0.9))
     q = slerp(from_scipy(r0)[0], from_scipy(r1)[0], float(_smoothstep(u)))
     toe = fs.lift_toe_angle * (1 - float(_smoothstep(u / 0.5)))
-    return FootPose(np.array([xy[0], xy[1], z]), to_scipy(q)[0], toe, False, (1 - w) * fs.planted.ground + w * tgt.ground)
+    return FootPose(np.array([xy[0], xy[1], z]), to_scipy(q)[0], toe, False, (1 - w) * fs.planted.ground + w * tgt.ground,
+                    reach_limited=u < 0.3 or u > 0.75)
 
 
 # ---------------------------------------------------------------------------------------------
@@ -482,13 +485,14 @@ def generate(spec: PedestrianSpec, terrain: HeightGrid | HeightFn | None = None)
         run = run_blend(v)
         for side, sgn in (("L", 1.0), ("R", -1.0)):
             fs = feet[side]
-            if not fs.swinging and phi >= fs.next_strike - s_sw:
+            lift_at = fs.lift_at if fs.lift_at is not None else fs.next_strike - s_sw
+            if not fs.swinging and phi >= lift_at:
                 # lift off: plan the landing at the predicted strike time
                 cur = _planted_pose(fs, phi, s_sw, roll, run)
                 t_strike = plan.times[k] + (fs.next_strike - phi) / max(rate, cadence(0.5, style))
                 xy_s, h_s, v_s = plan.at(t_strike)
                 L_s = v_s / cadence(v_s, style)
-                land_xy = xy_s + np.array([np.cos(h_s), np.sin(h_s)]) * 0.5 * L_s + left(h_s) * sgn * style.stance_width
+                land_xy = xy_s + np.array([np.cos(h_s), np.sin(h_s)]) * 0.5 * L_s * (1 - 0.35 * run_blend(v_s)) + left(h_s) * sgn * style.stance_width
                 fs.target = place_foot(side, land_xy, h_s + sgn * style.toe_out, height)
                 fs.swinging = True
                 fs.lift_phase = phi
@@ -498,6 +502,7 @@ def generate(spec: PedestrianSpec, terrain: HeightGrid | HeightFn | None = None)
                 fs.strike_phase = float(fs.next_strike)
                 fs.next_strike += 2
                 fs.swinging = False
+                fs.lift_at = fs.next_strike - s_sw  # a later change of speed does not stretch this stance
         frame = {}
         for side in SIDES:
             fs = feet[side]
@@ -515,7 +520,8 @@ def generate(spec: PedestrianSpec, terrain: HeightGrid | HeightFn | None = None)
     run = np.array([run_blend(x) for x in v])
     yaw_osc = -0.07 * act * np.cos(np.pi * phases)
     obliq = 0.05 * act * (1 - 0.5 * run) * np.sin(np.pi * phases)
-    lean = style.lean + 0.04 * np.minimum(v, 1.5) + 0.12 * run
+    lean = style.lean + 0.02 * np.minimum(v, 1.5) + 0.03 * run  # pelvis pitch
+    trunk_lean = 0.03 * np.minimum(v, 1.5) + 0.10 * run  # extra forward lean of the trunk above the pelvis
     turn_roll = -np.clip(np.arctan(v * plan.yaw_rate / GRAVITY), -0.3, 0.3)
     pelvis_rot = [
         Rotation.from_euler("ZYX", [plan.heading[k] + yaw_osc[k], lean[k], obliq[k] + turn_roll[k]]) for k in range(T)
@@ -527,14 +533,14 @@ def generate(spec: PedestrianSpec, terrain: HeightGrid | HeightFn | None = None)
     stand_h = standing_root_height(a_pose_local_quat())
     bounce_walk = -style.bounce * act * np.cos(2 * np.pi * phases)
     bounce_run = -0.035 * np.cos(2 * np.pi * (phases - 0.35))
-    drop = style.knee_drop * act + 0.05 * run
+    drop = style.knee_drop * act + 0.02 * run
     z_nom = ground_ref + stand_h - drop + (1 - run) * bounce_walk + run * bounce_run
     # reachability cap: every planted ankle within 99 % of the leg's length
     cap = np.full(T, np.inf)
     for k in range(T):
         for side in SIDES:
             fp = poses[k][side]
-            if not fp.stance:
+            if not (fp.stance or fp.reach_limited):
                 continue
             chain = LEGS[side]
             hip_rel = pelvis_rot[k].apply(SKELETON.offsets[chain.first])
@@ -542,9 +548,10 @@ def generate(spec: PedestrianSpec, terrain: HeightGrid | HeightFn | None = None)
             r = 0.985 * chain.max_reach
             if dxy < r:
                 cap[k] = min(cap[k], fp.ankle[2] + np.sqrt(r * r - dxy * dxy) - hip_rel[2])
-    z = np.minimum(z_nom, cap)
+    floor = z_nom - 0.12  # never crouch more than this to keep a foot reachable (it drags instead)
+    z = np.maximum(np.minimum(z_nom, cap), floor)
     z = gaussian_filter1d(minimum_filter1d(z, 5, mode="nearest"), 1.5, mode="nearest")
-    z = np.minimum(z, cap)
+    z = np.maximum(np.minimum(z, cap), floor)
     root_pos = np.concatenate([root_xy, z[:, None]], axis=1)
 
     # -- joints ------------------------------------------------------------------------------
@@ -555,11 +562,12 @@ def generate(spec: PedestrianSpec, terrain: HeightGrid | HeightFn | None = None)
     for k in range(T):
         lq[k, 0] = from_scipy(pelvis_rot[k])[0]
         for name, share in (("Torso", 0.4), ("Spine", 0.3), ("Chest", 0.3)):
-            rot = Rotation.from_euler("ZYX", [-1.6 * yaw_osc[k] * share, -0.8 * lean[k] * share, -obliq[k] * share])
+            pitch = (trunk_lean[k] - 0.8 * lean[k]) * share
+            rot = Rotation.from_euler("ZYX", [-1.6 * yaw_osc[k] * share, pitch, -obliq[k] * share])
             lq[k, idx(name)] = from_scipy(rot)[0]
         head_yaw = 0.6 * yaw_osc[k]
         for name, share in (("Neck", 0.5), ("Head", 0.5)):
-            rot = Rotation.from_euler("ZY", [head_yaw * share, (style.head_pitch - 0.2 * lean[k]) * share])
+            rot = Rotation.from_euler("ZY", [head_yaw * share, (style.head_pitch - 0.2 * lean[k] - trunk_lean[k]) * share])
             lq[k, idx(name)] = from_scipy(rot)[0]
         for side, sgn in (("L", 1.0), ("R", -1.0)):
             swing = -sgn * arm_amp[k] * arm_phase[k]  # forward positive

@@ -97,3 +97,20 @@ def distribute(local_quat: np.ndarray, joints: list[str]) -> np.ndarray:
     for j in idx:
         out[:, j] = part
     return out
+
+
+def project_to_hinge(local_quat: np.ndarray, joints: list[str], axis: tuple[float, float, float]) -> np.ndarray:
+    """Keep only the twist about `axis` of the named joints' local rotations (swing-twist split).
+
+    For joints that are 1-DoF hinges in the source (DeepMimic knees and elbows): rest-pose
+    alignment otherwise leaks a little of a large flexion into the other two axes.
+    """
+    out = np.array(local_quat, float)
+    n = np.asarray(axis, float) / np.linalg.norm(axis)
+    for j in SKELETON.indices(joints):
+        q = out[:, j]
+        twist = np.concatenate([q[:, :1], (q[:, 1:] @ n)[:, None] * n[None]], axis=1)
+        norm = np.linalg.norm(twist, axis=1, keepdims=True)
+        twist = np.where(norm > 1e-12, twist / np.maximum(norm, 1e-12), np.array([1.0, 0, 0, 0]))
+        out[:, j] = twist * np.where(twist[:, :1] < 0, -1.0, 1.0)
+    return out
