@@ -58,6 +58,10 @@ def test_report_page_holds_tables_plots_thumbnails_and_video(tmp_path):
     assert cam.std() > 5.0
     # the body panels show a body: they differ from an empty terrain view somewhere in the middle
     assert video[0][:, 64:128].std() > 5.0
+    # same inputs, same bytes: the page and the MP4
+    first = {p.name: p.read_bytes() for p in (out / "index.html", out / "assets" / "ped_a_side_by_side.mp4")}
+    report(log, run)
+    assert {p.name: p.read_bytes() for p in (out / "index.html", out / "assets" / "ped_a_side_by_side.mp4")} == first
 
 
 def test_report_without_video_and_overlays_says_so(tmp_path):
