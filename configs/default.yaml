@@ -64,6 +64,13 @@ pose3d:
   min_confidence: 0.05 # joints below this keypoint confidence are left out of the IK data term
   heading: box         # root heading from the 3D box track (box) or from the fitted 3D keypoints (keypoints)
   threads: 1           # torch threads for the IK fit (0 = run.threads); the fit is small, 1 avoids thread spin on a busy machine
+  hmr:                 # optional human mesh recovery ONNX model with SMPL pose output (docs/stages/perception.md)
+    path: ""           # .onnx file; "" = off (fit the keypoint model's 3D joints instead)
+    sha256: ""         # checked at load ("" = skip)
+    input_size: [224, 224]  # model input (width, height), NCHW
+    mean: [123.675, 116.28, 103.53]  # input = (RGB - mean) / std, 0..255 scale
+    std: [58.395, 57.12, 57.375]
+    margin: 0.2        # crop margin around the person box (fraction per side)
 
 masks:
   threshold_on: 0.5          # a joint becomes trusted when its confidence reaches this

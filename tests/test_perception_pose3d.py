@@ -5,9 +5,10 @@ from __future__ import annotations
 from pathlib import Path
 
 import numpy as np
+from scipy.spatial.transform import Rotation
 import pytest
 
-from pacerplus.pipeline.artefacts import read_npz
+from pacerplus.pipeline.artefacts import read_npz, write_npz
 from pacerplus.pipeline.config import load_config, validate
 from pacerplus.pipeline.motion.clip import MotionClip
 from pacerplus.pipeline.rotations import from_euler, quat_mul, yaw_of
@@ -127,3 +128,89 @@ def test_pose3d_stage_writes_a_30hz_world_reference_on_the_box_track(pose3d_run)
     low = lowest_foot_points(clip.root_pos, clip.local_quat)
     assert np.allclose(low[::3, 2], cz - h / 2, atol=1e-6)  # feet on the box bottom (no terrain)
     assert meta["ground"] == "box bottom"
+
+
+# --- optional HMR adapter ------------------------------------------------------------------------
+
+import torch  # noqa: E402
+
+from pacerplus.pipeline.errors import InputError  # noqa: E402
+from pacerplus.pipeline.rotations import to_rotvec  # noqa: E402
+from pacerplus.stages.pose3d.hmr import HMRConfig, HMRModel, smpl_to_local_quat  # noqa: E402
+
+KNEE_BEND = 0.5  # rad, about SMPL x (the knee's flexion axis in SMPL's frame)
+
+
+class ConstantSMPL(torch.nn.Module):
+    """A stand-in HMR net: always the same SMPL pose (upright facing the camera, left knee bent)."""
+
+    def __init__(self, size: int) -> None:
+        super().__init__()
+        pose = torch.zeros(72)
+        pose[0] = np.pi  # SMPL y-up body -> optical y-down frame: upright in the image
+        pose[3 * 4] = KNEE_BEND  # SMPL joint 4 = L_Knee
+        self.register_buffer("pose", pose)
+        self.size = size
+
+    def forward(self, x: torch.Tensor) -> torch.Tensor:
+        return self.pose.expand(x.shape[0], 72) + 0.0 * x.mean(dim=(1, 2, 3), keepdim=False)[:, None]
+
+
+def _export_hmr(tmp: Path, outputs: int = 72) -> Path:
+    net = ConstantSMPL(64) if outputs == 72 else torch.nn.Sequential(torch.nn.Flatten(), torch.nn.LazyLinear(outputs))
+    x = torch.zeros(1, 3, 64, 64)
+    net(x)
+    path = tmp / f"hmr_{outputs}.onnx"
+    torch.onnx.export(net, x, str(path), input_names=["img"], output_names=["pose"],
+                      dynamic_axes={"img": {0: "n"}, "pose": {0: "n"}}, dynamo=False)
+    return path
+
+
+def _hmr_cfg(path: Path) -> HMRConfig:
+    return HMRConfig(str(path), "", (64, 64), (0.0, 0.0, 0.0), (255.0, 255.0, 255.0), 0.2)
+
+
+def test_smpl_frame_maps_onto_the_humanoid_frame() -> None:
+    mats = np.repeat(np.eye(3)[None, None], 24, axis=1).copy()
+    mats[0, 4] = Rotation.from_rotvec([KNEE_BEND, 0, 0]).as_matrix()  # SMPL L_Knee about SMPL x
+    q = smpl_to_local_quat(mats)[0]
+    rv = to_rotvec(q[SKELETON.index("L_Knee")])
+    assert np.allclose(rv, [0.0, KNEE_BEND, 0.0])  # humanoid y (left) = SMPL x
+    assert np.allclose(to_rotvec(q[SKELETON.index("R_Knee")]), 0.0)
+
+
+@pytest.mark.filterwarnings("ignore::DeprecationWarning")
+def test_hmr_adapter_checks_tensors_and_decodes_the_pose(tmp_path: Path) -> None:
+    model = HMRModel(_hmr_cfg(_export_hmr(tmp_path)))
+    q = model.infer(np.zeros((3, 64, 64, 3), np.uint8))
+    assert q.shape == (3, 24, 4)
+    assert np.allclose(to_rotvec(q[:, SKELETON.index("L_Knee")]), [0.0, KNEE_BEND, 0.0], atol=1e-5)
+    with pytest.raises(InputError, match="not an HMR"):
+        HMRModel(_hmr_cfg(_export_hmr(tmp_path, outputs=10)))
+    with pytest.raises(InputError, match=r"input must be NCHW \[N,3,224,224\]"):
+        HMRModel(HMRConfig(str(_export_hmr(tmp_path)), "", (224, 224), (0, 0, 0), (1, 1, 1), 0.2))
+
+
+@pytest.mark.filterwarnings("ignore::DeprecationWarning")
+def test_pose3d_stage_uses_a_configured_hmr_model(pose3d_run, tmp_path: Path) -> None:
+    run_dir, segment, config = pose3d_run
+    path = _export_hmr(tmp_path)
+    cfg = {**config, "pose3d": {**config["pose3d"], "iterations": 150,
+                                "hmr": {**config["pose3d"]["hmr"], "path": str(path), "input_size": [64, 64]}}}
+    log_dir = run_dir.parent / "log"
+    # The test log's people are flat rectangles, so the keypoint model is unsure everywhere: give
+    # this copy of the run a confident detector's confidences (the IK weights).
+    import shutil
+
+    run_copy = tmp_path / "run"
+    shutil.copytree(run_dir, run_copy)
+    kp_path = run_copy / segment / "keypoints" / "ped_00" / "keypoints.npz"
+    arrays, meta = read_npz(kp_path)
+    write_npz(kp_path, meta=meta, **{**arrays, "conf": np.ones_like(arrays["conf"])})
+    run_stage(StageContext("pose3d", cfg, log_dir, run_copy, segment, pedestrian="ped_00"))
+    clip = MotionClip.load(run_copy / segment / "pose3d" / "ped_00" / "reference.npz")
+    assert "HMR" in clip.meta["source"]
+    knee = to_rotvec(clip.local_quat[:, SKELETON.index("L_Knee")])
+    assert np.allclose(knee[:, 1], KNEE_BEND, atol=0.15), knee  # the HMR pose survives the IK fit
+    pos = clip.joint_positions()
+    assert (pos[:, SKELETON.index("Head"), 2] > pos[:, 0, 2] + 0.3).all()  # upright in the world

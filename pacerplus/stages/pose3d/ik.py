@@ -37,7 +37,7 @@ SMOOTH_SCALE = 0.05
 class IKConfig:
     smoothing: float = 1.0  # weight of the robust smoothness term
     smooth_eps: float = 0.02  # m: below this second difference the penalty is quadratic
-    prior: float = 1e-3  # pull of every rotation towards rest
+    prior: float = 1e-4  # pull of every rotation towards rest (per joint, vs the data term in m^2)
     limits: float = 1.0  # weight of the soft joint-limit penalty
     iterations: int = 300
     learning_rate: float = 0.05
@@ -84,8 +84,12 @@ def _limit_bounds() -> tuple[np.ndarray, np.ndarray]:
     return lo, hi
 
 
-def fit_rotations(targets: np.ndarray, weights: np.ndarray, cfg: IKConfig = IKConfig(), seed: int = 0) -> np.ndarray:
-    """Local rotations [F, 24, 4] (wxyz) whose pelvis-relative FK best matches targets [F, 24, 3]."""
+def fit_rotations(targets: np.ndarray, weights: np.ndarray, cfg: IKConfig = IKConfig(), seed: int = 0,
+                  init_quat: np.ndarray | None = None) -> np.ndarray:
+    """Local rotations [F, 24, 4] (wxyz) whose pelvis-relative FK best matches targets [F, 24, 3].
+
+    `init_quat` [F, 24, 4] (e.g. an HMR model's pose) starts the fit; NaN rows fall back to the
+    default start (A-pose, pelvis from the hips and spine)."""
     import torch
     from kornia.geometry.conversions import axis_angle_to_quaternion
 
@@ -96,6 +100,9 @@ def fit_rotations(targets: np.ndarray, weights: np.ndarray, cfg: IKConfig = IKCo
     tgt = tgt * target_scale(tgt, w)
     init = np.broadcast_to(to_rotvec(a_pose_local_quat()), (F, J, 3)).copy()
     init[:, 0] = initial_root(np.where(w[..., None] > 0, tgt, np.nan))
+    if init_quat is not None:
+        given = np.isfinite(init_quat).all(axis=(1, 2))
+        init[given] = to_rotvec(init_quat[given])
     dt = torch.float64
     rv = torch.tensor(init, dtype=dt, requires_grad=True)
     target_t = torch.tensor(tgt, dtype=dt)
@@ -109,7 +116,7 @@ def fit_rotations(targets: np.ndarray, weights: np.ndarray, cfg: IKConfig = IKCo
         opt.zero_grad()
         pos, _ = fk_torch(zeros, axis_angle_to_quaternion(rv))
         data = (w_t * ((pos - target_t) ** 2).sum(-1)).sum() / w_sum
-        loss = data + cfg.prior * (rv[:, 1:] ** 2).sum() / F
+        loss = data + cfg.prior * (rv[:, 1:] ** 2).sum(-1).mean()
         if F >= 3 and cfg.smoothing > 0:
             acc = pos[2:] - 2 * pos[1:-1] + pos[:-2]
             robust = torch.sqrt((acc ** 2).sum(-1) + eps ** 2) - eps

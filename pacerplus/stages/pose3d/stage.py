@@ -15,6 +15,7 @@ import logging
 from dataclasses import dataclass
 from typing import Any
 
+import cv2
 import numpy as np
 import pyarrow.compute as pc
 
@@ -23,9 +24,13 @@ from pacerplus.pipeline.config import validate
 from pacerplus.pipeline.errors import InputError
 from pacerplus.pipeline.heightgrid import HeightGrid
 from pacerplus.pipeline.motion.clip import MotionClip
-from pacerplus.pipeline.skeleton import SKELETON
+from pacerplus.pipeline.rotations import from_matrix, to_matrix
+from pacerplus.pipeline.skeleton import SKELETON, fk_numpy
+from pacerplus.pipeline.waymo.reader import SegmentReader
+from pacerplus.pipeline.waymo.schema import CAMERA
 from pacerplus.pipeline.stage import StageContext
 from pacerplus.stages.pose3d.camera import world_from_model
+from pacerplus.stages.pose3d.hmr import HMRConfig, HMRModel
 from pacerplus.stages.pose3d.ik import IKConfig, fit_rotations
 from pacerplus.stages.pose3d.placement import (
     GroundModel,
@@ -51,6 +56,7 @@ class Pose3DConfig:
     min_confidence: float
     heading: str  # box | keypoints
     threads: int
+    hmr: HMRConfig
 
     @classmethod
     def from_config(cls, config: dict[str, Any]) -> "Pose3DConfig":
@@ -61,6 +67,7 @@ class Pose3DConfig:
             min_confidence=float(p["min_confidence"]),
             heading=str(p["heading"]),
             threads=int(p["threads"]) or int(config.get("run", {}).get("threads", 1)),
+            hmr=HMRConfig.from_dict(p["hmr"]),
         )
 
 
@@ -88,6 +95,46 @@ def world_targets(kp: dict[str, np.ndarray], cameras: dict[int, dict[str, Any]],
     return out
 
 
+IMAGE_COLUMN = "[CameraImageComponent].image"
+
+
+def hmr_targets(ctx: StageContext, model: HMRModel, kp: dict[str, np.ndarray], cameras: dict[int, dict[str, Any]],
+                world_from_vehicle: dict[int, np.ndarray]) -> tuple[np.ndarray, np.ndarray]:
+    """[F, 24, 3] pelvis-relative world joint vectors from the HMR model's SMPL pose and [F, 24, 4]
+    the pose itself with the root in the world (NaN where unseen)."""
+    want = {(int(ts), int(c)): f for f, (ts, c) in enumerate(zip(kp["timestamp_micros"], kp["camera"])) if c >= 0}
+    crops: dict[int, np.ndarray] = {}
+    reader = SegmentReader(ctx.log_dir, ctx.segment)
+    for ts, rows in reader.iter_frames("camera_image", columns=[CAMERA, IMAGE_COLUMN]):
+        for r, cam in enumerate(rows.column(CAMERA).to_numpy()):
+            f = want.get((ts, int(cam)))
+            if f is None:
+                continue
+            data = np.frombuffer(rows.column(IMAGE_COLUMN)[r].as_py(), np.uint8)
+            bgr = cv2.imdecode(data, cv2.IMREAD_COLOR)
+            if bgr is None:
+                raise InputError(f"{reader.path('camera_image')}: undecodable image at {ts}, camera {int(cam)}")
+            crops[f] = model.crop(cv2.cvtColor(bgr, cv2.COLOR_BGR2RGB), kp["box"][f])
+    out = np.full((len(kp["camera"]), SKELETON.num_joints, 3), np.nan)
+    quats = np.full((len(kp["camera"]), SKELETON.num_joints, 4), np.nan)
+    frames = sorted(crops)
+    if not frames:
+        return out, quats
+    local = model.infer(np.stack([crops[f] for f in frames]))
+    for f, q in zip(frames, local):
+        c = cameras[int(kp["camera"][f])]
+        box = kp["box"][f]
+        rot = world_from_model(np.array([(box[0] + box[2]) / 2, (box[1] + box[3]) / 2]),
+                               np.asarray(c["intrinsic_vector"], float), np.asarray(c["vehicle_from_camera"], float),
+                               world_from_vehicle[int(kp["frame_index"][f])])
+        q = q.copy()
+        q[0] = from_matrix(rot @ to_matrix(q[0]))
+        pos, _ = fk_numpy(np.zeros((1, 3)), q[None])
+        out[f] = pos[0] - pos[0, :1]
+        quats[f] = q
+    return out, quats
+
+
 def run(ctx: StageContext) -> None:
     ped = ctx.pedestrian
     assert ped is not None
@@ -97,7 +144,7 @@ def run(ctx: StageContext) -> None:
     torch.set_num_threads(max(1, cfg.threads))
     kp_path = ctx.stage_dir("keypoints", ped) / "keypoints.npz"
     kp, kp_meta = read_npz(kp_path)
-    if "joints3d" not in kp:
+    if "joints3d" not in kp and not cfg.hmr.enabled:
         raise InputError(f"{kp_path}: no 'joints3d' array (the keypoint model gives no 3D landmarks; "
                          "use a 3D model such as blazepose)")
     ingest = ctx.stage_dir("ingest")
@@ -115,11 +162,15 @@ def run(ctx: StageContext) -> None:
     if any(r is None for r in rows):
         raise InputError(f"{kp_path}: frames not in {ingest / 'tracks.parquet'} for '{ped}'")
 
-    targets = world_targets(kp, cameras, wfv)
+    init = None
+    if cfg.hmr.enabled:
+        targets, init = hmr_targets(ctx, HMRModel(cfg.hmr, cfg.threads), kp, cameras, wfv)
+    else:
+        targets = world_targets(kp, cameras, wfv)
     conf = kp["conf"].astype(np.float64)
     weights = np.where(np.isfinite(targets).all(-1), conf, 0.0)
     ik_cfg = IKConfig(smoothing=cfg.smoothing, iterations=cfg.iterations, min_weight=cfg.min_confidence)
-    local = fit_rotations(targets, weights, ik_cfg, seed=ctx.seed)
+    local = fit_rotations(targets, weights, ik_cfg, seed=ctx.seed, init_quat=init)
 
     # 10 Hz -> 30 Hz on the pedestrian's own time base.
     times = kp["timestamp_micros"].astype(np.float64) / 1e6
@@ -138,7 +189,8 @@ def run(ctx: StageContext) -> None:
     clip = MotionClip(root30, local30, fps=FPS, t0=float(t30[0]))
     meta = clip.to_meta({
         **provenance(ctx.config, ctx.seed),
-        "source": f"pose3d from {kp_meta.get('model', {}).get('kind', '?')} keypoints",
+        "source": f"pose3d from the HMR model {cfg.hmr.path}" if cfg.hmr.enabled
+        else f"pose3d from {kp_meta.get('model', {}).get('kind', '?')} keypoints",
         "segment": ctx.segment,
         "pedestrian": ped,
         "ground": ground.source,
