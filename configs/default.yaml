@@ -33,6 +33,9 @@ terrain:
   max_height_above_envelope: 0.35  # a ground return lies at most this high (m) above the envelope (keeps curbs)
   min_points_per_cell: 1     # ground returns a cell needs to count as observed
   fill_radius: 0.25          # gaps up to this far (m) from observed cells take their neighbours' median; larger holes are interpolated
+  foot_prior: true           # where no LiDAR ground fell near a pedestrian's path, its box bottoms (calibrated to the LiDAR ground) constrain the filling
+  foot_prior_clearance: 0.3  # ... at path samples with no observed cell within this distance (m)
+  foot_prior_median: 5       # ... after a running median over this many box bottoms (odd; removes label jitter, keeps steps)
   pedestrian_check_radius: 1.5         # radius (m) around each path where ground returns (after voxel downsampling) are counted
   min_ground_points_per_pedestrian: 5  # fewer ground returns than this around a pedestrian's path is an error (no terrain to stand on)
   on_missing_lidar: flat     # log without a lidar component: 'flat' (ground at the pedestrians' feet, said in terrain.json) or 'error'
@@ -85,6 +88,7 @@ simulate:
   controller: balance        # feedback controller inside the beam search: pd (reference PD) | balance (PD + balance feedback)
   variants: [masked, full]   # masked = track mask-1 joints + trajectory, infill the rest; full = track the whole reference
   timestep: 0.008333333333333333  # physics step (s): 1/120 (1/60 gives soft contacts, PHYSICS_NOTES.md)
+  gain_scale: 1.0            # multiplies the skeleton yaml's PD gains (kp, kd) of every hinge
   threads: 1                 # rollout threads for the search (0 = run.threads); results do not depend on it
   fall_height: 0.5           # pelvis height above the terrain below which the humanoid has fallen (m)
   reset_delay: 0.5           # after a fall, seconds under the plain controller before the reset to the reference pose
@@ -108,6 +112,8 @@ simulate:
     root_vel: 0.5            # root horizontal velocity error (per m/s)
     com: 2.0                 # centre-of-mass xy offset from the root vs the reference's (per m)
     fall: 50.0               # penalty when the pelvis is within 0.15 m of the fall height
+    foot_height: 0.0         # foot (ankle, toe) height error vs the reference (per m)
+    foot_slide: 0.0          # foot horizontal motion per 30 Hz step while the reference foot is planted (per m)
 
 evaluate:
   baselines: [kinematic, interpolated, physics_full, physics_masked]  # rows of the tables, in this order

@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+import functools
+
 import numpy as np
 import pytest
 
@@ -16,6 +18,7 @@ from pacerplus.stages.terrain.settings import TerrainSettings
 SETTINGS = TerrainSettings()
 
 
+@functools.lru_cache(maxsize=8)
 def _build(kind: str, seed: int = 0, settings: TerrainSettings = SETTINGS) -> tuple[scenes.Scene, TerrainResult]:
     scene = scenes.make_scene(kind, seed=seed)
     pts = scene.points[~inside_boxes(scene.points, scene.boxes, settings.box_margin)]
@@ -23,7 +26,7 @@ def _build(kind: str, seed: int = 0, settings: TerrainSettings = SETTINGS) -> tu
     return scene, terrain_from_points(pts, trajectories, settings)
 
 
-@pytest.fixture(scope="module", params=scenes.KINDS)
+@pytest.fixture(params=scenes.KINDS)
 def built(request: pytest.FixtureRequest) -> tuple[scenes.Scene, TerrainResult]:
     return _build(request.param)
 
@@ -112,8 +115,8 @@ def test_pedestrian_without_ground_points_is_a_named_error() -> None:
 
 
 def test_same_input_gives_identical_grid() -> None:
-    _, a = _build("curb", seed=3)
-    _, b = _build("curb", seed=3)
+    _, a = _build.__wrapped__("curb", seed=3)
+    _, b = _build.__wrapped__("curb", seed=3)
     assert np.array_equal(a.grid.heights, b.grid.heights)
     assert np.array_equal(a.grid.observed, b.grid.observed)
 
@@ -134,3 +137,25 @@ def test_foot_heights_reject_high_returns_where_lidar_is_too_sparse() -> None:
     assert plain.grid.heights.max() > 3.0  # without the foot prior, the awning passes as ground
     assert with_feet.grid.heights.max() < 0.01
     assert with_feet.ground_points_per_pedestrian["p"] > 0
+
+
+def test_foot_heights_keep_a_curb_hidden_from_the_lidar_near_the_path() -> None:
+    scene = scenes.make_scene("curb", seed=6)
+    pts = scene.points[~inside_boxes(scene.points, scene.boxes, SETTINGS.box_margin)]
+    # A LiDAR shadow (say, behind a parked van) hides a 7 x 1.8 m strip of ground along the curb.
+    shadow = (np.abs(pts[:, 0] - 0.5) < 3.5) & (np.abs(pts[:, 1] - scenes.CURB_Y) < 0.9)
+    pts = pts[~shadow]
+    rng = np.random.default_rng(6)
+    crossing = trajectory_samples([scene.trajectories[1]], 0.13)  # 10 Hz at 1.3 m/s
+    feet = scenes.ground_height("curb", crossing) + 0.04 + rng.normal(0, 0.01, len(crossing))  # biased, noisy labels
+    trajectories = {"road": scene.trajectories[0], "crossing": np.column_stack([crossing, feet])}
+    probes = np.array([[0.5, scenes.CURB_Y - 0.4], [0.5, scenes.CURB_Y + 0.4]])
+    with_prior = terrain_from_points(pts, trajectories, SETTINGS)
+    without = terrain_from_points(pts, trajectories, TerrainSettings(foot_prior=False))
+    assert with_prior.foot_prior_cells >= 8  # the samples inside the shadow (1.8 m at 0.13 m spacing, minus clearance)
+    assert with_prior.foot_offsets["crossing"] == pytest.approx(-0.04, abs=0.01)
+    assert np.allclose(with_prior.grid.height_at(probes), [0.0, scenes.CURB_HEIGHT], atol=0.03)
+    assert not np.allclose(without.grid.height_at(probes), [0.0, scenes.CURB_HEIGHT], atol=0.03)  # a ramp
+    grid = with_prior.grid
+    cells = np.floor((probes - np.array(grid.origin)) / grid.cell).astype(int)
+    assert not grid.observed[cells[:, 1], cells[:, 0]].any()  # cells set from foot heights stay unobserved

@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import numpy as np
+import pytest
 
 from pacerplus.stages.terrain.raster import cell_medians, fill_holes, grid_frame, grow_median
 
@@ -53,3 +54,25 @@ def test_fill_holes_keeps_a_curb_sharp_through_a_gap() -> None:
     # Inside the gap the edge may move by a cell, but no cell takes an in-between (ramp) height.
     assert set(np.round(filled[13:17, 10:13].ravel(), 9)) <= {0.0, 0.15}
     assert (np.diff(filled, axis=0) >= 0).all()
+
+
+def test_accuracy_counts_curb_edges_by_coverage_and_by_path() -> None:
+    from pacerplus.pipeline.heightgrid import HeightGrid
+    from pacerplus.stages.terrain.accuracy import evaluate
+
+    truth_h = np.zeros((100, 100))
+    truth_h[50:] = 0.15
+    truth = HeightGrid((0.0, 0.0), 0.02, truth_h)
+    est_h = np.zeros((40, 40))
+    est_h[20:] = 0.15
+    est_h[:, 20:] = np.linspace(0, 0.15, 40)[:, None]  # the right half: a ramp instead of the step
+    observed = np.ones((40, 40), bool)
+    observed[:, 20:] = False  # the ramp half is filled, not observed
+    est = HeightGrid((0.0, 0.0), 0.05, est_h, observed)
+    crossing_the_step = [np.array([[0.5, 0.2], [0.5, 1.8]])]  # over the sharp, observed half
+    acc = evaluate(est, truth, paths=crossing_the_step)
+    assert acc.curb_error is not None and acc.curb_error < 0.01 and acc.curb_true_height == pytest.approx(0.15)
+    assert acc.curb_error_all > acc.curb_error and acc.curb_edges_all > acc.curb_edges > 0
+    assert acc.curb_error_paths is not None and acc.curb_error_paths < 0.01
+    assert evaluate(est, truth, paths=[np.array([[1.5, 0.2], [1.5, 1.8]])]).curb_error_paths > 0.05
+    assert evaluate(est, truth, paths=[np.array([[0.2, 0.5], [1.8, 0.5]])]).curb_edges_paths == 0  # never crosses

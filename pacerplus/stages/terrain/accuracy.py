@@ -19,6 +19,8 @@ class Accuracy:
     curb_edges: int  # edges counted in curb_error
     curb_error_all: float | None  # m, the same over every true step edge on the grid, filled cells included
     curb_edges_all: int
+    curb_error_paths: float | None = None  # m, over the edges a pedestrian path crosses
+    curb_edges_paths: int = 0
 
 
 def _inside(grid: HeightGrid, xy: np.ndarray, pad: float = 0.0) -> np.ndarray:
@@ -82,11 +84,35 @@ def observed_at(grid: HeightGrid, xy: np.ndarray) -> np.ndarray:
     return grid.observed[iy, ix]
 
 
-def evaluate(estimate: HeightGrid, truth: HeightGrid, step_offset: float = 0.15) -> Accuracy:
+def crossed_edges(edges: np.ndarray, paths: list[np.ndarray], radius: float) -> np.ndarray:
+    """[E] bool: a path passes within `radius` of the edge with samples on both of its sides."""
+    from scipy.spatial import cKDTree
+
+    from pacerplus.stages.terrain.accumulate import trajectory_samples
+
+    samples = trajectory_samples([np.asarray(q, float)[:, :2] for q in paths], spacing=0.02)
+    tree = cKDTree(samples)
+    out = np.zeros(len(edges), dtype=bool)
+    for i, near in enumerate(tree.query_ball_point(edges[:, :2], radius)):
+        if near:
+            side = (samples[near] - edges[i, :2]) @ edges[i, 2:]
+            out[i] = side.min() < -0.05 and side.max() > 0.05
+    return out
+
+
+def evaluate(
+    estimate: HeightGrid,
+    truth: HeightGrid,
+    step_offset: float = 0.15,
+    paths: list[np.ndarray] | None = None,
+    path_radius: float = 0.5,
+) -> Accuracy:
     """Mean / 95th percentile cell error on observed cells and the curb height error.
 
     The curb error probes `step_offset` m either side of every true step edge; `curb_error`
-    keeps the edges whose two probes fall in observed cells, `curb_error_all` keeps them all.
+    keeps the edges whose two probes fall in observed cells, `curb_error_all` keeps them all,
+    `curb_error_paths` those the pedestrians' `paths` ([T,2+]) cross, observed or not: the
+    curbs they actually step on.
     """
     err = cell_errors(estimate, truth, exclude_steps=estimate.cell)
     edges = step_edges(truth)
@@ -107,6 +133,10 @@ def evaluate(estimate: HeightGrid, truth: HeightGrid, step_offset: float = 0.15)
                 curb_true_height=float(step_heights(truth, edges[seen], step_offset).mean()),
                 curb_edges=int(seen.sum()),
             )
+        if paths:
+            crossing = crossed_edges(edges, paths, path_radius)
+            if crossing.any():
+                curb.update(curb_error_paths=float(miss[crossing].mean()), curb_edges_paths=int(crossing.sum()))
     return Accuracy(
         mean_abs_error=float(err.mean()) if err.size else float("nan"),
         p95_abs_error=float(np.percentile(err, 95)) if err.size else float("nan"),

@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+from collections.abc import Callable
+
 import numpy as np
 from scipy import ndimage
 from scipy.interpolate import griddata
@@ -154,12 +156,24 @@ def rasterise(
     min_points: int,
     fill_radius: float,
     region: np.ndarray | None = None,
+    constrain: Callable[[np.ndarray, np.ndarray], tuple[np.ndarray, np.ndarray, np.ndarray]] | None = None,
 ) -> HeightGrid:
     """A HeightGrid from ground returns: observed where a cell holds >= `min_points` returns.
 
-    `region` [ny,nx] bool marks the cells worth interpolating (see `fill_holes`).
+    `region` [ny,nx] bool marks the cells worth interpolating (see `fill_holes`); `constrain`,
+    given (median heights, observed), returns extra known cells (iy, ix, z) for the filling
+    (they stay unobserved).
     """
     med, counts = cell_medians(ground, origin, shape, cell)
     observed = counts >= max(1, min_points)
-    heights = fill_holes(np.where(observed, med, 0.0), observed, int(round(fill_radius / cell)), region=region)
+    base = np.where(observed, med, 0.0)
+    known = observed.copy()
+    if constrain is not None:
+        iy, ix, z = constrain(base, observed)
+        free = ~observed[iy, ix]
+        base[iy[free], ix[free]] = z[free]
+        known[iy[free], ix[free]] = True
+    if not known.any():
+        raise ValueError("no ground return inside the grid")
+    heights = fill_holes(base, known, int(round(fill_radius / cell)), region=region)
     return HeightGrid(origin=origin, cell=cell, heights=heights, observed=observed)

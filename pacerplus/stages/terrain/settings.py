@@ -27,6 +27,9 @@ class TerrainSettings:
     max_height_above_envelope: float = 0.35
     min_points_per_cell: int = 1
     fill_radius: float = 0.25
+    foot_prior: bool = True
+    foot_prior_clearance: float = 0.3
+    foot_prior_median: int = 5
     pedestrian_check_radius: float = 1.5
     min_ground_points_per_pedestrian: int = 5
     on_missing_lidar: str = "flat"
