@@ -48,7 +48,7 @@ class Style:
     sway: float = 0.025  # lateral pelvis sway amplitude at walking speed (m)
     bounce: float = 0.012  # vertical pelvis oscillation at walking speed (m)
     lean: float = 0.04  # forward pelvis pitch at rest (rad); grows with speed
-    knee_drop: float = 0.035  # pelvis lowered below straight-leg standing while walking (m)
+    knee_drop: float = 0.012  # pelvis lowered below straight-leg standing while walking (m)
     stance_width: float = 0.09  # half distance between the feet (m)
     toe_out: float = 0.10  # feet turned outwards (rad)
     elbow_bend: float = 0.25  # elbow flexion while walking (rad)
@@ -63,7 +63,7 @@ class Style:
             sway=float(rng.uniform(0.015, 0.035)),
             bounce=float(rng.uniform(0.008, 0.016)),
             lean=float(rng.uniform(0.0, 0.08)),
-            knee_drop=float(rng.uniform(0.025, 0.05)),
+            knee_drop=float(rng.uniform(0.005, 0.025)),
             stance_width=float(rng.uniform(0.08, 0.11)),
             toe_out=float(rng.uniform(0.04, 0.18)),
             elbow_bend=float(rng.uniform(0.15, 0.45)),
@@ -162,7 +162,7 @@ def run_blend(v: float) -> float:
 
 def swing_steps(v: float) -> float:
     """Swing duration in steps (a foot swings 40 % of the cycle walking, 65 % running)."""
-    return 0.8 + 0.5 * run_blend(v)
+    return 0.86 + 0.44 * run_blend(v)
 
 
 def _smoothstep(u: np.ndarray | float) -> np.ndarray | float:
@@ -492,7 +492,7 @@ def generate(spec: PedestrianSpec, terrain: HeightGrid | HeightFn | None = None)
                 t_strike = plan.times[k] + (fs.next_strike - phi) / max(rate, cadence(0.5, style))
                 xy_s, h_s, v_s = plan.at(t_strike)
                 L_s = v_s / cadence(v_s, style)
-                land_xy = xy_s + np.array([np.cos(h_s), np.sin(h_s)]) * 0.5 * L_s * (1 - 0.35 * run_blend(v_s)) + left(h_s) * sgn * style.stance_width
+                land_xy = xy_s + np.array([np.cos(h_s), np.sin(h_s)]) * 0.42 * L_s * (1 - 0.3 * run_blend(v_s)) + left(h_s) * sgn * style.stance_width
                 fs.target = place_foot(side, land_xy, h_s + sgn * style.toe_out, height)
                 fs.swinging = True
                 fs.lift_phase = phi
