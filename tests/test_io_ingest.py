@@ -112,14 +112,14 @@ def test_projected_boxes_when_log_has_no_camera_labels(tmp_path):
     write_test_log(tmp_path / "log", segment=SEG, n_frames=6, n_pedestrians=1, camera_labels=False, keypoints=False)
     # Required components with no rows.
     from pacerplus.pipeline.waymo.writer import write_component
-    for folder in ("camera_box", "camera_hkp", "lidar_hkp"):
-        write_component(tmp_path / "log", SEG, folder, [])
+    write_component(tmp_path / "log", SEG, "camera_box", [])  # required, may be empty; no keypoint components
     out = _run(tmp_path / "log", tmp_path / "run")
     seg = read_json(out / "segment.json")
     assert seg["boxes2d_source"] == "projected"
     boxes = _table(out, "boxes2d.parquet")
     assert boxes.num_rows > 0 and set(boxes.column("camera").to_pylist()) == {"FRONT"}
     assert _table(out, "hkp_lidar.parquet").num_rows == 0
+    assert _table(out, "hkp_camera.parquet").num_rows == 0
 
 
 def test_keypoint_labels(ingested):

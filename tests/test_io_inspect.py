@@ -58,6 +58,16 @@ def test_summary_without_keypoints(tmp_path, capsys):
     assert json.loads(out)[0]["pedestrians_with_keypoints"] == 0
 
 
+def test_keypoint_components_are_optional(log, capsys):
+    shutil.rmtree(log / "camera_hkp")
+    shutil.rmtree(log / "lidar_hkp")
+    rc, out, err = _inspect(capsys, log, "--json")
+    assert rc == 0, err
+    (s,) = json.loads(out)
+    assert s["pedestrians_with_keypoints"] == 0
+    assert s["optional_components"]["camera_hkp"] is False
+
+
 def _bad(capsys, root, *must_contain):
     rc, out, err = _inspect(capsys, root)
     assert rc == 2

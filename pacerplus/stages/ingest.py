@@ -362,7 +362,7 @@ def _explode(t: pa.Table, prefix: str, fields: list[str]) -> dict[str, np.ndarra
 
 def hkp_camera_table(reader: SegmentReader, base: FrameBase) -> pa.Table:
     spec = COMPONENTS["camera_hkp"]
-    t = reader.read("camera_hkp")
+    t = reader.read_or_empty("camera_hkp")
     path = str(reader.path("camera_hkp"))
     prefix = spec.col("camera_keypoints[*]")
     fields = ["keypoint_2d.location_px.x", "keypoint_2d.location_px.y", "keypoint_2d.visibility.is_occluded",
@@ -394,7 +394,7 @@ def hkp_camera_table(reader: SegmentReader, base: FrameBase) -> pa.Table:
 
 def hkp_lidar_table(reader: SegmentReader, base: FrameBase) -> pa.Table:
     spec = COMPONENTS["lidar_hkp"]
-    t = reader.read("lidar_hkp")
+    t = reader.read_or_empty("lidar_hkp")
     path = str(reader.path("lidar_hkp"))
     prefix = spec.col("lidar_keypoints[*]")
     fields = ["keypoint_3d.location_m.x", "keypoint_3d.location_m.y", "keypoint_3d.location_m.z",

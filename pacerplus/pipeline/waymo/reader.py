@@ -114,6 +114,13 @@ class SegmentReader:
             raise InputError(f"{self.path(folder)}: not a readable Parquet file (corrupt data): {exc}") from exc
         return normalise(component(folder), table, fill_missing=columns is None)
 
+    def read_or_empty(self, folder: str, columns: list[str] | None = None) -> pa.Table:
+        """`read` for an optional component; a table with no rows when the log has none."""
+        if self.has(folder):
+            return self.read(folder, columns)
+        schema = component(folder).schema
+        return schema.empty_table() if columns is None else pa.schema([schema.field(c) for c in columns]).empty_table()
+
     def iter_row_groups(self, folder: str, columns: list[str] | None = None) -> Iterator[pa.Table]:
         pf = self.file(folder)
         for i in range(pf.num_row_groups):

@@ -192,6 +192,7 @@ COMPONENTS: dict[str, ComponentSpec] = {
                 ("camera_keypoints[*].keypoint_2d.visibility.is_occluded", pa.list_(pa.bool_()), False),
                 *_keypoint3d("camera_keypoints[*].keypoint_3d", required=False),
             ]),
+            optional=True,
         ),
         ComponentSpec(
             "lidar_hkp", "LiDARHumanKeypointsComponent", _LASER_LABEL,
@@ -199,6 +200,7 @@ COMPONENTS: dict[str, ComponentSpec] = {
                 ("lidar_keypoints[*].type", pa.list_(I8)),
                 *_keypoint3d("lidar_keypoints[*].keypoint_3d", required=True),
             ]),
+            optional=True,
         ),
         ComponentSpec(
             "camera_to_lidar_box_association", "CameraToLiDARBoxAssociationComponent",

@@ -73,7 +73,7 @@ def summarise_segment(reader: SegmentReader) -> dict[str, Any]:
     frame_counts: dict[str, int] = {}
     for pid in peds.column(LASER_OBJECT).to_pylist():
         frame_counts[pid] = frame_counts.get(pid, 0) + 1
-    with_lidar_kp = set(reader.read("lidar_hkp", [LASER_OBJECT]).column(LASER_OBJECT).to_pylist())
+    with_lidar_kp = set(reader.read_or_empty("lidar_hkp", [LASER_OBJECT]).column(LASER_OBJECT).to_pylist())
     with_camera_kp = _camera_keypoint_pedestrians(reader)
     pedestrians = [
         {"id": pid, "frames": n, "lidar_keypoints": pid in with_lidar_kp, "camera_keypoints": pid in with_camera_kp}
@@ -94,7 +94,7 @@ def summarise_segment(reader: SegmentReader) -> dict[str, Any]:
 
 def _camera_keypoint_pedestrians(reader: SegmentReader) -> set[str]:
     """Laser object ids with camera keypoints (through the association; else camera object ids)."""
-    cam_kp = reader.read("camera_hkp", ["key.camera_object_id"]).column("key.camera_object_id").to_pylist()
+    cam_kp = reader.read_or_empty("camera_hkp", ["key.camera_object_id"]).column("key.camera_object_id").to_pylist()
     if not reader.has("camera_to_lidar_box_association"):
         return set(cam_kp)
     assoc = reader.read("camera_to_lidar_box_association", ["key.camera_object_id", LASER_OBJECT])

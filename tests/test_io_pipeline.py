@@ -1,0 +1,91 @@
+"""The whole pipeline through `pacerplus run` (slow): bad inputs fail alone, SIGKILL at a random
+point resumes to the same artefacts as an uninterrupted run (which also checks determinism)."""
+
+from __future__ import annotations
+
+import os
+import random
+import signal
+import subprocess
+import sys
+import time
+from pathlib import Path
+
+import pyarrow as pa
+import pyarrow.parquet as pq
+import pytest
+
+from pacerplus.pipeline.waymo.testing import write_test_log
+
+pytestmark = pytest.mark.slow
+
+
+def _run(log, out, *extra, timeout=900):
+    env = dict(os.environ, MUJOCO_GL="osmesa")
+    return subprocess.run([sys.executable, "-m", "pacerplus", "run", str(log), "--out", str(out), "--cores", "2", *extra],
+                          capture_output=True, text=True, timeout=timeout, env=env)
+
+
+def _artefacts(run_dir: Path) -> dict[str, bytes]:
+    return {str(p.relative_to(run_dir)): p.read_bytes() for p in sorted(run_dir.rglob("*"))
+            if p.is_file() and p.relative_to(run_dir).parts[0] not in (".snakemake", "logs", "benchmarks")}
+
+
+def _set_column(path: Path, col: str, fn) -> None:
+    table = pq.read_table(path)
+    i = table.schema.get_field_index(col)
+    values = fn(table, table.column(col).to_pylist())
+    pq.write_table(table.set_column(i, col, pa.array(values, table.schema.field(col).type)), path)
+
+
+def test_bad_inputs_fail_alone_with_a_summary(tmp_path):
+    log = tmp_path / "log"
+    write_test_log(log, segment="seg_a", n_frames=10, n_pedestrians=2, seed=1)
+    write_test_log(log, segment="seg_b", n_frames=10, n_pedestrians=1, seed=2)
+
+    def nan_for_ped_01(table, values):
+        ids = table.column("key.laser_object_id").to_pylist()
+        return [float("nan") if i == "ped_01" else v for i, v in zip(ids, values)]
+
+    _set_column(log / "lidar_box" / "seg_a.parquet", "[LiDARBoxComponent].box.center.x", nan_for_ped_01)
+    _set_column(log / "camera_image" / "seg_b.parquet", "[CameraImageComponent].image",
+                lambda table, values: [b"not a jpeg"] * len(values))
+    run_dir = tmp_path / "run"
+    proc = _run(log, run_dir)
+    assert proc.returncode == 1, proc.stderr
+    err = proc.stderr
+    assert "ingest_pedestrian (segment=seg_a, pedestrian=ped_01)" in err
+    assert "lidar_box/seg_a.parquet: pedestrian ped_01: non-finite" in err
+    assert "keypoints (segment=seg_b, pedestrian=ped_00)" in err and "camera_image/seg_b.parquet" in err
+    # The good pedestrian went all the way; its segment was evaluated and reported.
+    seg_a = run_dir / "seg_a"
+    assert (seg_a / "simulate" / "ped_00" / "masked" / "sim.npz").exists()
+    assert not (seg_a / "keypoints" / "ped_01").exists()
+    assert (seg_a / "evaluate" / "table.md").exists() and (seg_a / "report" / "index.html").exists()
+    assert "seg_a/evaluate/table.md" in proc.stdout
+
+
+def test_sigkill_at_a_random_point_resumes_to_identical_artefacts(tmp_path):
+    log = tmp_path / "log"
+    write_test_log(log, segment="seg_k", n_frames=10, n_pedestrians=2, seed=4)
+    reference = tmp_path / "reference"
+    first = _run(log, reference)
+    assert first.returncode == 0, first.stderr
+    run_dir = tmp_path / "killed"
+    delay = random.Random(0).uniform(5.0, 40.0)
+    env = dict(os.environ, MUJOCO_GL="osmesa")
+    proc = subprocess.Popen([sys.executable, "-m", "pacerplus", "run", str(log), "--out", str(run_dir), "--cores", "2"],
+                            stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL, start_new_session=True, env=env)
+    time.sleep(delay)
+    assert proc.poll() is None, "the run finished before the kill"
+    os.killpg(proc.pid, signal.SIGKILL)
+    proc.wait()
+    assert len(_artefacts(run_dir)) < len(_artefacts(reference))
+    resumed = _run(log, run_dir)
+    assert resumed.returncode == 0, resumed.stderr
+    want, got = _artefacts(reference), _artefacts(run_dir)
+    assert sorted(got) == sorted(want)
+    differ = [k for k in want if want[k] != got[k]]
+    assert not differ, differ
+    again = _run(log, run_dir)
+    assert again.returncode == 0 and "nothing to run" in again.stderr
