@@ -198,3 +198,15 @@ def test_slurm_profile_is_accepted_with_its_per_rule_resources(two_segments, tmp
     assert "configs/profiles/slurm" in log
     assert "slurm_partition=CHANGE_ME, runtime=15" in log  # set-resources of the ingest rule
     assert not list(run_dir.glob("seg_*"))
+
+
+def test_planned_jobs_follow_the_ingest_pedestrian_list(tmp_path):
+    from pacerplus.pipeline.snakemake_driver import planned_jobs
+
+    before = planned_jobs(tmp_path, ["s1", "s2"], "simulate")
+    assert before == {"ingest": 2, "terrain": 2, "ingest_pedestrian": 0, "keypoints": 0, "pose3d": 0,
+                      "masks": 0, "simulate": 0}
+    (tmp_path / "s1" / "ingest").mkdir(parents=True)
+    (tmp_path / "s1" / "ingest" / "segment.json").write_text('{"pedestrians": ["a", "b", "c"]}')
+    after = planned_jobs(tmp_path, ["s1", "s2"], "report", only=("a", "c"))
+    assert after["simulate"] == 2 and after["ingest_pedestrian"] == 2 and after["report"] == 2

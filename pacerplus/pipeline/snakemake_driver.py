@@ -132,6 +132,7 @@ class Job:
     jobid: str = ""
     wildcards: dict[str, str] = field(default_factory=dict)
     log: str | None = None
+    started_at: float | None = None
 
     def label(self) -> str:
         ped = self.wildcards.get("pedestrian")
@@ -145,6 +146,8 @@ class OutputFollower:
         self.run_dir = run_dir
         self.running: dict[str, Job] = {}
         self.started: dict[str, Job] = {}
+        self.durations: dict[str, list[float]] = {}  # rule -> wall times of its finished jobs
+        self.finished: dict[str, int] = {}
         self.failed: list[Job] = []
         self.done = 0
         self.total = 0
@@ -185,7 +188,10 @@ class OutputFollower:
             return None
         event = self._close_block() if line.strip() == "" or not line.startswith(" ") else None
         if m := _FINISHED.match(line):
-            self.running.pop(m.group(1), None)
+            job = self.running.pop(m.group(1), None)
+            if job is not None and job.started_at is not None:
+                self.durations.setdefault(job.rule, []).append(time.monotonic() - job.started_at)
+                self.finished[job.rule] = self.finished.get(job.rule, 0) + 1
         if m := _STEPS.match(line):
             self.done, self.total = int(m.group(1)), int(m.group(2))
             event = "finish"
@@ -207,6 +213,7 @@ class OutputFollower:
                 self.failed.append(job)
             return "fail"
         if job.rule != "all":
+            job.started_at = time.monotonic()
             self.running[job.jobid] = job
             self.started[job.jobid] = job
             return "start"
@@ -239,9 +246,12 @@ def error_line(log: Path | None) -> str:
 class Progress:
     """A rich progress bar (terminal) or one line per event (pipes, tests): stage, pedestrian, ETA."""
 
-    def __init__(self, console: object | None = None) -> None:
+    def __init__(self, console: object | None = None, plan: Callable[[], dict[str, int]] | None = None,
+                 parallel: int = 1) -> None:
         from rich.console import Console
 
+        self.plan = plan  # rule -> planned jobs (for the ETA)
+        self.parallel = parallel
         self.console = console or Console(stderr=True, soft_wrap=True)
         self.start = time.monotonic()
         self._live = None
@@ -255,13 +265,25 @@ class Progress:
             self._task = self._live.add_task("starting", total=None)
             self._live.start()
 
-    def eta(self, done: int, total: int) -> str:
-        if done <= 0 or total <= 0:
+    def eta(self, follower: OutputFollower) -> str:
+        """Remaining time: the planned jobs not yet finished, each at the mean time of its rule
+        so far (rules not seen yet: RELATIVE_COST scaled by what was seen), over the parallelism."""
+        if self.plan is None:
+            return _fallback_eta(follower, time.monotonic() - self.start)
+        planned = self.plan()
+        seen = {r: sum(d) / len(d) for r, d in follower.durations.items() if d}
+        if not seen:
             return "-"
-        if total <= done:
-            return "0s"
-        rest = (time.monotonic() - self.start) / done * (total - done)
-        return f"{rest:.0f}s"
+        scale = sum(seen[r] / RELATIVE_COST.get(r, 1.0) for r in seen) / len(seen)
+        left = 0.0
+        for rule, count in planned.items():
+            remaining = count - follower.finished.get(rule, 0)
+            if remaining > 0:
+                left += remaining * seen.get(rule, RELATIVE_COST.get(rule, 1.0) * scale)
+        for job in follower.running.values():  # time already spent on running jobs
+            if job.started_at is not None:
+                left -= min(time.monotonic() - job.started_at, seen.get(job.rule, 0.0))
+        return _seconds(max(left, 0.0) / max(self.parallel, 1))
 
     def update(self, event: str | None, follower: OutputFollower, job: Job | None = None) -> None:
         running = ", ".join(sorted(j.label() for j in follower.running.values())) or "-"
@@ -276,16 +298,53 @@ class Progress:
         if event in ("start", "fail") and job is not None:
             verb = "started" if event == "start" else "FAILED "
             self.console.print(f"[{follower.done}/{follower.total or '?'}] {verb} {job.label()} ({_where(job)}) "
-                               f"eta {self.eta(follower.done, follower.total)}", highlight=False)
+                               f"eta {self.eta(follower)}", highlight=False)
         elif event == "nothing":
             self.console.print("up to date: nothing to run", highlight=False)
         elif event == "finish":
             self.console.print(f"[{follower.done}/{follower.total or '?'}] done; running: {running}; "
-                               f"eta {self.eta(follower.done, follower.total)}", highlight=False)
+                               f"eta {self.eta(follower)}", highlight=False)
 
     def stop(self) -> None:
         if self._live is not None:
             self._live.stop()
+
+
+# Relative wall time of each rule's job, for the ETA before a rule's first job finished.
+RELATIVE_COST = {"ingest": 1.0, "ingest_pedestrian": 0.5, "terrain": 3.0, "keypoints": 2.0, "pose3d": 6.0,
+                 "masks": 1.5, "simulate": 20.0, "evaluate": 1.5, "report": 8.0}
+
+
+def _seconds(s: float) -> str:
+    s = int(round(s))
+    return f"{s // 60}m{s % 60:02d}s" if s >= 60 else f"{s}s"
+
+
+def _fallback_eta(follower: OutputFollower, elapsed: float) -> str:
+    done, total = follower.done, follower.total
+    if done <= 0 or total <= 0:
+        return "-"
+    return _seconds(elapsed / done * max(total - done, 0))
+
+
+def planned_jobs(run_dir: Path, segments: list[str], until: str, only: tuple[str, ...] = ()) -> dict[str, int]:
+    """Rule -> jobs a full run plans (pedestrians from ingest's segment.json once written)."""
+    upto = STAGES[: STAGES.index(until) + 1]
+    per_segment = [s for s in upto if s in ("ingest", "terrain", "evaluate", "report")]
+    per_ped = ["ingest_pedestrian"] + [s for s in upto if s in ("keypoints", "pose3d", "masks", "simulate")]
+    counts = {r: 0 for r in per_segment + per_ped}
+    for seg in segments:
+        for r in per_segment:
+            counts[r] += 1
+        path = run_dir / seg / "ingest" / "segment.json"
+        if path.exists():
+            try:
+                peds = [p for p in read_json(path)["pedestrians"] if not only or p in only]
+            except Exception:  # noqa: BLE001 - a half-written or bad file: no plan for it yet
+                peds = []
+            for r in per_ped:
+                counts[r] += len(peds)
+    return counts
 
 
 def _where(job: Job) -> str:
@@ -366,6 +425,9 @@ def run_workflow(opts: RunOptions, progress: Progress | None = None,
     (run_dir / ".snakemake").mkdir(exist_ok=True)
     (run_dir / ".snakemake" / DRIVER_PID).write_text(str(os.getpid()))
     progress = progress or Progress()
+    until = opts.until or _last_available_stage()
+    progress.plan = lambda: planned_jobs(run_dir, segments, until, opts.pedestrians)
+    progress.parallel = max(1, opts.cores // max(1, int(load_config(opts.config_file)["run"]["threads"])))
     raw_log = run_dir / "logs" / "snakemake.log"
     failures: list[JobFailure] = []
     skip_segments: set[str] = set()
@@ -391,7 +453,7 @@ def run_workflow(opts: RunOptions, progress: Progress | None = None,
                     skip_segments.add(seg)
                 else:
                     skip_pedestrians.add(f"{seg}:{f.pedestrian}")
-            if set(segments) <= skip_segments or not _worth_another_pass(new, opts.until or _last_available_stage()):
+            if set(segments) <= skip_segments or not _worth_another_pass(new, until):
                 break
     finally:
         progress.stop()
