@@ -96,15 +96,16 @@ def test_standing_spec_stays_put():
     assert np.isclose(clip.heading()[0], 1.0, atol=0.05)
 
 
-def test_curb_20cm_feet_stay_on_the_terrain():
-    grid = curb_grid(0.2)
-    clip = generate(PedestrianSpec(path=[(0, 0), (6, 0)], speed=1.3, seed=3), terrain=grid)
+@pytest.mark.parametrize("curb,speed", [(0.2, 1.3), (-0.2, 1.5)])
+def test_curb_20cm_feet_stay_on_the_terrain(curb, speed):
+    grid = curb_grid(curb)
+    clip = generate(PedestrianSpec(path=[(0, 0), (6, 0)], speed=speed, seed=3), terrain=grid)
     pos, quat = clip.fk()
     low = foot_lowest_points(pos, quat)
     clearance = low[..., 2] - grid.height_at(low[..., :2])
     assert clearance.min() > -0.01  # no foot goes into the curb or the ground
     fs, _ = foot_sliding_mm(clip, grid.height_at)
-    print(f"\nFS over a 20 cm curb: {fs:.2f} mm/frame")
+    print(f"\nFS over a {100 * curb:+.0f} cm curb at {speed} m/s: {fs:.2f} mm/frame")
     assert fs < 5.0
     # ends standing on top of the curb, both feet planted on it
     assert np.all(np.abs(clearance[-1]) < 0.01) and np.all(low[-1, :, 0] > 3.0)

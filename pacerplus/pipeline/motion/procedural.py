@@ -357,11 +357,12 @@ def _ground(height: HeightFn, xy: np.ndarray) -> np.ndarray:
     return np.asarray(height(np.asarray(xy, float)), float)
 
 
-def place_foot(side: str, xy: np.ndarray, yaw: float, height: HeightFn, max_shift: float = 0.24) -> Footstep:
-    """A planted footstep near xy: shifted along the foot so it does not straddle an edge; pitched with the slope."""
+def place_foot(side: str, xy: np.ndarray, yaw: float, height: HeightFn, max_shift: float = 0.3, margin: float = 0.04) -> Footstep:
+    """A planted footstep near xy: shifted along the foot so it does not straddle an edge (keeping
+    `margin` m of flat ground around the sole); pitched with the slope."""
     geo = FEET[side]
     fwd = np.array([np.cos(yaw), np.sin(yaw)])
-    offsets = np.linspace(-geo.length_back, geo.length_front, 6)
+    offsets = np.linspace(-geo.length_back - margin, geo.length_front + margin, 8)
     best = None
     for shift in [0.0, *[s * d for d in np.arange(0.03, max_shift + 1e-9, 0.03) for s in (1, -1)]]:
         c = xy + fwd * shift
@@ -548,7 +549,10 @@ def generate(spec: PedestrianSpec, terrain: HeightGrid | HeightFn | None = None)
             r = 0.985 * chain.max_reach
             if dxy < r:
                 cap[k] = min(cap[k], fp.ankle[2] + np.sqrt(r * r - dxy * dxy) - hip_rel[2])
-    floor = z_nom - 0.12  # never crouch more than this to keep a foot reachable (it drags instead)
+    # never crouch more than 12 cm below the nominal height over the lower foot's ground, to keep
+    # a foot reachable (beyond that the foot drags instead)
+    ground_low = gaussian_filter1d(np.array([min(p["L"].ground, p["R"].ground) for p in poses]), 2.0, mode="nearest")
+    floor = np.minimum(z_nom, ground_low + stand_h - drop) - 0.12
     z = np.maximum(np.minimum(z_nom, cap), floor)
     z = gaussian_filter1d(minimum_filter1d(z, 5, mode="nearest"), 1.5, mode="nearest")
     z = np.maximum(np.minimum(z, cap), floor)
