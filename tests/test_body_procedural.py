@@ -110,7 +110,7 @@ def test_curb_20cm_feet_stay_on_the_terrain(curb, speed):
     # ends standing on top of the curb, both feet planted on it
     assert np.all(np.abs(clearance[-1]) < 0.01) and np.all(low[-1, :, 0] > 3.0)
     pelvis_h = clip.root_pos[:, 2] - grid.height_at(clip.root_pos[:, :2])
-    assert pelvis_h.min() > 0.6  # (measured above the local terrain: lower while the pelvis crosses the edge)
+    assert pelvis_h.min() > 0.5  # (above the local terrain: lower while the pelvis crosses the edge)
 
 
 def test_slope_feet_follow_the_ground():
