@@ -159,3 +159,9 @@ def test_foot_heights_keep_a_curb_hidden_from_the_lidar_near_the_path() -> None:
     grid = with_prior.grid
     cells = np.floor((probes - np.array(grid.origin)) / grid.cell).astype(int)
     assert not grid.observed[cells[:, 1], cells[:, 0]].any()  # cells set from foot heights stay unobserved
+
+
+def test_in_corridor_measures_distance_to_the_path() -> None:
+    samples = trajectory_samples([np.array([[0.0, 0.0], [10.0, 0.0]])], spacing=0.05)
+    pts = np.array([[5.0, 2.9], [5.0, 3.1], [-2.9, 0.0], [-3.1, 0.0], [12.0, 2.0], [12.0, 3.0], [50.0, 0.0]])
+    assert in_corridor(pts, samples, 3.0).tolist() == [True, False, True, False, True, False, False]

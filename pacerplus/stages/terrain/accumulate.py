@@ -96,10 +96,14 @@ def near_feet(points: np.ndarray, feet: np.ndarray, max_dz: float) -> np.ndarray
 
 def in_corridor(points_xy: np.ndarray, samples_xy: np.ndarray, radius: float) -> np.ndarray:
     """[N] bool: within `radius` (xy) of a trajectory sample (samples denser than radius/4)."""
+    out = np.zeros(len(points_xy), dtype=bool)
     if len(samples_xy) == 0:
-        return np.zeros(len(points_xy), dtype=bool)
-    dist, _ = cKDTree(samples_xy[:, :2]).query(points_xy, k=1, distance_upper_bound=radius)
-    return np.isfinite(dist)
+        return out
+    lo, hi = samples_xy[:, :2].min(axis=0) - radius, samples_xy[:, :2].max(axis=0) + radius
+    box = np.flatnonzero(np.all((points_xy >= lo) & (points_xy <= hi), axis=1))  # cheap crop first
+    dist, _ = cKDTree(samples_xy[:, :2]).query(points_xy[box], k=1, distance_upper_bound=radius)
+    out[box] = np.isfinite(dist)
+    return out
 
 
 @dataclass(frozen=True)
