@@ -16,16 +16,17 @@ from pacerplus.stages.terrain.accumulate import accumulate
 from pacerplus.stages.terrain.build import corridor_samples, terrain_from_points
 from pacerplus.stages.terrain.export import mesh_stride, write_height_png, write_mesh_ply
 from pacerplus.stages.terrain.fallback import feet_height, flat_terrain
-from pacerplus.stages.terrain.inputs import has_lidar, iter_sweeps, lidar_path, read_tracks
+from pacerplus.stages.terrain.inputs import PedestrianTracks, has_lidar, iter_sweeps, lidar_path, read_tracks
 from pacerplus.stages.terrain.settings import TerrainSettings
 
 LOG = logging.getLogger(__name__)
-METHOD = "open3d voxel + statistical outliers + normal tilt, morphological lower envelope, per-cell median"
+METHOD = ("open3d voxel + statistical outliers + normal tilt, morphological lower envelope, per-cell median, "
+          "step-aware hole filling, pedestrian foot-height prior (docs/stages/terrain.md)")
 WORLD_FRAME = "Waymo world frame of the segment minus origin_shift (ingest/segment.json), z up, metres"
 FILES = ("heightgrid.npz", "height.png", "terrain.ply", "terrain.json")
 
 
-def _lidar_terrain(ctx: StageContext, tracks, s: TerrainSettings) -> tuple[HeightGrid, dict[str, Any]]:
+def _lidar_terrain(ctx: StageContext, tracks: PedestrianTracks, s: TerrainSettings) -> tuple[HeightGrid, dict[str, Any]]:
     paths = tracks.feet_paths()
     samples = corridor_samples(paths, s)
     sweeps = iter_sweeps(ctx.log_dir, ctx.segment, tracks.origin_shift)
@@ -36,7 +37,7 @@ def _lidar_terrain(ctx: StageContext, tracks, s: TerrainSettings) -> tuple[Heigh
     return result.grid, {"source": "lidar", "fallback_reason": None, "points": asdict(acc), **result.summary()}
 
 
-def _fallback_terrain(ctx: StageContext, tracks, s: TerrainSettings) -> tuple[HeightGrid, dict[str, Any]]:
+def _fallback_terrain(ctx: StageContext, tracks: PedestrianTracks, s: TerrainSettings) -> tuple[HeightGrid, dict[str, Any]]:
     path = lidar_path(ctx.log_dir, ctx.segment)
     reason = f"{path}: no LiDAR returns for segment {ctx.segment}"
     if s.on_missing_lidar == "error":
@@ -48,6 +49,7 @@ def _fallback_terrain(ctx: StageContext, tracks, s: TerrainSettings) -> tuple[He
 
 
 def run(ctx: StageContext) -> None:
+    """Build the segment's terrain from its LiDAR (or the flat fallback) and write the four artefacts."""
     started = time.perf_counter()
     s = TerrainSettings.from_config(ctx.config)
     tracks = read_tracks(ctx.stage_dir("ingest"), only=list(ctx.config.get("run", {}).get("pedestrians", [])))
