@@ -32,6 +32,7 @@ terrain:
   envelope_window: 3.0       # morphological opening window (m): wider than a car, so roofs and bonnets are erased
   max_height_above_envelope: 0.35  # a ground return lies at most this high (m) above the envelope (keeps curbs)
   min_points_per_cell: 1     # ground returns a cell needs to count as observed
+  denoise: true              # replace each observed cell by the median of its observed 3 x 3 neighbourhood (halves range noise, keeps steps)
   fill_radius: 0.25          # gaps up to this far (m) from observed cells take their neighbours' median; larger holes are interpolated
   foot_prior: true           # where no LiDAR ground fell near a pedestrian's path, its box bottoms (calibrated to the LiDAR ground) constrain the filling
   foot_prior_clearance: 0.3  # ... at path samples with no observed cell within this distance (m)
@@ -65,6 +66,7 @@ pose3d:
   smoothing: 1.0       # weight of the robust (Charbonnier) penalty on joint accelerations in the IK fit (0 = none)
   iterations: 300      # Adam iterations of the whole-clip IK fit
   min_confidence: 0.05 # joints below this keypoint confidence are left out of the IK data term
+  reprojection: 1.0    # weight of the IK term pulling the projected joints (pelvis at the box centre) onto the 2D keypoints (0 = 3D only)
   heading: box         # root heading from the 3D box track (box) or from the fitted 3D keypoints (keypoints)
   threads: 1           # torch threads for the IK fit (0 = run.threads); the fit is small, 1 avoids thread spin on a busy machine
   hmr:                 # optional human mesh recovery ONNX model with SMPL pose output (docs/stages/perception.md)

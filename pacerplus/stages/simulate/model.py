@@ -42,10 +42,13 @@ def _humanoid_module():
     return humanoid
 
 
-def build_sim_model(terrain: HeightGrid | None, timestep: float, humanoid_module=None) -> SimModel:
-    """Compile the humanoid (on `terrain`, or flat ground) with the stage's sensors added."""
+def build_sim_model(terrain: HeightGrid | None, timestep: float, gain_scale: float = 1.0, humanoid_module=None) -> SimModel:
+    """Compile the humanoid (on `terrain`, or flat ground; PD gains x `gain_scale`) with the stage's sensors added."""
     hm = humanoid_module or _humanoid_module()
-    spec = hm.build_humanoid_spec(terrain=terrain, timestep=timestep)
+    if gain_scale == 1.0:
+        spec = hm.build_humanoid_spec(terrain=terrain, timestep=timestep)
+    else:
+        spec = hm.build_humanoid_spec(terrain=terrain, timestep=timestep, options=hm.HumanoidOptions(gain_scale=gain_scale))
     for name in SKELETON.names:
         spec.add_sensor(name=f"pp_pos_{name}", type=mujoco.mjtSensor.mjSENS_FRAMEPOS,
                         objtype=mujoco.mjtObj.mjOBJ_XBODY, objname=name)

@@ -27,6 +27,7 @@ from pacerplus.stages.simulate.interface import Controller, Goal, Observation
 from pacerplus.stages.simulate.model import SimModel
 from pacerplus.stages.simulate.target import TrackingTarget
 
+FOOT_IDX = np.array([SKELETON.index(n) for n in ("L_Ankle", "L_Toe", "R_Ankle", "R_Toe")])
 SAMPLED_JOINTS = ("L_Hip", "L_Knee", "L_Ankle", "R_Hip", "R_Knee", "R_Ankle", "Torso", "Spine", "Chest")
 
 
@@ -44,6 +45,8 @@ class CostWeights:
     upright: float = 4.0  # 1 - cos(tilt) of the pelvis relative to the reference
     root_vel: float = 0.5  # root horizontal velocity error (per m/s)
     com: float = 2.0  # centre of mass xy ahead of / behind the reference root (per m, heading frame)
+    foot_height: float = 0.0  # foot joint height error vs the reference (per m, world z)
+    foot_slide: float = 0.0  # foot horizontal motion per control step while the reference foot is planted (per m)
     fall: float = 50.0  # penalty once the pelvis is below fall_height above the ground
 
 
@@ -120,10 +123,17 @@ class BeamSearch:
         self.stats.rollouts += states.shape[0] * self.substeps
         return st[:, -1].copy(), sens[:, -1].copy()
 
-    def step_cost(self, obs: Observation, sens: np.ndarray, k: int) -> np.ndarray:
-        """[B] cost of being in these states at frame k."""
+    def step_cost(self, obs: Observation, sens: np.ndarray, k: int, prev_sens: np.ndarray | None = None) -> np.ndarray:
+        """[B] cost of being in these states at frame k (`prev_sens`: the sensors one control step earlier)."""
         w, g = self.cfg.weights, self.goal(k)
         pos = sens[:, self.sim.sensor_joint_pos].reshape(-1, 24, 3)
+        feet = pos[:, FOOT_IDX]
+        foot_h = np.abs(feet[..., 2] - g.joint_pos[FOOT_IDX, 2][None]).mean(axis=1)
+        slide = np.zeros(pos.shape[0])
+        if prev_sens is not None and w.foot_slide > 0:
+            prev = prev_sens[:, self.sim.sensor_joint_pos].reshape(-1, 24, 3)[:, FOOT_IDX]
+            planted = np.repeat(np.clip(g.foot_contact, 0, 1), 2)  # ankle, toe per side
+            slide = (np.linalg.norm(feet[..., :2] - prev[..., :2], axis=-1) * planted[None]).sum(axis=1)
         rel = pos - pos[:, :1]
         ref_rel = g.joint_pos - g.joint_pos[:1]
         err = np.linalg.norm(rel - ref_rel[None], axis=-1)  # [B, 24]
@@ -144,7 +154,8 @@ class BeamSearch:
         com_err = np.linalg.norm((com[:, :2] - root[:, :2]) - (_ref_com_offset(g)[None]), axis=-1)
         fall = (height < self.cfg.fall_height + 0.15).astype(float)
         return (w.pose * pose + w.infill * infill + w.root_xy * root_xy + w.root_z * root_z
-                + w.upright * upright + w.root_vel * vel + w.com * com_err + w.fall * fall)
+                + w.upright * upright + w.root_vel * vel + w.com * com_err + w.fall * fall
+                + w.foot_height * foot_h + w.foot_slide * slide)
 
     def targets(self, states: np.ndarray, k: int, offsets: np.ndarray) -> np.ndarray:
         ctrl = self.controller.act(self.observe(states), self.goal(k))
@@ -211,12 +222,14 @@ class BeamSearch:
         seg_states = np.empty((B, steps, x.shape[1]))
         seg_ctrl = np.empty((B, steps, self.sim.model.nu))
         cost = np.zeros(B)
+        prev = None
         for i in range(steps):
             k = ka + i
             ctrl = self.targets(x, k, offsets)
             x, sens = self.step(x, ctrl)
             seg_states[:, i], seg_ctrl[:, i] = x, ctrl
-            cost += self.step_cost(self.observe(x), sens, k + 1)
+            cost += self.step_cost(self.observe(x), sens, k + 1, prev)
+            prev = sens
         y = x
         last = self.target.num_frames - 1
         n_look = self.cfg.lookahead_steps
@@ -224,7 +237,8 @@ class BeamSearch:
             k = min(ka + steps + i, last)
             ctrl = self.targets(y, k, offsets)
             y, sens = self.step(y, ctrl)
-            cost += self.step_cost(self.observe(y), sens, min(k + 1, last))
+            cost += self.step_cost(self.observe(y), sens, min(k + 1, last), prev)
+            prev = sens
         cost /= steps + n_look
         keep = np.argsort(cost, kind="stable")[: cfg.beam]
         elite = offsets[keep]

@@ -9,11 +9,11 @@ import numpy as np
 from pacerplus.pipeline.heightgrid import HeightGrid
 from pacerplus.pipeline.motion.clip import MotionClip
 from pacerplus.pipeline.rotations import quat_apply, yaw_of
-from pacerplus.pipeline.skeleton import SKELETON, joint_linear_velocity
+from pacerplus.pipeline.skeleton import SKELETON, foot_lowest_points, joint_linear_velocity
 from pacerplus.stages.simulate.interface import Goal
 from pacerplus.stages.simulate.model import hinge_angles
 
-FOOT_CONTACT_HEIGHT = 0.04  # a reference foot joint this close to its lowest height counts as in contact (m)
+FOOT_CONTACT_HEIGHT = 0.03  # a reference foot whose lowest point is this close to the terrain is planted (m)
 
 
 @dataclass(frozen=True)
@@ -61,7 +61,7 @@ def local_height_map(terrain: HeightGrid | None, centre: np.ndarray, yaw: float,
     return terrain.height_at(xy)
 
 
-def build_target(nominal: MotionClip, mask: np.ndarray) -> TrackingTarget:
+def build_target(nominal: MotionClip, mask: np.ndarray, terrain: HeightGrid | None = None) -> TrackingTarget:
     """The tracking target from a nominal clip at 30 Hz (mask-0 joints already infilled) and its mask."""
     mask = np.asarray(mask, bool)
     if mask.shape != (nominal.num_frames, SKELETON.num_joints):
@@ -71,8 +71,10 @@ def build_target(nominal: MotionClip, mask: np.ndarray) -> TrackingTarget:
     fps = float(nominal.fps)
     vel = joint_linear_velocity(pos, fps)
     hinge_vel = np.gradient(hinge, 1.0 / fps, axis=0) if nominal.num_frames > 1 else np.zeros_like(hinge)
-    feet = pos[:, [SKELETON.index("L_Ankle"), SKELETON.index("R_Ankle")], 2]
-    contact = (feet - feet.min(axis=0, keepdims=True) < FOOT_CONTACT_HEIGHT).astype(float)
+    low = foot_lowest_points(pos, rot)  # [T, 4, 3] L_Ankle, L_Toe, R_Ankle, R_Toe
+    ground = np.zeros(low.shape[:2]) if terrain is None else terrain.height_at(low[..., :2])
+    near = low[..., 2] - ground < FOOT_CONTACT_HEIGHT
+    contact = np.stack([near[:, 0] | near[:, 1], near[:, 2] | near[:, 3]], axis=1).astype(float)
     return TrackingTarget(
         fps=fps, t=nominal.times, root_pos=nominal.root_pos, root_quat=nominal.root_quat, root_vel=vel[:, 0],
         joint_pos=pos, joint_rot=rot, joint_vel=vel, local_quat=nominal.local_quat, hinge=hinge,

@@ -1,23 +1,29 @@
 """Reference PD with balance feedback realised only through hinge targets (SIMBICON-like).
 
-On top of the goal's nominal hinge angles:
-- pelvis attitude: the pelvis tilt error (roll/pitch against the reference, in the heading frame)
-  and its rate are fed back into the hip targets of the stance leg(s), so the legs hold the
-  pelvis upright the way a stance hip does (no torque on the pelvis itself);
-- foot placement: the root's horizontal position and velocity error (heading frame) shift the
-  swing hip's pitch/roll targets (step further when ahead / too fast, as in SIMBICON's
-  d and v feedback), and the stance ankle's targets by a smaller amount (ankle strategy).
-Stance / swing comes from the goal's reference foot contacts.
+Eight feedback signals, each in the reference heading frame: pelvis tilt (forward / left, from
+the pelvis up axis against the reference's), pelvis tilt rate, root position error and root
+velocity error (forward / left). A gain matrix maps them onto six target corrections: the stance
+hip, the swing hip and the stance ankle, pitch (y hinge) and roll (x hinge) each, weighted by
+the goal's reference foot contacts (stance = 1, swing = 0; both count as stance in double support).
+Sagittal signals feed the pitch hinges and lateral signals the roll hinges. No force is applied to
+the pelvis or any body: only the PD targets change. The default gains were found by
+`controllers/tune.py` (cross-entropy search of closed-loop survival on procedural walks).
 """
 
 from __future__ import annotations
 
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 
 import numpy as np
 
 from pacerplus.pipeline.skeleton import SKELETON
 from pacerplus.stages.simulate.interface import Goal, Observation
+
+# rows: stance hip, swing hip, stance ankle; columns: tilt, tilt rate, position error, velocity error
+# (tune.py --generations 12 --population 48 --elite 8 --duration 5 --seed 0: mean survival of the
+# plain controller on its three training walks 0.9 s -> 1.4 s; balance still needs the search)
+TUNED_SAGITTAL = ((-0.065, 0.743, -0.573, -0.359), (-0.222, -0.625, 1.66, 0.583), (-0.811, 1.201, -0.818, 0.598))
+TUNED_LATERAL = ((0.295, -1.203, 0.09, 0.707), (0.125, 1.269, 0.345, 1.403), (0.674, -0.018, 0.753, 0.671))
 
 
 def _hinge(joint: str, axis: int) -> int:
@@ -26,57 +32,72 @@ def _hinge(joint: str, axis: int) -> int:
 
 @dataclass(frozen=True)
 class BalanceGains:
-    tilt_p: float = 0.6  # stance-hip target change per rad of pelvis tilt error
-    tilt_d: float = 0.05  # ... per rad/s of pelvis tilt rate
-    place_d: float = 0.4  # swing-hip target per m of root position error (heading frame)
-    place_v: float = 0.2  # swing-hip target per m/s of root velocity error
-    ankle: float = 0.3  # stance-ankle target per m of root position error
-    limit: float = 0.5  # clip of every feedback term (rad)
+    sagittal: tuple = field(default=TUNED_SAGITTAL)  # [3 outputs, 4 signals] onto the y (pitch) hinges
+    lateral: tuple = field(default=TUNED_LATERAL)  # [3 outputs, 4 signals] onto the x (roll) hinges
+    limit: float = 0.6  # clip of every correction (rad)
+
+    @classmethod
+    def from_vector(cls, v: np.ndarray, limit: float = 0.6) -> "BalanceGains":
+        v = np.asarray(v, float).reshape(2, 3, 4)
+        return cls(tuple(map(tuple, v[0])), tuple(map(tuple, v[1])), limit)
+
+    def vector(self) -> np.ndarray:
+        return np.concatenate([np.ravel(self.sagittal), np.ravel(self.lateral)])
 
 
 class BalancePD:
+    """`act` as in the interface; `population(vectors)` gives one gain matrix per batch row (for tuning)."""
+
     name = "balance"
+
+    @classmethod
+    def population(cls, vectors: np.ndarray, limit: float = 0.6) -> "BalancePD":
+        ctl = cls(BalanceGains(limit=limit))
+        v = np.asarray(vectors, float).reshape(-1, 2, 3, 4)
+        ctl._sag, ctl._lat = v[:, 0], v[:, 1]
+        return ctl
 
     def __init__(self, gains: BalanceGains | None = None):
         self.g = gains or BalanceGains()
+        self._sag = np.asarray(self.g.sagittal, float)
+        self._lat = np.asarray(self.g.lateral, float)
 
-    def act(self, obs: Observation, goal: Goal) -> np.ndarray:
-        g = self.g
-        B = obs.batch
-        out = np.repeat(goal.hinge_ref[None], B, axis=0).astype(float)
+    def signals(self, obs: Observation, goal: Goal) -> tuple[np.ndarray, np.ndarray]:
+        """Sagittal and lateral signals [B, 4] each: tilt, tilt rate, position error, velocity error."""
         yaw = _yaw(goal.root_quat[None])[0]
         c, s = np.cos(yaw), np.sin(yaw)
-        # pelvis tilt error in the heading frame: world up axis of the pelvis vs the reference
-        up = _up(obs.qpos[:, 3:7])
-        up_ref = _up(goal.root_quat[None])[0]
-        d_up = up - up_ref[None]
-        fwd_tilt = c * d_up[:, 0] + s * d_up[:, 1]  # >0: pelvis top leans forward
-        side_tilt = -s * d_up[:, 0] + c * d_up[:, 1]  # >0: leans left
-        w_world = obs.qvel[:, 3:6]  # free joint angular velocity, local frame
-        # position / velocity error of the root in the heading frame
+        d_up = _up(obs.qpos[:, 3:7]) - _up(goal.root_quat[None])
+        w = obs.qvel[:, 3:6]  # pelvis angular velocity (local frame)
         dp = obs.qpos[:, :2] - goal.root_pos[None, :2]
         dv = obs.qvel[:, :2] - goal.root_vel[None, :2]
-        ex, ey = c * dp[:, 0] + s * dp[:, 1], -s * dp[:, 0] + c * dp[:, 1]
-        evx, evy = c * dv[:, 0] + s * dv[:, 1], -s * dv[:, 0] + c * dv[:, 1]
+        sag = np.stack([c * d_up[:, 0] + s * d_up[:, 1], w[:, 1], c * dp[:, 0] + s * dp[:, 1], c * dv[:, 0] + s * dv[:, 1]], axis=1)
+        lat = np.stack([-s * d_up[:, 0] + c * d_up[:, 1], -w[:, 0], -s * dp[:, 0] + c * dp[:, 1], -s * dv[:, 0] + c * dv[:, 1]], axis=1)
+        return sag, lat
+
+    def act(self, obs: Observation, goal: Goal) -> np.ndarray:
+        out = np.repeat(goal.hinge_ref[None], obs.batch, axis=0).astype(float)
+        sag, lat = self.signals(obs, goal)
+        lim = self.g.limit
+        pitch = np.clip(_apply(self._sag, sag), -lim, lim)  # [B, 3]
+        roll = np.clip(_apply(self._lat, lat), -lim, lim)
         contact = np.clip(goal.foot_contact, 0.0, 1.0)
-        for side, stance in (("L", contact[0]), ("R", contact[1])):
+        for i, side in enumerate(("L", "R")):
+            stance = contact[i]
             swing = 1.0 - stance
             hip_y, hip_x = _hinge(f"{side}_Hip", 1), _hinge(f"{side}_Hip", 0)
             ank_y, ank_x = _hinge(f"{side}_Ankle", 1), _hinge(f"{side}_Ankle", 0)
-            # stance hip: rotate the pelvis back upright (hip pitch about +y tilts the pelvis forward)
-            pitch_fb = np.clip(g.tilt_p * fwd_tilt + g.tilt_d * w_world[:, 1], -g.limit, g.limit)
-            roll_fb = np.clip(g.tilt_p * side_tilt - g.tilt_d * w_world[:, 0], -g.limit, g.limit)
-            out[:, hip_y] += stance * pitch_fb
-            out[:, hip_x] -= stance * roll_fb
-            # swing hip: place the foot where the body is going (flexion = -y)
-            place_x = np.clip(g.place_d * ex + g.place_v * evx, -g.limit, g.limit)
-            place_y = np.clip(g.place_d * ey + g.place_v * evy, -g.limit, g.limit)
-            out[:, hip_y] -= swing * place_x
-            out[:, hip_x] -= swing * place_y
-            # stance ankle: push the centre of pressure towards the error
-            out[:, ank_y] -= stance * np.clip(g.ankle * ex, -g.limit, g.limit)
-            out[:, ank_x] += stance * np.clip(g.ankle * ey, -g.limit, g.limit)
+            out[:, hip_y] += stance * pitch[:, 0] + swing * pitch[:, 1]
+            out[:, hip_x] += stance * roll[:, 0] + swing * roll[:, 1]
+            out[:, ank_y] += stance * pitch[:, 2]
+            out[:, ank_x] += stance * roll[:, 2]
         return out
+
+
+def _apply(gain: np.ndarray, signal: np.ndarray) -> np.ndarray:
+    """[B, 3] corrections from signals [B, 4] and gains [3, 4] (shared) or [B, 3, 4] (per row)."""
+    if gain.ndim == 2:
+        return signal @ gain.T
+    return np.einsum("bi,bji->bj", signal, gain)
 
 
 def _up(quat: np.ndarray) -> np.ndarray:
