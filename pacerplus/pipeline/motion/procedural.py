@@ -223,6 +223,31 @@ def _smooth_path(path: list[tuple[float, float]], ds: float = 0.02, corner_radiu
     return dense, arc
 
 
+MAX_YAW_RATE = 2.5  # rad/s: fastest turn of the body heading
+LATERAL_ACCEL = 1.2  # m/s^2: corners are taken at v <= sqrt(LATERAL_ACCEL / curvature)
+MIN_CORNER_SPEED = 0.3  # m/s: even a U-turn keeps moving
+MAX_FOOT_TWIST = 0.9  # rad between a planted foot's yaw and the body heading before the foot pivots
+
+
+def _corner_speed_limit(dense: np.ndarray, arc: np.ndarray, accel: float) -> np.ndarray:
+    """[N] speed allowed at each dense path point: the curvature limit, reached with `accel` braking."""
+    d = np.gradient(dense, axis=0)
+    th = np.unwrap(np.arctan2(d[:, 1], d[:, 0]))
+    ds = np.maximum(np.gradient(arc), 1e-9)
+    kappa = gaussian_filter1d(np.abs(np.gradient(th) / ds), 3.0, mode="nearest")
+    v = np.maximum(np.sqrt(LATERAL_ACCEL / np.maximum(kappa, 1e-6)), MIN_CORNER_SPEED)
+    for i in range(len(v) - 2, -1, -1):  # brake in time for what comes
+        v[i] = min(v[i], np.sqrt(v[i + 1] ** 2 + 2.0 * accel * (arc[i + 1] - arc[i])))
+    return v
+
+
+def _rate_limited(angle: np.ndarray, max_step: float) -> np.ndarray:
+    out = np.array(angle, float)
+    for k in range(1, len(out)):
+        out[k] = out[k - 1] + np.clip(out[k] - out[k - 1], -max_step, max_step)
+    return out
+
+
 def plan_root(spec: PedestrianSpec, warmup: float = 2.0) -> tuple[RootPlan, int]:
     """The root plan sampled at spec.fps, with `warmup` s of straight approach before t = 0.
 
@@ -238,6 +263,7 @@ def plan_root(spec: PedestrianSpec, warmup: float = 2.0) -> tuple[RootPlan, int]
         h0 = float(np.arctan2(d0[1], d0[0]))
     else:
         h0 = float(spec.heading or 0.0)
+    v_allow = _corner_speed_limit(dense, arc, spec.accel) if length > 0 else np.zeros(1)
     s = 0.0
     times, ss, vs = [], [], []
     max_t = spec.duration if spec.duration is not None else 600.0
@@ -252,6 +278,8 @@ def plan_root(spec: PedestrianSpec, warmup: float = 2.0) -> tuple[RootPlan, int]
             if stop.t <= t < stop.t + stop.duration:
                 target = 0.0
         target = min(target, np.sqrt(max(2.0 * spec.accel * (length - s) - 0.02, 0.0)))
+        if length > 0:
+            target = min(target, float(np.interp(s, arc, v_allow)))
         v = float(np.clip(target, v - spec.accel * dt, v + spec.accel * dt))
         s = min(s + v * dt, length)
         if spec.duration is None and done_at is None and (length - s < 0.02 or length == 0) and v < 1e-3:
@@ -271,7 +299,7 @@ def plan_root(spec: PedestrianSpec, warmup: float = 2.0) -> tuple[RootPlan, int]
     else:
         xy = np.repeat(dense[:1], len(times), axis=0)
         heading = np.full(len(times), h0)
-    heading = gaussian_filter1d(heading, 2.0, mode="nearest")
+    heading = _rate_limited(gaussian_filter1d(heading, 2.0, mode="nearest"), MAX_YAW_RATE * dt)
     # warm-up: walk straight into the start at the start speed
     nw = int(round(warmup * spec.fps))
     tw = -np.arange(nw, 0, -1) * dt
@@ -474,7 +502,7 @@ def generate(spec: PedestrianSpec, terrain: HeightGrid | HeightFn | None = None)
         v = plan.speed[k]
         s_sw = swing_steps(v)
         frac = phi - np.floor(phi)
-        moving = v > 0.05
+        moving = v > 0.05 or abs(plan.yaw_rate[k]) > 0.3
         if moving:
             rate = cadence(v, style)
         elif 0.1 <= frac < 1.0 - s_sw and not any(f.swinging for f in feet.values()):
@@ -504,6 +532,14 @@ def generate(spec: PedestrianSpec, terrain: HeightGrid | HeightFn | None = None)
                 fs.next_strike += 2
                 fs.swinging = False
                 fs.lift_at = fs.next_strike - s_sw  # a later change of speed does not stretch this stance
+        # a planted foot pivots (about its ankle) rather than let the leg twist more than MAX_FOOT_TWIST
+        for side, sgn in (("L", 1.0), ("R", -1.0)):
+            fs = feet[side]
+            if not fs.swinging:
+                want = plan.heading[k] + sgn * style.toe_out
+                dyaw = float(np.angle(np.exp(1j * (fs.planted.yaw - want))))
+                if abs(dyaw) > MAX_FOOT_TWIST:
+                    fs.planted.yaw = want + np.sign(dyaw) * MAX_FOOT_TWIST
         frame = {}
         for side in SIDES:
             fs = feet[side]
