@@ -204,3 +204,17 @@ def test_spec_from_yaml_and_bad_input(tmp_path):
     p.write_text("speed: 1.0\n")
     with pytest.raises(InputError, match="path"):
         PedestrianSpec.from_yaml(p)
+
+
+def test_hinge_targets_stay_continuous_and_inside_the_limits(walk):
+    """What the simulator's PD targets will be: no Euler flips, no hip twist in a U-turn."""
+    from pacerplus.pipeline.humanoid import local_quat_to_hinges
+
+    lim = np.deg2rad(np.array([SKELETON.limits_deg(j) for j in range(1, 24)])).reshape(69, 2)
+    uturn = generate(PedestrianSpec(path=[(0, 0), (3, 0), (3, 0.4), (0, 0.4)], speed=1.2, seed=1))
+    for clip in (walk, uturn):
+        h = local_quat_to_hinges(clip.local_quat)
+        assert np.degrees(np.abs(np.diff(h, axis=0))).max() < 45.0
+        assert np.degrees(np.maximum(lim[:, 0] - h, h - lim[:, 1])).max() < 1.0
+    assert np.linalg.norm(uturn.root_pos[-1, :2] - [0, 0.4]) < 0.15
+    assert abs(np.angle(np.exp(1j * (uturn.heading()[-1] - np.pi)))) < 0.3  # turned round
