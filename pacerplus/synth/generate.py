@@ -145,7 +145,7 @@ def _frame(scene: Scene, scenario: Scenario, posed: list[PosedClip], k: int, ts:
         timings.add("labels", time.perf_counter() - tic)
 
     tic = time.perf_counter()
-    scan = lidar.scan(scene, wfv)
+    scan = lidar.scan(scene, wfv, [b.corners() for b in boxes])
     w.add("lidar", ww.lidar_row(ts, TOP_LASER, scan.range_image))
     timings.add("lidar", time.perf_counter() - tic)
 
@@ -189,7 +189,8 @@ def _lidar_sees(scene: Scene, origin: np.ndarray, points: np.ndarray, joints: np
     n = len(points)
     geom = np.full(n, -1, dtype=np.int32)
     hit = np.full(n, -1.0)
-    mujoco.mj_multiRay(scene.model, scene.data, origin, dirs.ravel(), None, 1, -1, geom, hit, None, n, 200.0)
+    groups = np.array([1, 1, 1, 0, 0, 0], np.uint8)  # terrain, props, pedestrians (no decals)
+    mujoco.mj_multiRay(scene.model, scene.data, origin, dirs.ravel(), groups, 1, -1, geom, hit, None, n, 200.0)
     ok = np.zeros(n, bool)
     for i in range(n):
         g = geom[i]

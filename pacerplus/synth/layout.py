@@ -38,7 +38,7 @@ def _sidewalk_side(side: int, x: tuple[float, float], curb: float, gaps: list[tu
         if b - a < 1e-6:
             continue
         pieces.append(_flat(f"curb{tag}{k}", (a, b), y_curb, curb, "curb"))
-        if slope is not None and side > 0:
+        if slope is not None:
             x_up, length, rise = slope
             segs = [(a, min(b, x_up), curb), (max(a, x_up + length), b, curb + rise)]
             for i, (sa, sb, h) in enumerate(segs):
@@ -60,14 +60,16 @@ def _sidewalk_side(side: int, x: tuple[float, float], curb: float, gaps: list[tu
 
 
 def street_terrain(x: tuple[float, float], curb: float = 0.15, crossing_x: float | None = None,
-                   bump_x: float | None = None, slope: tuple[float, float, float] | None = None) -> tuple[TerrainPiece, ...]:
+                   bump_x: float | None = None, slope: tuple[float, float, float] | None = None,
+                   slope_side: int = -1) -> tuple[TerrainPiece, ...]:
     """Terrain pieces for a street over x range `x`.
 
     crossing_x: a zebra crossing with curb ramps on both sides; bump_x: a speed bump across the
-    road; slope: (x start, length, rise) of a ramp up the left sidewalk.
+    road; slope: (x start, length, rise) of a ramp up the sidewalk on `slope_side` (+1 left, -1 right).
     """
     gaps = [(crossing_x - 1.5, crossing_x + 1.5)] if crossing_x is not None else []
-    pieces = _sidewalk_side(+1, x, curb, gaps, slope) + _sidewalk_side(-1, x, curb, gaps, None)
+    pieces = (_sidewalk_side(+1, x, curb, gaps, slope if slope_side > 0 else None)
+              + _sidewalk_side(-1, x, curb, gaps, slope if slope_side < 0 else None))
     for i, xs in enumerate(np.arange(x[0] + 1.0, x[1] - 3.0, 9.0)):  # dashed centre line
         pieces.append(_flat(f"dash{i}", (float(xs), float(xs) + 3.0), (-0.06, 0.06), MARK_H, "marking"))
     for side, tag in ((1, "L"), (-1, "R")):

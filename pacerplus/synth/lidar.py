@@ -14,6 +14,8 @@ from pacerplus.synth.spec import LidarSpec
 
 NO_RETURN = -1.0  # range of a pixel whose ray hit nothing within range
 NOT_IN_NLZ = -1.0  # Waymo's no-label-zone channel: -1 outside every zone
+STATIC_GROUPS = np.array([1, 1, 0, 0, 0, 0], np.uint8)  # terrain, props (decals excluded)
+PED_GROUPS = np.array([0, 0, 1, 0, 0, 0], np.uint8)
 
 
 @dataclass
@@ -32,18 +34,22 @@ class TopLidar:
         self.inclinations = lidar_inclinations(spec)
         self.dirs_vehicle = ray_directions(spec.beams, spec.columns, self.extrinsic, self.inclinations)
 
-    def scan(self, scene: Scene, world_from_vehicle: np.ndarray) -> LidarScan:
+    def scan(self, scene: Scene, world_from_vehicle: np.ndarray, ped_boxes: list[np.ndarray] | None = None) -> LidarScan:
+        """One scan. Static geometry (terrain, props) takes every ray; pedestrians only the rays
+        inside their boxes' angular extent (`ped_boxes`: world corners [8, 3] each; None = all rays)."""
         h, w = self.spec.beams, self.spec.columns
         rot, trans = world_from_vehicle[:3, :3], world_from_vehicle[:3, 3]
         origin = rot @ self.extrinsic[:3, 3] + trans
-        dirs = self.dirs_vehicle.reshape(-1, 3) @ rot.T
-        n = dirs.shape[0]
-        geom = np.full(n, -1, dtype=np.int32)
-        dist = np.full(n, -1.0)
-        normal = np.zeros((n, 3))
-        mujoco.mj_multiRay(scene.model, scene.data, origin, np.ascontiguousarray(dirs).ravel(), None, 1, -1,
-                           geom, dist, normal.reshape(-1), n, self.spec.max_range)
+        dirs = np.ascontiguousarray(self.dirs_vehicle.reshape(-1, 3) @ rot.T)
+        geom, dist, normal = self._cast(scene, origin, dirs, STATIC_GROUPS)
+        rays = np.arange(len(dirs)) if ped_boxes is None else self._rays_towards(origin, dirs, ped_boxes)
+        if len(rays):
+            g2, d2, n2 = self._cast(scene, origin, np.ascontiguousarray(dirs[rays]), PED_GROUPS)
+            nearer = (g2 >= 0) & ((geom[rays] < 0) | (d2 < dist[rays]))
+            idx = rays[nearer]
+            geom[idx], dist[idx], normal[idx] = g2[nearer], d2[nearer], n2[nearer]
         hit = (geom >= 0) & (dist > 0) & (dist <= self.spec.max_range)
+        n = len(dirs)
         rng = np.where(hit, dist, NO_RETURN)
         cos_inc = np.abs(np.einsum("ij,ij->i", normal, dirs))
         intensity = np.where(hit, 0.1 + 0.6 * cos_inc * np.exp(-np.maximum(dist, 0) / 60.0), 0.0)
@@ -51,3 +57,30 @@ class TopLidar:
         hits = np.where(hit[:, None], origin + dirs * dist[:, None], np.nan)
         return LidarScan(range_image=img.reshape(h, w, 4), geom=np.where(hit, geom, -1).reshape(h, w),
                          hits_world=hits.reshape(h, w, 3))
+
+    def _cast(self, scene: Scene, origin: np.ndarray, dirs: np.ndarray, groups: np.ndarray):
+        n = len(dirs)
+        geom = np.full(n, -1, dtype=np.int32)
+        dist = np.full(n, -1.0)
+        normal = np.zeros((n, 3))
+        mujoco.mj_multiRay(scene.model, scene.data, origin, dirs.reshape(-1), groups, 1, -1, geom, dist,
+                           normal.reshape(-1), n, self.spec.max_range)
+        return geom, dist, normal
+
+    @staticmethod
+    def _rays_towards(origin: np.ndarray, dirs: np.ndarray, boxes: list[np.ndarray], pad: float = 0.02) -> np.ndarray:
+        """Indices of the rays whose direction falls inside any box's angular bounds (padded, rad)."""
+        az = np.arctan2(dirs[:, 1], dirs[:, 0])
+        el = np.arcsin(np.clip(dirs[:, 2], -1.0, 1.0))
+        keep = np.zeros(len(dirs), bool)
+        for corners in boxes:
+            v = corners - origin
+            caz = np.arctan2(v[:, 1], v[:, 0])
+            centre = np.arctan2(np.sin(caz).mean(), np.cos(caz).mean())
+            rel = np.angle(np.exp(1j * (caz - centre)))
+            cel = np.arctan2(v[:, 2], np.linalg.norm(v[:, :2], axis=1))
+            if np.linalg.norm(v[:, :2], axis=1).min() < 1.0:  # the LiDAR is next to it: take every ray
+                return np.arange(len(dirs))
+            d_az = np.angle(np.exp(1j * (az - centre)))
+            keep |= (d_az >= rel.min() - pad) & (d_az <= rel.max() + pad) & (el >= cel.min() - pad) & (el <= cel.max() + pad)
+        return np.flatnonzero(keep)

@@ -65,7 +65,7 @@ def demo(seed: int) -> list[Scenario]:
 
 
 def _bench(name: str, peds: list[PedestrianSpec], rng: np.random.Generator, seed: int, terrain_kind: str = "flat",
-           occlusion: str = "none", parked: tuple = (), extra: tuple[Prop, ...] = (), ego_speed: float = 2.0,
+           occlusion: str = "none", parked: tuple = (), extra: tuple[Prop, ...] = (), ego_speed: float = 0.0,
            crossing: float | None = None, slope: tuple | None = None, bump: float | None = None) -> Scenario:
     x = (0.0, 60.0)
     curb = 0.0 if terrain_kind == "flat" else 0.15
@@ -78,31 +78,32 @@ def _bench(name: str, peds: list[PedestrianSpec], rng: np.random.Generator, seed
 
 
 def benchmark(seed: int) -> list[Scenario]:
+    """14 scenarios, 3 s each, the ego mostly stopped: every pedestrian is in the FRONT view."""
     rng = np.random.default_rng(seed)
     P = PedestrianSpec
-    y = SIDEWALK_Y
+    walk, edge = -SIDEWALK_Y, -ROAD_EDGE_Y  # right sidewalk walking line, right road edge
     return [
-        _bench("walk_flat", [P("ped_0", ((9.0, y), (16.0, y)))], rng, seed),
-        _bench("run_cross_flat", [P("ped_0", ((13.0, -6.0), (13.0, 6.0)), speed=3.2, style="run")], rng, seed),
-        _bench("turn_flat", [P("ped_0", ((9.0, y), (11.5, y), (11.5, 1.0)))], rng, seed),
-        _bench("stop_and_go", [P("ped_0", ((10.0, -y), (17.0, -y)), stops=((1.0, 1.0),))], rng, seed),
-        _bench("wave_stand", [P("ped_0", ((11.0, -y), (10.5, -y + 0.5)), speed=0.0, style="stand",
+        _bench("walk_flat", [P("ped_0", ((14.0, walk), (20.0, walk)))], rng, seed, ego_speed=2.0),
+        _bench("run_cross_flat", [P("ped_0", ((15.0, -6.0), (15.0, 6.0)), speed=3.2, style="run")], rng, seed),
+        _bench("turn_flat", [P("ped_0", ((13.0, walk), (15.5, walk), (15.5, -2.5)))], rng, seed),
+        _bench("stop_and_go", [P("ped_0", ((13.0, walk), (19.0, walk)), stops=((0.8, 1.0),))], rng, seed),
+        _bench("wave_stand", [P("ped_0", ((14.0, -6.0), (14.0, -5.0)), speed=0.0, style="stand",
                                 gestures=(("wave", 0.3, 2.8),))], rng, seed),
-        _bench("phone_walk", [P("ped_0", ((14.0, y), (8.0, y)), gestures=(("phone", 0.0, 3.0),))], rng, seed),
-        _bench("legs_behind_car", [P("ped_0", ((8.5, y), (14.5, y)))], rng, seed, "curb", "legs_behind_car",
-               parked=((11.5, 1),)),
-        _bench("half_out_of_frame", [P("ped_0", ((5.0, y + 1.0), (5.0, 0.6)))], rng, seed, "curb", "out_of_frame",
-               ego_speed=0.0),
-        _bench("behind_pedestrian", [P("ped_front", ((8.0, 0.8), (8.3, 0.6)), speed=0.0, style="stand"),
-                                     P("ped_back", ((12.0, 4.5), (12.0, -4.0)), speed=1.5)], rng, seed, "flat",
-               "behind_pedestrian", ego_speed=0.0),
-        _bench("far_small", [P("ped_0", ((40.0, -y), (44.0, -y)))], rng, seed, "flat", "far", ego_speed=0.0),
-        _bench("curb_step_up", [P("ped_0", ((12.0, -1.5), (12.0, 6.0)), speed=1.3)], rng, seed, "curb", ego_speed=0.0),
-        _bench("slope_walk", [P("ped_0", ((9.0, y), (17.0, y)))], rng, seed, "slope", slope=(11.0, 5.0, 0.45)),
-        _bench("slope_run_down", [P("ped_0", ((19.0, y), (10.0, y)), speed=2.8, style="run")], rng, seed, "slope",
-               slope=(12.0, 5.0, 0.45), ego_speed=0.0),
-        _bench("crossing_group", [P("ped_0", ((12.0, -6.0), (12.0, 5.0))), P("ped_1", ((13.5, 5.5), (13.5, -5.5)), speed=1.1),
-                                  P("ped_2", ((15.0, -y), (15.0, -y + 0.3)), speed=0.0, style="stand",
+        _bench("phone_walk", [P("ped_0", ((19.0, walk), (13.0, walk)), gestures=(("phone", 0.0, 3.0),))], rng, seed,
+               ego_speed=1.0),
+        _bench("legs_behind_car", [P("ped_0", ((13.5, edge), (16.5, edge)), speed=1.0)], rng, seed, "curb",
+               "legs_behind_car", parked=((8.8, -1),)),
+        _bench("half_out_of_frame", [P("ped_0", ((7.0, edge), (11.0, edge)))], rng, seed, "curb", "out_of_frame"),
+        _bench("behind_pedestrian", [P("ped_front", ((9.0, 0.0), (8.0, -0.3)), speed=0.0, style="stand"),
+                                     P("ped_back", ((15.0, -1.0), (15.0, 6.0)), speed=1.5)],
+               rng, seed, "flat", "behind_pedestrian"),
+        _bench("far_small", [P("ped_0", ((40.0, walk), (44.0, walk)))], rng, seed, "flat", "far"),
+        _bench("curb_step_up", [P("ped_0", ((13.0, -3.5), (13.0, -8.5)), speed=1.3)], rng, seed, "curb"),
+        _bench("slope_walk", [P("ped_0", ((11.5, walk), (15.5, walk)))], rng, seed, "slope", slope=(12.0, 5.0, 0.45)),
+        _bench("slope_run_down", [P("ped_0", ((19.5, walk), (11.0, walk)), speed=2.8, style="run")], rng, seed,
+               "slope", slope=(12.0, 5.0, 0.45)),
+        _bench("crossing_group", [P("ped_0", ((12.5, -6.5), (12.5, 4.0))), P("ped_1", ((13.5, 5.5), (13.5, -5.5)), speed=1.1),
+                                  P("ped_2", ((15.5, -6.2), (15.5, -5.2)), speed=0.0, style="stand",
                                     gestures=(("phone", 0.0, 3.0),))],
                rng, seed, "curb", "behind_pedestrian", crossing=13.0, bump=20.0, ego_speed=1.0),
     ]

@@ -15,6 +15,12 @@ from pacerplus.synth.spec import TerrainPiece
 
 BASE_Z = -0.5  # prisms stand on this level, below the road plane
 TERRAIN_GROUP = 0  # MuJoCo geom group of the terrain
+DECAL_GROUP = 3  # paint (lane markings): rendered only, not part of the height or the LiDAR scene
+DECAL_MATERIAL = "marking"
+
+
+def is_decal(piece: TerrainPiece) -> bool:
+    return piece.material == DECAL_MATERIAL
 
 
 def _profile_arrays(piece: TerrainPiece) -> tuple[np.ndarray, np.ndarray]:
@@ -40,10 +46,12 @@ def piece_height(piece: TerrainPiece, x: np.ndarray, y: np.ndarray) -> np.ndarra
 
 
 def terrain_height(pieces: tuple[TerrainPiece, ...], x: np.ndarray, y: np.ndarray) -> np.ndarray:
-    """Ground height at world (x, y): the highest piece top, or the road plane z = 0."""
+    """Ground height at world (x, y): the highest piece top, or the road plane z = 0 (decals ignored)."""
     x, y = np.broadcast_arrays(np.asarray(x, float), np.asarray(y, float))
     h = np.zeros(x.shape)
     for piece in pieces:
+        if is_decal(piece):
+            continue
         h = np.maximum(h, piece_height(piece, x, y))
     return h
 
@@ -82,15 +90,16 @@ def add_terrain(spec: mujoco.MjSpec, pieces: tuple[TerrainPiece, ...], materials
     for piece in pieces:
         knots, tops = _profile_arrays(piece)
         gname = f"terrain/{piece.name}"
+        group = DECAL_GROUP if is_decal(piece) else TERRAIN_GROUP
         if np.allclose(tops, tops[0]):
             half = [(piece.x[1] - piece.x[0]) / 2, (piece.y[1] - piece.y[0]) / 2, (tops[0] - BASE_Z) / 2]
             centre = [sum(piece.x) / 2, sum(piece.y) / 2, (tops[0] + BASE_Z) / 2]
             world.add_geom(name=gname, type=mujoco.mjtGeom.mjGEOM_BOX, size=half, pos=centre,
-                           material=materials[piece.material], group=TERRAIN_GROUP)
+                           material=materials[piece.material], group=group)
         else:
             mesh = spec.add_mesh(name=f"mesh_{piece.name}")
             mesh.uservert = prism_vertices(piece).ravel().tolist()
             world.add_geom(name=gname, type=mujoco.mjtGeom.mjGEOM_MESH, meshname=mesh.name,
-                           material=materials[piece.material], group=TERRAIN_GROUP)
+                           material=materials[piece.material], group=group)
         names.append(gname)
     return names
