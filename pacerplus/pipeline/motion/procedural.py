@@ -563,7 +563,14 @@ def generate(spec: PedestrianSpec, terrain: HeightGrid | HeightFn | None = None)
     pelvis_rot = [
         Rotation.from_euler("ZYX", [plan.heading[k] + yaw_osc[k], lean[k], obliq[k] + turn_roll[k]]) for k in range(T)
     ]
-    sway = style.sway * act * (1 - 0.6 * run) * np.sin(np.pi * phases)
+    # idle while standing: slow weight shift and breathing, phase from the seed
+    idle = 1.0 - act
+    t_abs = plan.times
+    idle_phase = rng.uniform(0, 2 * np.pi, size=3)
+    weight_shift = 0.012 * idle * np.sin(2 * np.pi * 0.17 * t_abs + idle_phase[0])
+    breath = 0.015 * idle * np.sin(2 * np.pi * 0.25 * t_abs + idle_phase[1])
+    look = 0.08 * idle * np.sin(2 * np.pi * 0.07 * t_abs + idle_phase[2])
+    sway = style.sway * act * (1 - 0.6 * run) * np.sin(np.pi * phases) + weight_shift
     root_xy = plan.xy + np.stack([-np.sin(plan.heading), np.cos(plan.heading)], 1) * sway[:, None]
     ground_ref = np.array([0.5 * (p["L"].ground + p["R"].ground) for p in poses])
     ground_ref = gaussian_filter1d(ground_ref, 5.0, mode="nearest")
@@ -602,10 +609,10 @@ def generate(spec: PedestrianSpec, terrain: HeightGrid | HeightFn | None = None)
     for k in range(T):
         lq[k, 0] = from_scipy(pelvis_rot[k])[0]
         for name, share in (("Torso", 0.4), ("Spine", 0.3), ("Chest", 0.3)):
-            pitch = (trunk_lean[k] - 0.8 * lean[k]) * share
+            pitch = (trunk_lean[k] - 0.8 * lean[k] + breath[k]) * share
             rot = Rotation.from_euler("ZYX", [-1.6 * yaw_osc[k] * share, pitch, -obliq[k] * share])
             lq[k, idx(name)] = from_scipy(rot)[0]
-        head_yaw = 0.6 * yaw_osc[k]
+        head_yaw = 0.6 * yaw_osc[k] + look[k]
         for name, share in (("Neck", 0.5), ("Head", 0.5)):
             rot = Rotation.from_euler("ZY", [head_yaw * share, (style.head_pitch - 0.2 * lean[k] - trunk_lean[k]) * share])
             lq[k, idx(name)] = from_scipy(rot)[0]
