@@ -35,13 +35,22 @@ T0_MICROS = 1_700_000_000_000_000  # first frame's timestamp (fixed, so output i
 
 @dataclass
 class Timings:
-    """Seconds spent per component (for the benchmark)."""
+    """Wall and CPU seconds spent per component (for the benchmark)."""
 
     seconds: dict[str, float] = field(default_factory=dict)
+    cpu_seconds: dict[str, float] = field(default_factory=dict)
     frames: int = 0
 
-    def add(self, key: str, dt: float) -> None:
-        self.seconds[key] = self.seconds.get(key, 0.0) + dt
+    def add(self, key: str, since: tuple[float, float]) -> None:
+        """Add the wall and CPU time elapsed since `since` (a `clock()` reading) to `key`."""
+        wall, cpu = clock()
+        self.seconds[key] = self.seconds.get(key, 0.0) + wall - since[0]
+        self.cpu_seconds[key] = self.cpu_seconds.get(key, 0.0) + cpu - since[1]
+
+
+def clock() -> tuple[float, float]:
+    """(wall, process CPU) seconds."""
+    return time.perf_counter(), time.process_time()
 
 
 def log_timestamps(duration: float) -> np.ndarray:
@@ -53,7 +62,7 @@ def generate_segment(scenario: Scenario, segment: str, out_dir: Path, seed: int,
                      progress: Callable[[int, int], None] | None = None, preset: str = "custom") -> Timings:
     """Write `segment`'s Waymo v2 components under out_dir and its ground truth beside them."""
     timings = Timings()
-    tic = time.perf_counter()
+    tic = clock()
     stamps = log_timestamps(scenario.duration)
     t_log = (stamps - T0_MICROS) * 1e-6
     t0 = T0_MICROS * 1e-6
@@ -69,7 +78,7 @@ def generate_segment(scenario: Scenario, segment: str, out_dir: Path, seed: int,
     extr = {c.name: vehicle_from_camera(c) for c in cams}
     renderer = CameraRenderer(scene, scenario.width, scenario.height)
     visible = np.zeros((len(clips), len(stamps), len(cams), SKELETON.num_joints), bool)
-    timings.add("setup", time.perf_counter() - tic)
+    timings.add("setup", tic)
     prov = provenance({"synth": {"preset": preset, "scenario": scenario.name, "width": scenario.width,
                                  "height": scenario.height}}, seed)
     with ww.SegmentWriter(out_dir, segment) as w:
@@ -86,17 +95,17 @@ def generate_segment(scenario: Scenario, segment: str, out_dir: Path, seed: int,
         for folder in ("camera_box", "camera_hkp", "lidar_hkp", "lidar_box", "camera_to_lidar_box_association"):
             w.declare(folder)
     renderer.close()
-    tic = time.perf_counter()
+    tic = clock()
     grid = height_grid(scenario.terrain, scenario.grid_extent, scenario.grid_cell)
     write_ground_truth(out_dir, segment, scenario, clips, visible, stamps, grid, prov, preset)
-    timings.add("ground_truth", time.perf_counter() - tic)
+    timings.add("ground_truth", tic)
     return timings
 
 
 def _frame(scene: Scene, scenario: Scenario, posed: list[PosedClip], k: int, ts: int, wfv: np.ndarray,
            vel: np.ndarray, renderer: CameraRenderer, lidar: TopLidar, intr: dict, extr: dict,
            visible: np.ndarray, w: ww.SegmentWriter, timings: Timings) -> None:
-    tic = time.perf_counter()
+    tic = clock()
     t = (ts - T0_MICROS) * 1e-6
     frames = [p.frame_at(t0_plus(p, t)) for p in posed]
     for i, p in enumerate(posed):
@@ -105,20 +114,20 @@ def _frame(scene: Scene, scenario: Scenario, posed: list[PosedClip], k: int, ts:
     mujoco.mj_forward(scene.model, scene.data)
     w.add("vehicle_pose", ww.vehicle_pose_row(ts, wfv))
     vfw = np.linalg.inv(wfv)
-    timings.add("pose", time.perf_counter() - tic)
+    timings.add("pose", tic)
 
     boxes = [lab.pedestrian_box(scene.model, scene.data, scene.ped_geoms(i), p.rotations[frames[i]][0])
              for i, p in enumerate(posed)]
     for c_idx, cam in enumerate(scenario.cameras):
-        tic = time.perf_counter()
+        tic = clock()
         in_view = any(lab.box_in_view(b.corners(), wfv, extr[cam.name], intr[cam.name], scenario.width,
                                       scenario.height) for b in boxes)
         rgb, seg = renderer.render(cam.name, segmentation=in_view)
-        timings.add("render", time.perf_counter() - tic)
-        tic = time.perf_counter()
+        timings.add("render", tic)
+        tic = clock()
         w.add("camera_image", ww.camera_image_row(ts, CAMERA_IDS[cam.name], encode_jpeg(rgb), wfv, linear_velocity=vel))
-        timings.add("jpeg", time.perf_counter() - tic)
-        tic = time.perf_counter()
+        timings.add("jpeg", tic)
+        tic = clock()
         owner = np.where(seg >= 0, scene.geom_owner[np.maximum(seg, 0)], -99)
         joint = np.where(seg >= 0, scene.geom_joint[np.maximum(seg, 0)], -1)
         eye = (wfv @ extr[cam.name])[:3, 3]
@@ -142,14 +151,14 @@ def _frame(scene: Scene, scenario: Scenario, posed: list[PosedClip], k: int, ts:
                 xyz_cam = lab.camera_points(kp, wfv, extr[cam.name])
                 w.add("camera_hkp", ww.camera_hkp_row(ts, CAMERA_IDS[cam.name], obj, lab.KEYPOINT_TYPES[inside],
                                                       kuv[inside], occluded[inside], xyz_cam[inside], occluded[inside]))
-        timings.add("labels", time.perf_counter() - tic)
+        timings.add("labels", tic)
 
-    tic = time.perf_counter()
+    tic = clock()
     scan = lidar.scan(scene, wfv, [b.corners() for b in boxes])
     w.add("lidar", ww.lidar_row(ts, TOP_LASER, scan.range_image))
-    timings.add("lidar", time.perf_counter() - tic)
+    timings.add("lidar", tic)
 
-    tic = time.perf_counter()
+    tic = clock()
     hit_owner = np.where(scan.geom >= 0, scene.geom_owner[np.maximum(scan.geom, 0)], -99)
     origin = (wfv @ lidar.extrinsic)[:3, 3]
     for i, p in enumerate(posed):
@@ -170,7 +179,7 @@ def _frame(scene: Scene, scenario: Scenario, posed: list[PosedClip], k: int, ts:
         kp, kj, _ = lab.keypoints_world(jp, jr)
         occ = ~_lidar_sees(scene, origin, kp, kj, i)
         w.add("lidar_hkp", ww.lidar_hkp_row(ts, ped_id, lab.KEYPOINT_TYPES, kp @ vfw[:3, :3].T + vfw[:3, 3], occ))
-    timings.add("labels", time.perf_counter() - tic)
+    timings.add("labels", tic)
 
 
 def t0_plus(p: PosedClip, t: float) -> float:
