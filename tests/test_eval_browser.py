@@ -69,7 +69,7 @@ def test_report_loads_in_headless_chromium_and_shows_the_tables(tmp_path):
     assert console_lines(dump.stderr) == []
     dom = Dom()
     dom.feed(dump.stdout)
-    assert dom.tables == ["main", "split"]
+    assert dom.tables == ["main", "split", "pedestrian"]
     assert dom.cells >= 4 * 13 + 4 * 9
     assert "Physics, masked (ours)" in dump.stdout
     for src in dom.sources:  # everything is embedded or a file beside the page: no network

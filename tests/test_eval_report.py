@@ -43,7 +43,8 @@ def test_report_page_holds_tables_plots_thumbnails_and_video(tmp_path):
     evaluate(log, run)
     out = report(log, run)
     html = (out / "index.html").read_text()
-    assert html.count('<table class="metrics"') == 2
+    assert html.count('<table class="metrics"') == 3  # main, split, and the pedestrian's breakdown
+    assert 'data-table="pedestrian"' in html and "<td>physics_masked</td><td>0.0</td><td>20.0</td>" in html
     assert "Physics, masked (ours)" in html and "Reference: synthetic ground truth" in html
     assert html.count("data:image/png;base64,") >= 4 + 6  # mask, confidence, errors, terrain + 6 thumbnails
     assert "http://" not in html and "https://" not in html and "<script" not in html

@@ -20,7 +20,15 @@ from typing import Any
 import cv2
 import numpy as np
 
-from pacerplus.pipeline.artefacts import provenance, read_json, read_npz, save_figure, write_bytes, write_json
+from pacerplus.pipeline.artefacts import (
+    provenance,
+    read_json,
+    read_npz,
+    read_parquet,
+    save_figure,
+    write_bytes,
+    write_json,
+)
 from pacerplus.pipeline.errors import InputError
 from pacerplus.pipeline.heightgrid import HeightGrid
 from pacerplus.pipeline.humanoid import qpos_from_frame
@@ -93,6 +101,35 @@ def _thumbnails(ped_dir: Path, count: int, height: int) -> list[bytes]:
     return out
 
 
+# (metrics.parquet column, header, decimals) of the per-pedestrian breakdown
+PED_COLUMNS = (
+    ("mpjpe_mm", "MPJPE", 1), ("g_mpjpe_mm", "G-MPJPE", 1), ("pa_mpjpe_mm", "PA-MPJPE", 1), ("accel_mm", "Accel", 2),
+    ("fs_mm", "FS", 2), ("fl_mm", "FL", 2), ("float_mm", "Float", 1), ("traj_m", "Traj (m)", 3), ("fall_frames", "Fall frames", 0),
+)
+
+
+def _cell(value: Any, decimals: int) -> str:
+    if value is None or (isinstance(value, float) and not np.isfinite(value)):
+        return "n/a"
+    return f"{value:.{decimals}f}"
+
+
+def pedestrian_table(records: list[dict[str, Any]], ped: str) -> dict[str, Any] | None:
+    """This pedestrian's whole-body metrics per row (from evaluate/metrics.parquet), as table cells."""
+    recs = [r for r in records if r["pedestrian"] == ped and r["joints"] == "all"]
+    if not recs:
+        return None
+    ref = recs[0]
+    return {
+        "name": "pedestrian",
+        "reference": ref["reference"],
+        "caption": (f"Pedestrian {ped}: whole body vs {ref['reference']} ({ref['reference_joints']}), "
+                    f"{ref['n_frames']} frames at 30 Hz; mm, mm/frame, mm/frame^2, m as in the main table."),
+        "header": ["Row", *[h for _, h, _ in PED_COLUMNS]],
+        "rows": [[r["row"], *[_cell(r[c], d) for c, _, d in PED_COLUMNS]] for r in recs],
+    }
+
+
 def _read_sims(seg_dir: Path, ped: str) -> dict[str, dict[str, np.ndarray]]:
     sims = {}
     for variant in SIM_VARIANTS:
@@ -150,8 +187,6 @@ def _video(
 
 def _log_times(ctx: StageContext) -> dict[int, float]:
     """timestamp_micros -> t (s) from ingest/frames.parquet (empty when ingest has not run)."""
-    from pacerplus.pipeline.artefacts import read_parquet
-
     path = ctx.stage_dir("ingest") / "frames.parquet"
     if not path.exists():
         return {}
@@ -177,6 +212,7 @@ def run(ctx: StageContext) -> None:
     parts = {p: SKELETON.parts[p] for p in PART_NAMES}
     seg_json = ctx.stage_dir("ingest") / "segment.json"
     shift = np.asarray(read_json(seg_json).get("origin_shift") or [0.0, 0.0, 0.0], float) if seg_json.exists() else np.zeros(3)
+    records = read_parquet(eval_dir / "metrics.parquet").to_pylist()
     for ped, info in sorted(summary["pedestrians"].items()):
         curves, _ = read_npz(eval_dir / ped / "curves.npz")
         ref_path = ctx.stage_dir("pose3d", ped) / "reference.npz"
@@ -186,6 +222,9 @@ def run(ctx: StageContext) -> None:
         missing = ", ".join(f"{r} ({why})" for r, why in info["missing_rows"].items()) or "none"
         sec = PedestrianSection(ped, f"Reference: {info['reference']} ({info['reference_joints']}); "
                                      f"{info['n_frames']} frames scored at 30 Hz; rows missing: {missing}.")
+        ped_table = pedestrian_table(records, ped)
+        if ped_table is not None:
+            sec.tables.append(ped_table)
         mask = None
         mask_path = ctx.stage_dir("masks", ped) / "mask.npz"
         if mask_path.exists():

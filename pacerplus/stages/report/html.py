@@ -43,6 +43,7 @@ class PedestrianSection:
     thumbnails: list[bytes] = field(default_factory=list)
     video: str | None = None  # path relative to index.html
     notes: list[str] = field(default_factory=list)
+    tables: list[dict[str, Any]] = field(default_factory=list)  # per-pedestrian breakdown (table_html's format)
 
 
 def page(title: str, meta_line: str, tables: list[dict[str, Any]], terrain_png: bytes | None, peds: list[PedestrianSection]) -> str:
@@ -65,6 +66,7 @@ def page(title: str, meta_line: str, tables: list[dict[str, Any]], terrain_png: 
         parts.append(f'<section id="ped-{escape(sec.pedestrian)}"><h3>Pedestrian {escape(sec.pedestrian)}</h3>')
         parts.append(f'<p class="meta">{escape(sec.summary)}</p>')
         parts += [f"<p class=\"meta\">{escape(n)}</p>" for n in sec.notes]
+        parts += [table_html(t) for t in sec.tables]
         if sec.video:
             parts.append(
                 f'<video controls loop muted preload="metadata" width="720" src="{escape(sec.video)}"></video>'
