@@ -448,7 +448,7 @@ def _swing_pose(fs: FootState, phi: float, height: HeightFn, clearance: float, r
     a1, r1 = _landing_pose(tgt, fs.side, roll, run)
     a0, r0 = fs.lift_ankle, fs.lift_rot
     u = float(np.clip((phi - fs.lift_phase) / max(fs.next_strike - fs.lift_phase, 1e-6), 0, 1))
-    w = _minjerk((u - 0.1) / 0.8)
+    w = float(_smoothstep((u - 0.05) / 0.9))  # brief vertical lift/set-down at the ends, then a smooth sweep
     xy = (1 - w) * a0[:2] + w * a1[:2]
     z = (1 - w) * a0[2] + w * a1[2]
     # clear the terrain under the foot and just ahead of it (curbs)
