@@ -16,7 +16,7 @@ from pacerplus.pipeline.skeleton import SKELETON, a_pose_local_quat, fk_numpy
 from pacerplus.pipeline.stage import StageContext, run_stage
 from pacerplus.pipeline.waymo.testing import write_test_log
 from pacerplus.stages.pose3d.camera import CAMERA_FROM_MODEL, ray_direction, world_from_model
-from pacerplus.stages.pose3d.ik import IKConfig, fit_rotations
+from pacerplus.stages.pose3d.ik import IKConfig, Reprojection, fit_rotations
 from pacerplus.stages.pose3d.placement import GroundModel, feet_on_ground, lowest_foot_points, with_heading
 
 
@@ -70,6 +70,28 @@ def test_ik_smoothing_reduces_jitter_and_fills_unseen_frames() -> None:
     assert jitter(smooth) < 0.8 * jitter(rough)
     gap = np.linalg.norm(smooth[12:15] - clean[12:15], axis=-1).mean()
     assert gap < 0.08, gap  # the gap is bridged from its neighbours
+
+
+def test_ik_reprojection_corrects_image_plane_errors_of_the_3d_guess() -> None:
+    truth = waving_motion(F=12)
+    clean = _pelvis_relative(truth)
+    F = len(clean)
+    anchor = np.tile([6.0, 0.5, 0.95], (F, 1))
+    intrinsic = np.array([1000.0, 1000.0, 640.0, 480.0])
+    cam = clean + anchor[:, None]  # camera at the world origin looking along +x (Waymo axes)
+    uv = np.stack([intrinsic[2] - intrinsic[0] * cam[..., 1] / cam[..., 0],
+                   intrinsic[3] - intrinsic[1] * cam[..., 2] / cam[..., 0]], -1)
+    guess = clean.copy()
+    guess[..., 1:] += np.random.default_rng(2).normal(0, 0.06, guess.shape[:2] + (2,))  # 6 cm across the view
+    guess -= guess[:, :1]
+    reproj = Reprojection(anchor=anchor, camera_from_world=np.tile(np.eye(4), (F, 1, 1)), intrinsic=np.tile(intrinsic, (F, 1)),
+                          uv=uv, weights=np.ones((F, 24)), height_px=np.full(F, 1.7 * 1000 / 6.0))
+    w = np.ones((F, 24))
+    plain = _pelvis_relative(fit_rotations(guess, w, IKConfig(smoothing=0.0, iterations=150, reprojection=0.0)))
+    with_2d = _pelvis_relative(fit_rotations(guess, w, IKConfig(smoothing=0.0, iterations=150), reproj=reproj))
+    err_plain = np.linalg.norm(plain - clean, axis=-1).mean()
+    err_2d = np.linalg.norm(with_2d - clean, axis=-1).mean()
+    assert err_2d < 0.8 * err_plain, (err_2d, err_plain)
 
 
 def test_world_from_model_turns_image_axes_into_world_axes() -> None:
@@ -195,7 +217,7 @@ def test_hmr_adapter_checks_tensors_and_decodes_the_pose(tmp_path: Path) -> None
 def test_pose3d_stage_uses_a_configured_hmr_model(pose3d_run, tmp_path: Path) -> None:
     run_dir, segment, config = pose3d_run
     path = _export_hmr(tmp_path)
-    cfg = {**config, "pose3d": {**config["pose3d"], "iterations": 150,
+    cfg = {**config, "pose3d": {**config["pose3d"], "iterations": 150, "reprojection": 0.0,  # 2D here is junk
                                 "hmr": {**config["pose3d"]["hmr"], "path": str(path), "input_size": [64, 64]}}}
     log_dir = run_dir.parent / "log"
     # The test log's people are flat rectangles, so the keypoint model is unsure everywhere: give
@@ -214,3 +236,11 @@ def test_pose3d_stage_uses_a_configured_hmr_model(pose3d_run, tmp_path: Path) ->
     assert np.allclose(knee[:, 1], KNEE_BEND, atol=0.15), knee  # the HMR pose survives the IK fit
     pos = clip.joint_positions()
     assert (pos[:, SKELETON.index("Head"), 2] > pos[:, 0, 2] + 0.3).all()  # upright in the world
+
+
+def test_pose3d_stage_is_deterministic(pose3d_run) -> None:
+    run_dir, segment, config = pose3d_run
+    path = run_dir / segment / "pose3d" / "ped_00" / "reference.npz"
+    first = path.read_bytes()
+    run_stage(StageContext("pose3d", config, run_dir.parent / "log", run_dir, segment, pedestrian="ped_00"))
+    assert path.read_bytes() == first

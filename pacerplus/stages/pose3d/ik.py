@@ -34,6 +34,19 @@ SMOOTH_SCALE = 0.05
 
 
 @dataclass(frozen=True)
+class Reprojection:
+    """2D evidence for the fit: per frame the camera, the person's world anchor and 2D joints."""
+
+    anchor: np.ndarray  # [F, 3] world position the pelvis is placed at (box centre), NaN = no camera
+    camera_from_world: np.ndarray  # [F, 4, 4] Waymo camera frame <- world
+    intrinsic: np.ndarray  # [F, 4] f_u, f_v, c_u, c_v
+    uv: np.ndarray  # [F, 24, 2] detected joints (px)
+    weights: np.ndarray  # [F, 24] their confidences (0 = unused)
+    height_px: np.ndarray  # [F] person box height (px): 2D errors are measured in box heights
+    person_height: float = 1.7  # m: turns box heights back into metres, like the 3D term
+
+
+@dataclass(frozen=True)
 class IKConfig:
     smoothing: float = 1.0  # weight of the robust smoothness term
     smooth_eps: float = 0.02  # m: below this second difference the penalty is quadratic
@@ -42,6 +55,8 @@ class IKConfig:
     iterations: int = 300
     learning_rate: float = 0.05
     min_weight: float = 0.05  # confidences below this are ignored in the data term
+    reprojection: float = 1.0  # weight of the 2D reprojection term (when 2D evidence is given)
+    anchor_prior: float = 0.1  # pull of the per-frame pelvis offset from its anchor (per m^2)
 
 
 def target_scale(targets: np.ndarray, weights: np.ndarray) -> float:
@@ -85,11 +100,14 @@ def _limit_bounds() -> tuple[np.ndarray, np.ndarray]:
 
 
 def fit_rotations(targets: np.ndarray, weights: np.ndarray, cfg: IKConfig = IKConfig(), seed: int = 0,
-                  init_quat: np.ndarray | None = None) -> np.ndarray:
+                  init_quat: np.ndarray | None = None, reproj: Reprojection | None = None) -> np.ndarray:
     """Local rotations [F, 24, 4] (wxyz) whose pelvis-relative FK best matches targets [F, 24, 3].
 
     `init_quat` [F, 24, 4] (e.g. an HMR model's pose) starts the fit; NaN rows fall back to the
-    default start (A-pose, pelvis from the hips and spine)."""
+    default start (A-pose, pelvis from the hips and spine). With `reproj`, the joints placed at
+    each frame's anchor (plus a small fitted offset) are also projected into that frame's camera
+    and pulled towards the detected 2D joints: the (more accurate) 2D keypoints correct the 3D
+    guess across the view, while depth comes from the 3D guess and the fixed bone lengths."""
     import torch
     from kornia.geometry.conversions import axis_angle_to_quaternion
 
@@ -111,12 +129,35 @@ def fit_rotations(targets: np.ndarray, weights: np.ndarray, cfg: IKConfig = IKCo
     lo, hi = (torch.tensor(b, dtype=dt) for b in _limit_bounds())
     zeros = torch.zeros((F, 3), dtype=dt)
     eps = cfg.smooth_eps
-    opt = torch.optim.Adam([rv], lr=cfg.learning_rate)
+    params = [rv]
+    use_2d = reproj is not None and cfg.reprojection > 0
+    if use_2d:
+        ok = np.isfinite(reproj.anchor).all(-1) & np.isfinite(reproj.height_px) & (reproj.height_px > 0)
+        w2 = np.where(ok[:, None] & np.isfinite(reproj.uv).all(-1) & (reproj.weights >= cfg.min_weight), reproj.weights, 0.0)
+        w2_t = torch.tensor(w2, dtype=dt)
+        w2_sum = w2_t.sum().clamp_min(1e-6)
+        anchor = torch.tensor(np.nan_to_num(reproj.anchor), dtype=dt)
+        cfw = torch.tensor(np.nan_to_num(reproj.camera_from_world), dtype=dt)
+        intr = torch.tensor(np.nan_to_num(reproj.intrinsic, nan=1.0), dtype=dt)
+        uv_t = torch.tensor(np.nan_to_num(reproj.uv), dtype=dt)
+        px_to_m = torch.tensor(reproj.person_height / np.where(ok, reproj.height_px, 1.0), dtype=dt)
+        offset = torch.zeros((F, 3), dtype=dt, requires_grad=True)
+        params.append(offset)
+    opt = torch.optim.Adam(params, lr=cfg.learning_rate)
     for _ in range(cfg.iterations):
         opt.zero_grad()
         pos, _ = fk_torch(zeros, axis_angle_to_quaternion(rv))
         data = (w_t * ((pos - target_t) ** 2).sum(-1)).sum() / w_sum
         loss = data + cfg.prior * (rv[:, 1:] ** 2).sum(-1).mean()
+        if use_2d:
+            world = pos + (anchor + offset)[:, None]
+            cam = torch.einsum("fab,fjb->fja", cfw[:, :3, :3], world) + cfw[:, None, :3, 3]
+            depth = cam[..., 0].clamp_min(0.1)
+            u = intr[:, None, 2] - intr[:, None, 0] * cam[..., 1] / depth
+            v = intr[:, None, 3] - intr[:, None, 1] * cam[..., 2] / depth
+            err2 = ((u - uv_t[..., 0]) ** 2 + (v - uv_t[..., 1]) ** 2) * px_to_m[:, None] ** 2
+            loss = loss + cfg.reprojection * (w2_t * err2).sum() / w2_sum
+            loss = loss + cfg.anchor_prior * (offset ** 2).sum(-1).mean()
         if F >= 3 and cfg.smoothing > 0:
             acc = pos[2:] - 2 * pos[1:-1] + pos[:-2]
             robust = torch.sqrt((acc ** 2).sum(-1) + eps ** 2) - eps
@@ -130,4 +171,4 @@ def fit_rotations(targets: np.ndarray, weights: np.ndarray, cfg: IKConfig = IKCo
     return from_scipy(Rotation.from_rotvec(rvn.reshape(-1, 3)), (F, J))
 
 
-__all__ = ["IKConfig", "fit_rotations", "initial_root", "rest_local_quat", "target_scale"]
+__all__ = ["IKConfig", "Reprojection", "fit_rotations", "initial_root", "rest_local_quat", "target_scale"]

@@ -31,7 +31,7 @@ from pacerplus.pipeline.waymo.schema import CAMERA
 from pacerplus.pipeline.stage import StageContext
 from pacerplus.stages.pose3d.camera import world_from_model
 from pacerplus.stages.pose3d.hmr import HMRConfig, HMRModel
-from pacerplus.stages.pose3d.ik import IKConfig, fit_rotations
+from pacerplus.stages.pose3d.ik import IKConfig, Reprojection, fit_rotations
 from pacerplus.stages.pose3d.placement import (
     GroundModel,
     feet_on_ground,
@@ -56,6 +56,7 @@ class Pose3DConfig:
     min_confidence: float
     heading: str  # box | keypoints
     threads: int
+    reprojection: float
     hmr: HMRConfig
 
     @classmethod
@@ -68,6 +69,7 @@ class Pose3DConfig:
             heading=str(p["heading"]),
             threads=int(p["threads"]) or int(config.get("run", {}).get("threads", 1)),
             hmr=HMRConfig.from_dict(p["hmr"]),
+            reprojection=float(p["reprojection"]),
         )
 
 
@@ -135,6 +137,28 @@ def hmr_targets(ctx: StageContext, model: HMRModel, kp: dict[str, np.ndarray], c
     return out, quats
 
 
+def reprojection_evidence(kp: dict[str, np.ndarray], cameras: dict[int, dict[str, Any]],
+                          world_from_vehicle: dict[int, np.ndarray], anchor: np.ndarray) -> Reprojection:
+    """The 2D joints of each seen frame with its camera, for the IK's reprojection term."""
+    F = len(kp["camera"])
+    cfw = np.full((F, 4, 4), np.nan)
+    intr = np.full((F, 4), np.nan)
+    for f in range(F):
+        cam, fi = int(kp["camera"][f]), int(kp["frame_index"][f])
+        if cam < 0 or fi not in world_from_vehicle:
+            continue
+        c = cameras[cam]
+        cfw[f] = np.linalg.inv(world_from_vehicle[fi] @ np.asarray(c["vehicle_from_camera"], float))
+        intr[f] = np.asarray(c["intrinsic_vector"], float)[:4]
+    seen = np.isfinite(intr).all(-1)
+    box = kp["box"].astype(np.float64)
+    return Reprojection(
+        anchor=np.where(seen[:, None], anchor, np.nan), camera_from_world=cfw, intrinsic=intr,
+        uv=kp["uv"].astype(np.float64), weights=np.where(seen[:, None], kp["conf"], 0.0).astype(np.float64),
+        height_px=np.where(seen, box[:, 3] - box[:, 1], np.nan),
+    )
+
+
 def run(ctx: StageContext) -> None:
     ped = ctx.pedestrian
     assert ped is not None
@@ -169,8 +193,11 @@ def run(ctx: StageContext) -> None:
         targets = world_targets(kp, cameras, wfv)
     conf = kp["conf"].astype(np.float64)
     weights = np.where(np.isfinite(targets).all(-1), conf, 0.0)
-    ik_cfg = IKConfig(smoothing=cfg.smoothing, iterations=cfg.iterations, min_weight=cfg.min_confidence)
-    local = fit_rotations(targets, weights, ik_cfg, seed=ctx.seed, init_quat=init)
+    ik_cfg = IKConfig(smoothing=cfg.smoothing, iterations=cfg.iterations, min_weight=cfg.min_confidence,
+                      reprojection=cfg.reprojection)
+    anchor = np.stack([np.asarray(track[k], float)[rows] for k in ("center_x", "center_y", "center_z")], -1)
+    reproj = reprojection_evidence(kp, cameras, wfv, anchor)
+    local = fit_rotations(targets, weights, ik_cfg, seed=ctx.seed, init_quat=init, reproj=reproj)
 
     # 10 Hz -> 30 Hz on the pedestrian's own time base.
     times = kp["timestamp_micros"].astype(np.float64) / 1e6
