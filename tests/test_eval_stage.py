@@ -265,3 +265,22 @@ def test_a_reference_on_another_time_base_is_one_clear_error(tmp_path):
     MotionClip(gt.root_pos, gt.local_quat, fps=30.0, t0=0.0).save(log / "ground_truth" / SEG / "pedestrians" / "ped_a.npz")
     with pytest.raises(InputError, match="shares no 30 Hz frame"):
         evaluate(log, run)
+
+
+def test_forcing_a_reference_the_log_lacks_is_an_error(tmp_path):
+    from pacerplus.pipeline.errors import InputError
+
+    log, run = make_run(tmp_path, with_gt=False)
+    with pytest.raises(InputError, match="no ground_truth reference"):
+        evaluate(log, run, {"evaluate": {"reference": "ground_truth"}})
+    rec = records(evaluate(log, run, {"evaluate": {"reference": "tracked"}}))
+    assert rec[("ped_a", "kinematic", "all")]["reference"] == "tracked"
+
+
+def test_config_sections_are_validated():
+    from pacerplus.pipeline.errors import ConfigError
+
+    with pytest.raises(ConfigError, match="evaluate.reference"):
+        load_config(None, {"evaluate": {"reference": "oracle"}})
+    with pytest.raises(ConfigError, match="report.panel_width"):
+        load_config(None, {"report": {"panel_width": 65}})  # odd: H.264 yuv420p needs even sizes
