@@ -157,7 +157,7 @@ def resolve_left_right(kp: Keypoints, est: KeypointEstimator, choices: list[Fram
     return fixed, swapped
 
 
-def _pedestrian_rows(table, ped: str, path: str) -> dict[str, np.ndarray]:
+def _pedestrian_rows(table, ped: str) -> dict[str, np.ndarray]:
     rows = table.filter(pc.equal(table.column("laser_object_id"), ped))
     return {name: rows.column(name).to_numpy(zero_copy_only=False) for name in rows.column_names}
 
@@ -169,10 +169,10 @@ def run(ctx: StageContext) -> None:
     ingest = ctx.stage_dir("ingest")
     cameras = read_json(ingest / "cameras.json")
     sizes = {int(c["camera_name"]): (int(c["width"]), int(c["height"])) for c in cameras["cameras"]}
-    tracks = _pedestrian_rows(read_parquet(ingest / "tracks.parquet"), ped, "tracks.parquet")
+    tracks = _pedestrian_rows(read_parquet(ingest / "tracks.parquet"), ped)
     if len(tracks.get("frame_index", [])) == 0:
         raise InputError(f"{ingest / 'tracks.parquet'}: no rows for laser_object_id '{ped}'")
-    boxes = _pedestrian_rows(read_parquet(ingest / "boxes2d.parquet"), ped, "boxes2d.parquet")
+    boxes = _pedestrian_rows(read_parquet(ingest / "boxes2d.parquet"), ped)
     order = np.argsort(tracks["frame_index"], kind="stable")
     frame_index = tracks["frame_index"][order].astype(np.int64)
     timestamps = tracks["timestamp_micros"][order].astype(np.int64)
