@@ -130,10 +130,17 @@ def test_same_preset_and_seed_are_byte_identical(tiny_log: Path, tmp_path: Path)
     assert len(first) >= 14 and first == second
 
 
-def test_another_seed_changes_the_log(tiny_log: Path, tmp_path: Path) -> None:
-    generate_preset("tiny", 1, tmp_path / "seed1", width=160, height=108)
-    images = tmp_path / "seed1" / "camera_image" / "synth_tiny_tiny_seed1.parquet"
-    assert images.exists()
+def test_cli_writes_another_seed_and_rejects_unknown_presets(tiny_log: Path, tmp_path: Path,
+                                                               capsys: pytest.CaptureFixture[str]) -> None:
+    from pacerplus.pipeline.cli import main
+
+    out = tmp_path / "seed1"
+    assert main(["synth", "--preset", "tiny", "--seed", "1", "--out", str(out), "--width", "160", "--height", "108"]) == 0
+    assert "rendering synth_tiny_tiny_seed1: frame 20/20" in capsys.readouterr().err
+    reader = SegmentReader(out, "synth_tiny_tiny_seed1")
+    assert reader.num_rows("camera_image") == 40
     a = MotionClip.load(tiny_log / "ground_truth" / SEGMENT / "pedestrians" / "ped_0.npz")
-    b = MotionClip.load(tmp_path / "seed1" / "ground_truth" / "synth_tiny_tiny_seed1" / "pedestrians" / "ped_0.npz")
-    assert not np.allclose(a.root_pos[:, 0], b.root_pos[:, 0])
+    b = MotionClip.load(out / "ground_truth" / "synth_tiny_tiny_seed1" / "pedestrians" / "ped_0.npz")
+    assert not np.allclose(a.root_pos[:, 0], b.root_pos[:, 0])  # the seed moves the path
+    assert main(["synth", "--preset", "huge", "--out", str(tmp_path / "x")]) == 2
+    assert "--preset 'huge': expected one of tiny, demo, benchmark" in capsys.readouterr().err

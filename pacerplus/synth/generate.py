@@ -107,7 +107,7 @@ def _frame(scene: Scene, scenario: Scenario, posed: list[PosedClip], k: int, ts:
            visible: np.ndarray, w: ww.SegmentWriter, timings: Timings) -> None:
     tic = clock()
     t = (ts - T0_MICROS) * 1e-6
-    frames = [p.frame_at(t0_plus(p, t)) for p in posed]
+    frames = [p.frame_at(p.clip.t0 + t) for p in posed]
     for i, p in enumerate(posed):
         pose_pedestrian(scene.data, scene.ped_mocap[i], p, frames[i])
     scene.set_ego_pose(wfv)
@@ -180,10 +180,6 @@ def _frame(scene: Scene, scenario: Scenario, posed: list[PosedClip], k: int, ts:
         occ = ~_lidar_sees(scene, origin, kp, kj, i)
         w.add("lidar_hkp", ww.lidar_hkp_row(ts, ped_id, lab.KEYPOINT_TYPES, kp @ vfw[:3, :3].T + vfw[:3, 3], occ))
     timings.add("labels", tic)
-
-
-def t0_plus(p: PosedClip, t: float) -> float:
-    return p.clip.t0 + t
 
 
 def _yaw(m: np.ndarray) -> float:

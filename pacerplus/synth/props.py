@@ -67,10 +67,3 @@ def add_prop(spec: mujoco.MjSpec, prop: Prop, index: int, materials: dict[str, s
 def add_props(spec: mujoco.MjSpec, props: tuple[Prop, ...], materials: dict[str, str]) -> list[str]:
     return [add_prop(spec, p, i, materials) for i, p in enumerate(props)]
 
-
-def car_footprint(prop: Prop) -> np.ndarray:
-    """World xy corners [4, 2] of a prop's footprint (used to place occlusion scenarios)."""
-    lx, ly, _ = _size(prop)
-    c, s = np.cos(prop.yaw), np.sin(prop.yaw)
-    corners = np.array([[lx, ly], [lx, -ly], [-lx, -ly], [-lx, ly]]) / 2
-    return corners @ np.array([[c, s], [-s, c]]) + [prop.x, prop.y]
