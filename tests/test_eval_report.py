@@ -49,6 +49,9 @@ def test_report_page_holds_tables_plots_thumbnails_and_video(tmp_path):
     assert html.count("data:image/png;base64,") >= 4 + 6  # mask, confidence, errors, terrain + 6 thumbnails
     assert "http://" not in html and "https://" not in html and "<script" not in html
     assert 'src="assets/ped_a_side_by_side.mp4"' in html
+    for ext in ("md", "csv", "tex"):  # the report folder holds the tables in three formats
+        assert (out / f"table.{ext}").read_bytes() == (run / SEG / "evaluate" / f"table.{ext}").read_bytes()
+        assert f'href="table.{ext}"' in html
     meta = read_json(out / "report.json")
     assert "assets/ped_a_side_by_side.mp4" in meta["assets"]
     video = list(iio.imiter(out / "assets" / "ped_a_side_by_side.mp4"))

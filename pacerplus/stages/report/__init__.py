@@ -7,6 +7,7 @@ ground truth when present). Writes under RUN/<segment>/report/:
   video, mask heat map (joints x time), confidence curves, error-over-time plots and keypoint
   overlay thumbnails. Pictures are embedded (data URIs); the page has no script and fetches
   nothing, so it opens from disk anywhere. The video is `assets/<ped>_side_by_side.mp4` beside it.
+- `table.md`, `table.csv`, `table.tex`: the evaluate stage's tables, copied beside the page (linked);
 - `assets/*.png` (the same figures as files), `assets/<ped>_side_by_side.mp4`;
 - `report.json`: provenance and the list of what was written.
 """
@@ -51,6 +52,7 @@ PER_PEDESTRIAN = False
 FPS = 30.0
 REPORT_SCHEMA = "artefacts/report.schema.json"
 SIM_VARIANTS = ("full", "masked")
+TABLE_FILES = ("table.md", "table.csv", "table.tex")
 
 
 @dataclass(frozen=True)
@@ -199,6 +201,9 @@ def run(ctx: StageContext) -> None:
     seg_dir = ctx.run_dir / ctx.segment
     eval_dir = ctx.stage_dir("evaluate")
     tables = read_json(eval_dir / "tables.json")
+    for name in TABLE_FILES:
+        if not (eval_dir / name).exists():
+            raise InputError(f"{eval_dir / name}: file not found (run the evaluate stage first)")
     summary = read_json(eval_dir / "evaluate.json")
     terrain = None
     for path in (seg_dir / "terrain" / "heightgrid.npz", ctx.log_dir / "ground_truth" / ctx.segment / "terrain.npz"):
@@ -270,7 +275,12 @@ def run(ctx: StageContext) -> None:
     prov = provenance(ctx.config, ctx.seed)
     meta_line = (f"Segment {ctx.segment}; {len(sections)} pedestrian(s); terrain: {summary['terrain']}; "
                  f"pacerplus {prov['software_version']}, config {prov['config_hash']}, seed {prov['seed']}.")
-    html = page(tables["title"], meta_line, tables["tables"], terrain_png, sections)
+    downloads = []
+    for name in TABLE_FILES:
+        write_bytes(ctx.out_dir / name, (eval_dir / name).read_bytes())
+        downloads.append(name)
+    html = page(tables["title"], meta_line, tables["tables"], terrain_png, sections, downloads)
     write_bytes(ctx.out_dir / "index.html", html.encode())
-    write_json(ctx.out_dir / "report.json", {**prov, "segment": ctx.segment, "index": "index.html", "assets": sorted(written)},
+    write_json(ctx.out_dir / "report.json", {**prov, "segment": ctx.segment, "index": "index.html", "assets": sorted(written),
+                                             "tables": downloads},
                schema=REPORT_SCHEMA)

@@ -46,7 +46,14 @@ class PedestrianSection:
     tables: list[dict[str, Any]] = field(default_factory=list)  # per-pedestrian breakdown (table_html's format)
 
 
-def page(title: str, meta_line: str, tables: list[dict[str, Any]], terrain_png: bytes | None, peds: list[PedestrianSection]) -> str:
+def page(
+    title: str,
+    meta_line: str,
+    tables: list[dict[str, Any]],
+    terrain_png: bytes | None,
+    peds: list[PedestrianSection],
+    downloads: list[str] | None = None,
+) -> str:
     parts = [
         "<!DOCTYPE html>",
         '<html lang="en"><head><meta charset="utf-8">',
@@ -59,6 +66,9 @@ def page(title: str, meta_line: str, tables: list[dict[str, Any]], terrain_png: 
         '<h2 id="tables">Tables</h2>',
     ]
     parts += [table_html(t) for t in tables] or ["<p>No table: no pedestrian could be scored.</p>"]
+    if downloads:
+        links = ", ".join(f'<a href="{escape(d)}">{escape(d)}</a>' for d in downloads)
+        parts.append(f'<p class="meta">The same tables as files: {links}.</p>')
     if terrain_png is not None:
         parts += ['<h2 id="terrain">Terrain</h2>', f'<img class="plot" alt="terrain height map with trajectories" src="{data_uri(terrain_png)}">']
     parts.append('<h2 id="pedestrians">Pedestrians</h2>')
