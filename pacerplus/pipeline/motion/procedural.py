@@ -460,10 +460,31 @@ def _swing_pose(fs: FootState, phi: float, height: HeightFn, clearance: float, r
     lift = clearance * (1 + 0.5 * run) * bump
     z = max(z, env * float(_smoothstep(u / 0.3)) + (1 - float(_smoothstep(u / 0.3))) * z) + lift
     z = max(z, z if u >= 0.95 else env * (u < 0.9))
-    q = slerp(from_scipy(r0)[0], from_scipy(r1)[0], float(_smoothstep(u)))
+    q = slerp(from_scipy(r0)[0], from_scipy(r1)[0], float(_smoothstep(u / 0.6)))  # toe-off pitch gone by mid-swing
     toe = fs.lift_toe_angle * (1 - float(_smoothstep(u / 0.5)))
-    return FootPose(np.array([xy[0], xy[1], z]), to_scipy(q)[0], toe, False, (1 - w) * fs.planted.ground + w * tgt.ground,
+    rot = to_scipy(q)[0]
+    if 0.03 < u < 0.97:  # keep every corner of the (pitched) foot above the terrain under it
+        corners = _foot_corners(fs.side, rot, toe)
+        ground = _ground(height, xy[None] + corners[:, :2])
+        z = max(z, float(np.max(ground - corners[:, 2])) + 0.005)
+    return FootPose(np.array([xy[0], xy[1], z]), rot, toe, False, (1 - w) * fs.planted.ground + w * tgt.ground,
                     reach_limited=u < 0.3 or u > 0.75)
+
+
+def _foot_corners(side: str, rot: Rotation, toe_angle: float) -> np.ndarray:
+    """[16, 3] corners of the ankle and toe boxes relative to the ankle joint, for an ankle rotation and toe flexion."""
+    a = SKELETON.index(f"{side}_Ankle")
+    t = SKELETON.index(f"{side}_Toe")
+    signs = np.array([[sx, sy, sz] for sx in (-1, 1) for sy in (-1, 1) for sz in (-1, 1)], float)
+    out = []
+    for j, extra in ((a, None), (t, Rotation.from_euler("y", toe_angle))):
+        box = SKELETON.geoms[j]["box"]
+        local = signs * np.array(box["size"]) + np.array(box["pos"])
+        if extra is None:
+            out.append(rot.apply(local))
+        else:
+            out.append(rot.apply(SKELETON.offsets[t] + extra.apply(local)))
+    return np.concatenate(out)
 
 
 # ---------------------------------------------------------------------------------------------
