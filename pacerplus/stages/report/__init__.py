@@ -38,6 +38,7 @@ from pacerplus.pipeline.skeleton import PART_NAMES, SKELETON
 from pacerplus.pipeline.stage import StageContext
 from pacerplus.stages.report import plots
 from pacerplus.stages.report.html import PedestrianSection, page
+from pacerplus.stages.report.rerun_export import origin_shift
 from pacerplus.stages.report.render import (
     BodyRenderer,
     VideoConfig,
@@ -215,8 +216,7 @@ def run(ctx: StageContext) -> None:
     trajectories: dict[str, dict[str, np.ndarray]] = {}
     written: list[str] = []
     parts = {p: SKELETON.parts[p] for p in PART_NAMES}
-    seg_json = ctx.stage_dir("ingest") / "segment.json"
-    shift = np.asarray(read_json(seg_json).get("origin_shift") or [0.0, 0.0, 0.0], float) if seg_json.exists() else np.zeros(3)
+    shift = origin_shift(seg_dir)
     records = read_parquet(eval_dir / "metrics.parquet").to_pylist()
     for ped, info in sorted(summary["pedestrians"].items()):
         curves, _ = read_npz(eval_dir / ped / "curves.npz")
