@@ -1,7 +1,7 @@
 """The `evaluate` stage (per segment): score every pedestrian's rows against its reference.
 
 Writes under RUN/<segment>/evaluate/:
-- `metrics.parquet`: one row per pedestrian x row x joint set (columns in scoring.METRIC_COLUMNS,
+- `metrics.parquet`: one row per pedestrian x row x joint set (columns: PARQUET_SCHEMA,
   millimetres as named), metadata with provenance;
 - `table.md`, `table.csv`, `table.tex`: the main and the tracked/infilled tables;
 - `tables.json`: the same tables as captions, headers and formatted cells (the report renders it);

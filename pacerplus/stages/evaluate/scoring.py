@@ -28,12 +28,6 @@ from pacerplus.stages.evaluate.references import (
     select_reference,
 )
 
-JOINT_SETS = ("all", "tracked", "infilled")
-METRIC_COLUMNS = (
-    "mpjpe_mm", "g_mpjpe_mm", "pa_mpjpe_mm", "vel_mm", "accel_mm", "jitter_mm",
-    "fs_mm", "fl_mm", "float_mm", "traj_m", "fall_frames", "fell",
-)
-
 
 @dataclass(frozen=True)
 class FootContext:
