@@ -91,10 +91,9 @@ def select_reference(data: PedestrianData, seg_dir: Path, prefer: str = "auto") 
             return Reference("lidar_hkp", hkp, f"the joints lidar_hkp labels ({names})", "mid_hips")
     if prefer != "auto" and prefer != "tracked":
         raise InputError(f"pedestrian {data.pedestrian}: no {prefer} reference found for evaluate.reference={prefer}")
-    valid = data.mask if data.mask is not None else None
-    label = "trusted joint-frames (mask = 1)" if valid is not None else "all 24 joints"
+    label = "trusted joint-frames (mask = 1)" if data.mask is not None else "all 24 joints"
     ref = data.reference
-    return Reference("tracked", Track(ref.t, ref.joints, valid), label, "pelvis")
+    return Reference("tracked", Track(ref.t, ref.joints, data.mask, rot=ref.rot), label, "pelvis")
 
 
 def common_frames(tracks: list[Track], origin: float) -> np.ndarray:
