@@ -32,8 +32,10 @@ terrain:
   envelope_window: 3.0       # morphological opening window (m): wider than a car, so roofs and bonnets are erased
   max_height_above_envelope: 0.35  # a ground return lies at most this high (m) above the envelope (keeps curbs)
   min_points_per_cell: 1     # ground returns a cell needs to count as observed
-  denoise: true              # replace each observed cell by the median of its observed 3 x 3 neighbourhood (halves range noise, keeps steps)
+  denoise: true              # replace each observed cell by a median over its observed 3 x 3 neighbourhood, itself weighted 3 (less noise, keeps steps)
   fill_radius: 0.25          # gaps up to this far (m) from observed cells take their neighbours' median; larger holes are interpolated
+  smooth_sigma_height: 0.03  # final bilateral smoothing: height difference scale (m); steps well above it stay sharp (0 = off)
+  smooth_sigma_space: 0.1    # ... and its distance scale (m); mm-level cell noise makes the simulated humanoid's feet rock
   foot_prior: true           # where no LiDAR ground fell near a pedestrian's path, its box bottoms (calibrated to the LiDAR ground) constrain the filling
   foot_prior_clearance: 0.3  # ... at path samples with no observed cell within this distance (m)
   foot_prior_median: 5       # ... after a running median over this many box bottoms (odd; removes label jitter, keeps steps)

@@ -75,6 +75,6 @@ def _stand(grid: HeightGrid, xy: tuple[float, float], seconds: float = 2.0) -> f
 
 
 def test_humanoid_stands_on_the_reconstructed_terrain(grid: HeightGrid) -> None:
-    # On the road and (for the curb scene) on the kerb top just past the edge.
-    for xy in ((0.0, 1.0), (0.5, scenes.CURB_Y + 0.3)):
+    # On the road, beside the filled hole under the pedestrian, on the kerb top just past the edge.
+    for xy in ((0.0, 1.0), (-1.0, 0.0), (2.0, 1.5), (0.5, scenes.CURB_Y + 0.3)):
         assert _stand(grid, xy) > 0.8

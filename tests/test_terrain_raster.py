@@ -76,3 +76,19 @@ def test_accuracy_counts_curb_edges_by_coverage_and_by_path() -> None:
     assert acc.curb_error_paths is not None and acc.curb_error_paths < 0.01
     assert evaluate(est, truth, paths=[np.array([[1.5, 0.2], [1.5, 1.8]])]).curb_error_paths > 0.05
     assert evaluate(est, truth, paths=[np.array([[0.2, 0.5], [1.8, 0.5]])]).curb_edges_paths == 0  # never crosses
+
+
+def test_denoise_reduces_noise_and_keeps_a_step() -> None:
+    from pacerplus.stages.terrain.raster import denoise_observed
+
+    rng = np.random.default_rng(1)
+    truth = np.zeros((60, 60))
+    truth[30:] = 0.15
+    noisy = truth + rng.normal(0, 0.01, truth.shape)
+    observed = rng.random(truth.shape) < 0.7
+    out = denoise_observed(np.where(observed, noisy, 0.0), observed)
+    before = np.abs(noisy - truth)[observed].mean()
+    after = np.abs(out - truth)[observed].mean()
+    assert after < 0.75 * before
+    assert np.abs(out - truth)[observed].max() < 0.05  # no cell pulled to mid-step
+    assert np.array_equal(out[~observed], np.zeros((~observed).sum()))  # unobserved cells untouched

@@ -103,6 +103,6 @@ def terrain_from_points(
         return fc.iy, fc.ix, fc.z
 
     grid = rasterise(ground, origin, shape, s.cell_size, s.min_points_per_cell, s.fill_radius, region,
-                     constrain if s.foot_prior else None)
+                     constrain if s.foot_prior else None, s.denoise, (s.smooth_sigma_height, s.smooth_sigma_space))
     fc = found.get("constraints")
     return TerrainResult(grid, ground, gstats, counts, len(fc.z) if fc else 0, dict(fc.offsets) if fc else {})

@@ -4,6 +4,7 @@ from __future__ import annotations
 
 from collections.abc import Callable
 
+import cv2
 import numpy as np
 from scipy import ndimage
 from scipy.interpolate import griddata
@@ -65,6 +66,25 @@ def _neighbour_values(h: np.ndarray, iy: np.ndarray, ix: np.ndarray) -> np.ndarr
     vals = np.full(y.shape, np.nan)
     vals[inside] = h[y[inside], x[inside]]
     return vals
+
+
+def denoise_observed(heights: np.ndarray, observed: np.ndarray) -> np.ndarray:
+    """Observed cells replaced by a median over themselves (weight 3) and their observed 8-neighbours.
+
+    A 3 x 3 median keeps straight steps (a cell keeps its side of a curb) while averaging out the
+    range noise of the one or two returns a 5 cm cell usually holds.
+    """
+    out = heights.copy()
+    iy, ix = np.nonzero(observed)
+    if iy.size == 0:
+        return out
+    masked = np.where(observed, heights, np.nan)
+    centre = masked[iy, ix][None, :]
+    # The cell's own value counts three times: a neighbourhood split by a step keeps the cell's side.
+    vals = np.vstack([centre, centre, centre, _neighbour_values(masked, iy, ix)])
+    # An observed value, never the mean of two (which would put a cell beside a curb mid-step).
+    out[iy, ix] = np.nanquantile(vals, 0.5, axis=0, method="nearest")
+    return out
 
 
 def grow_median(
@@ -148,6 +168,20 @@ def fill_holes(
     return h
 
 
+def smooth_heights(heights: np.ndarray, sigma_height: float, sigma_space_cells: float) -> np.ndarray:
+    """Edge-preserving bilateral smoothing (OpenCV): mm-level roughness goes, steps stay.
+
+    Neighbours weigh by distance (`sigma_space_cells`) and by height difference (`sigma_height`
+    m), so the two sides of a 15 cm curb (5 sigma apart at 3 cm) barely mix.
+    """
+    if sigma_height <= 0 or sigma_space_cells <= 0:
+        return heights
+    ref = float(np.median(heights))
+    diameter = int(2 * np.ceil(2 * sigma_space_cells) + 1)
+    out = cv2.bilateralFilter((heights - ref).astype(np.float32), diameter, float(sigma_height), float(sigma_space_cells))
+    return out.astype(np.float64) + ref
+
+
 def rasterise(
     ground: np.ndarray,
     origin: tuple[float, float],
@@ -157,16 +191,21 @@ def rasterise(
     fill_radius: float,
     region: np.ndarray | None = None,
     constrain: Callable[[np.ndarray, np.ndarray], tuple[np.ndarray, np.ndarray, np.ndarray]] | None = None,
+    denoise: bool = False,
+    smooth: tuple[float, float] = (0.0, 0.0),
 ) -> HeightGrid:
     """A HeightGrid from ground returns: observed where a cell holds >= `min_points` returns.
 
     `region` [ny,nx] bool marks the cells worth interpolating (see `fill_holes`); `constrain`,
     given (median heights, observed), returns extra known cells (iy, ix, z) for the filling
-    (they stay unobserved).
+    (they stay unobserved); `denoise` applies `denoise_observed` first; `smooth` = (sigma_height
+    m, sigma_space m) applies `smooth_heights` last.
     """
     med, counts = cell_medians(ground, origin, shape, cell)
     observed = counts >= max(1, min_points)
     base = np.where(observed, med, 0.0)
+    if denoise:
+        base = denoise_observed(base, observed)
     known = observed.copy()
     if constrain is not None:
         iy, ix, z = constrain(base, observed)
@@ -176,4 +215,5 @@ def rasterise(
     if not known.any():
         raise ValueError("no ground return inside the grid")
     heights = fill_holes(base, known, int(round(fill_radius / cell)), region=region)
+    heights = smooth_heights(heights, smooth[0], smooth[1] / cell)
     return HeightGrid(origin=origin, cell=cell, heights=heights, observed=observed)

@@ -26,7 +26,10 @@ class TerrainSettings:
     envelope_window: float = 3.0
     max_height_above_envelope: float = 0.35
     min_points_per_cell: int = 1
+    denoise: bool = True
     fill_radius: float = 0.25
+    smooth_sigma_height: float = 0.03
+    smooth_sigma_space: float = 0.1
     foot_prior: bool = True
     foot_prior_clearance: float = 0.3
     foot_prior_median: int = 5
