@@ -458,8 +458,9 @@ def _swing_pose(fs: FootState, phi: float, height: HeightFn, clearance: float, r
     env = float(_ground(height, probe).max()) + geo.sole + 0.01
     bump = np.sin(np.pi * min(1.0, u ** (1.0 - 0.4 * run))) ** 0.8  # running: the heel rises early, behind
     lift = clearance * (1 + 0.5 * run) * bump
-    z = max(z, env * float(_smoothstep(u / 0.3)) + (1 - float(_smoothstep(u / 0.3))) * z) + lift
-    z = max(z, z if u >= 0.95 else env * (u < 0.9))
+    ahead = env if u < 0.9 else z  # rise over what lies ahead (curbs) until the set-down
+    ramp = float(_smoothstep(u / 0.3))
+    z = max(z, ramp * ahead + (1 - ramp) * z) + lift
     q = slerp(from_scipy(r0)[0], from_scipy(r1)[0], float(_smoothstep(u / 0.6)))  # toe-off pitch gone by mid-swing
     toe = fs.lift_toe_angle * (1 - float(_smoothstep(u / 0.5)))
     rot = to_scipy(q)[0]
