@@ -30,7 +30,7 @@ from pacerplus.pipeline.errors import InputError
 from pacerplus.pipeline.heightgrid import HeightGrid
 from pacerplus.pipeline.motion.clip import MotionClip
 from pacerplus.pipeline.motion.gestures import Gesture, apply_gestures
-from pacerplus.pipeline.motion.ik import LEGS, solve_two_bone
+from pacerplus.pipeline.motion.ik import LEGS, solve_two_bone_batch
 from pacerplus.pipeline.rotations import from_scipy, slerp, to_scipy
 from pacerplus.pipeline.skeleton import SKELETON, a_pose_local_quat, fk_numpy, standing_root_height
 
@@ -582,9 +582,7 @@ def generate(spec: PedestrianSpec, terrain: HeightGrid | HeightFn | None = None)
     lean = style.lean + 0.02 * np.minimum(v, 1.5) + 0.03 * run  # pelvis pitch
     trunk_lean = 0.03 * np.minimum(v, 1.5) + 0.10 * run  # extra forward lean of the trunk above the pelvis
     turn_roll = -np.clip(np.arctan(v * plan.yaw_rate / GRAVITY), -0.3, 0.3)
-    pelvis_rot = [
-        Rotation.from_euler("ZYX", [plan.heading[k] + yaw_osc[k], lean[k], obliq[k] + turn_roll[k]]) for k in range(T)
-    ]
+    pelvis_rot = Rotation.from_euler("ZYX", np.stack([plan.heading + yaw_osc, lean, obliq + turn_roll], axis=1))
     # idle while standing: slow weight shift and breathing, phase from the seed
     idle = 1.0 - act
     t_abs = plan.times
@@ -603,17 +601,16 @@ def generate(spec: PedestrianSpec, terrain: HeightGrid | HeightFn | None = None)
     z_nom = ground_ref + stand_h - drop + (1 - run) * bounce_walk + run * bounce_run
     # reachability cap: every planted ankle within 99 % of the leg's length
     cap = np.full(T, np.inf)
-    for k in range(T):
-        for side in SIDES:
-            fp = poses[k][side]
-            if not (fp.stance or fp.reach_limited):
-                continue
-            chain = LEGS[side]
-            hip_rel = pelvis_rot[k].apply(SKELETON.offsets[chain.first])
-            dxy = np.linalg.norm(root_xy[k] + hip_rel[:2] - fp.ankle[:2])
-            r = 0.985 * chain.max_reach
-            if dxy < r:
-                cap[k] = min(cap[k], fp.ankle[2] + np.sqrt(r * r - dxy * dxy) - hip_rel[2])
+    for side in SIDES:
+        chain = LEGS[side]
+        ankle = np.array([p[side].ankle for p in poses])
+        limited = np.array([p[side].stance or p[side].reach_limited for p in poses])
+        hip_rel = pelvis_rot.apply(SKELETON.offsets[chain.first])
+        dxy = np.linalg.norm(root_xy + hip_rel[:, :2] - ankle[:, :2], axis=1)
+        r = 0.985 * chain.max_reach
+        ok = limited & (dxy < r)
+        side_cap = ankle[:, 2] + np.sqrt(np.maximum(r * r - dxy * dxy, 0.0)) - hip_rel[:, 2]
+        cap = np.where(ok, np.minimum(cap, side_cap), cap)
     # never crouch more than 12 cm below the nominal height over the lower foot's ground, to keep
     # a foot reachable (beyond that the foot drags instead)
     ground_low = gaussian_filter1d(np.array([min(p["L"].ground, p["R"].ground) for p in poses]), 2.0, mode="nearest")
@@ -626,37 +623,38 @@ def generate(spec: PedestrianSpec, terrain: HeightGrid | HeightFn | None = None)
     # -- joints ------------------------------------------------------------------------------
     lq = np.tile(a_pose_local_quat(), (T, 1, 1))
     idx = SKELETON.index
+    lq[:, 0] = from_scipy(pelvis_rot, (T,))
+    for name, share in (("Torso", 0.4), ("Spine", 0.3), ("Chest", 0.3)):
+        pitch = (trunk_lean - 0.8 * lean + breath) * share
+        euler = np.stack([-1.6 * yaw_osc * share, pitch, -obliq * share], axis=1)
+        lq[:, idx(name)] = from_scipy(Rotation.from_euler("ZYX", euler), (T,))
+    head_yaw = 0.6 * yaw_osc + look
+    for name, share in (("Neck", 0.5), ("Head", 0.5)):
+        euler = np.stack([head_yaw * share, (style.head_pitch - 0.2 * lean - trunk_lean) * share], axis=1)
+        lq[:, idx(name)] = from_scipy(Rotation.from_euler("ZY", euler), (T,))
     arm_amp = style.arm_swing * (0.08 + 0.2 * np.minimum(v, 1.6) / 1.6 + 0.25 * run)
     arm_phase = np.cos(np.pi * (phases - 0.1))
-    for k in range(T):
-        lq[k, 0] = from_scipy(pelvis_rot[k])[0]
-        for name, share in (("Torso", 0.4), ("Spine", 0.3), ("Chest", 0.3)):
-            pitch = (trunk_lean[k] - 0.8 * lean[k] + breath[k]) * share
-            rot = Rotation.from_euler("ZYX", [-1.6 * yaw_osc[k] * share, pitch, -obliq[k] * share])
-            lq[k, idx(name)] = from_scipy(rot)[0]
-        head_yaw = 0.6 * yaw_osc[k] + look[k]
-        for name, share in (("Neck", 0.5), ("Head", 0.5)):
-            rot = Rotation.from_euler("ZY", [head_yaw * share, (style.head_pitch - 0.2 * lean[k] - trunk_lean[k]) * share])
-            lq[k, idx(name)] = from_scipy(rot)[0]
-        for side, sgn in (("L", 1.0), ("R", -1.0)):
-            swing = -sgn * arm_amp[k] * arm_phase[k]  # forward positive
-            down = Rotation.from_euler("x", -sgn * np.deg2rad(80.0))
-            lq[k, idx(f"{side}_Shoulder")] = from_scipy(Rotation.from_euler("y", -swing) * down)[0]
-            bend = style.elbow_bend + 0.4 * max(swing, 0.0) + 1.1 * run[k]
-            lq[k, idx(f"{side}_Elbow")] = from_scipy(Rotation.from_euler("z", -sgn * bend))[0]
-        # legs: IK onto the planned ankle poses
-        for side in SIDES:
-            chain = LEGS[side]
-            fp = poses[k][side]
-            hip_pos = root_pos[k] + pelvis_rot[k].apply(SKELETON.offsets[chain.first])
-            foot_fwd = fp.rot.apply([1.0, 0.0, 0.0])
-            pole = np.array([foot_fwd[0], foot_fwd[1], 0.0]) + pelvis_rot[k].apply([1.0, 0.0, 0.0]) * 0.5
-            hip_l, knee_l, _ = solve_two_bone(chain, hip_pos, pelvis_rot[k], fp.ankle, pole)
-            shin_w = pelvis_rot[k] * hip_l * knee_l
-            lq[k, chain.first] = from_scipy(hip_l)[0]
-            lq[k, chain.mid] = from_scipy(knee_l)[0]
-            lq[k, chain.end] = from_scipy(shin_w.inv() * fp.rot)[0]
-            lq[k, idx(f"{side}_Toe")] = from_scipy(Rotation.from_euler("y", fp.toe_angle))[0]
+    for side, sgn in (("L", 1.0), ("R", -1.0)):
+        swing = -sgn * arm_amp * arm_phase  # forward positive
+        down = Rotation.from_euler("x", -sgn * np.deg2rad(80.0))
+        lq[:, idx(f"{side}_Shoulder")] = from_scipy(Rotation.from_euler("y", -swing[:, None]) * down, (T,))
+        bend = style.elbow_bend + 0.4 * np.maximum(swing, 0.0) + 1.1 * run
+        lq[:, idx(f"{side}_Elbow")] = from_scipy(Rotation.from_euler("z", (-sgn * bend)[:, None]), (T,))
+    # legs: IK onto the planned ankle poses
+    for side in SIDES:
+        chain = LEGS[side]
+        ankle = np.array([p[side].ankle for p in poses])
+        foot_rot = Rotation.concatenate([p[side].rot for p in poses])
+        toe = np.array([p[side].toe_angle for p in poses])
+        hip_pos = root_pos + pelvis_rot.apply(SKELETON.offsets[chain.first])
+        foot_fwd = foot_rot.apply([1.0, 0.0, 0.0])
+        pole = np.stack([foot_fwd[:, 0], foot_fwd[:, 1], np.zeros(T)], axis=1) + 0.5 * pelvis_rot.apply([1.0, 0.0, 0.0])
+        hip_l, knee_l, _ = solve_two_bone_batch(chain, hip_pos, pelvis_rot, ankle, pole)
+        shin_w = pelvis_rot * hip_l * knee_l
+        lq[:, chain.first] = from_scipy(hip_l, (T,))
+        lq[:, chain.mid] = from_scipy(knee_l, (T,))
+        lq[:, chain.end] = from_scipy(shin_w.inv() * foot_rot, (T,))
+        lq[:, idx(f"{side}_Toe")] = from_scipy(Rotation.from_euler("y", toe[:, None]), (T,))
 
     times = plan.times[n_warm:]
     lq = lq[n_warm:]
