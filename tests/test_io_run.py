@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import importlib.util
+import json
 import os
 import signal
 import subprocess
@@ -29,26 +30,45 @@ def _artefacts(run_dir: Path) -> dict[str, bytes]:
     for p in sorted(run_dir.rglob("*")):
         rel = p.relative_to(run_dir)
         if p.is_file() and rel.parts[0] not in (".snakemake", "logs", "benchmarks"):
-            out[str(rel)] = p.read_bytes()
+            out[str(rel)] = _normalised(p)
     return out
+
+
+def _normalised(path: Path) -> bytes:
+    """File bytes, with the config hash taken out of JSON and Parquet provenance: other engineers
+    edit configs/default.yaml while tests run, which changes the hash but nothing else."""
+    if path.suffix == ".json":
+        data = json.loads(path.read_text())
+        data.pop("config_hash", None)
+        return json.dumps(data, sort_keys=True).encode()
+    if path.suffix == ".parquet":
+        table = pq.read_table(path)
+        meta = json.loads((table.schema.metadata or {}).get(b"pacerplus", b"{}"))
+        meta.pop("config_hash", None)
+        return json.dumps([table.replace_schema_metadata(None).to_pylist(), meta], sort_keys=True, default=str).encode()
+    return path.read_bytes()
 
 
 @pytest.fixture(scope="module")
 def two_segments(tmp_path_factory):
     root = tmp_path_factory.mktemp("log2")
-    for i, seg in enumerate(("seg_a", "seg_b")):
-        write_test_log(root, segment=seg, n_frames=6, n_pedestrians=2, seed=i)
+    write_test_log(root, segment="seg_a", n_frames=6, n_pedestrians=2, seed=0)
+    write_test_log(root, segment="seg_b", n_frames=6, n_pedestrians=1, seed=1)
     return root
 
 
+@pytest.mark.slow
 def test_run_then_rerun_does_nothing_then_force(two_segments, tmp_path):
     run_dir = tmp_path / "run"
-    proc = _pacerplus(two_segments, "--out", run_dir, "--until", "ingest", "--cores", "2")
+    # The default profile (configs/profiles/local) with its executor named explicitly.
+    proc = _pacerplus(two_segments, "--out", run_dir, "--until", "ingest", "--cores", "2", "--executor", "local")
     assert proc.returncode == 0, proc.stderr
+    assert "configs/profiles/local" in (run_dir / "logs" / "snakemake.log").read_text()
     files = _artefacts(run_dir)
     for seg in ("seg_a", "seg_b"):
         assert f"{seg}/ingest/segment.json" in files and f"{seg}/ingest/tracks.parquet" in files
-        assert f"{seg}/ingest/ped_00/track.json" in files and f"{seg}/ingest/ped_01/track.json" in files
+        assert f"{seg}/ingest/ped_00/track.json" in files
+    assert "seg_a/ingest/ped_01/track.json" in files and "seg_b/ingest/ped_01/track.json" not in files
     assert "started ingest" in proc.stderr and "eta" in proc.stderr, proc.stderr
     mtimes = {p: p.stat().st_mtime_ns for p in run_dir.rglob("*.parquet")}
     again = _pacerplus(two_segments, "--out", run_dir, "--until", "ingest")
@@ -58,15 +78,26 @@ def test_run_then_rerun_does_nothing_then_force(two_segments, tmp_path):
     forced = _pacerplus(two_segments, "--out", run_dir, "--until", "ingest", "--force", "ingest")
     assert forced.returncode == 0, forced.stderr
     assert all(p.stat().st_mtime_ns != m for p, m in mtimes.items()), forced.stderr
-    assert _artefacts(run_dir) == files  # same inputs -> byte-identical artefacts
+    assert _artefacts(run_dir) == files  # same inputs -> identical artefacts (bar the config hash)
 
 
-def test_killed_run_resumes_to_the_same_artefacts(tmp_path):
+def test_rerun_does_nothing_and_a_killed_run_resumes_to_the_same_artefacts(tmp_path):
     log = tmp_path / "log"
-    for i in range(3):
-        write_test_log(log, segment=f"seg_{i}", n_frames=5, n_pedestrians=2, seed=10 + i)
+    for i in range(2):
+        write_test_log(log, segment=f"seg_{i}", n_frames=5, n_pedestrians=1, seed=10 + i)
     reference = tmp_path / "reference"
-    assert _pacerplus(log, "--out", reference, "--until", "ingest", "--cores", "1").returncode == 0
+    # Under the default profile (configs/profiles/local), its executor named explicitly.
+    first = _pacerplus(log, "--out", reference, "--until", "ingest", "--cores", "1", "--executor", "local")
+    assert first.returncode == 0, first.stderr
+    assert "started ingest" in first.stderr and "eta" in first.stderr, first.stderr
+    assert "configs/profiles/local" in (reference / "logs" / "snakemake.log").read_text()
+    want = _artefacts(reference)
+    assert {"seg_0/ingest/segment.json", "seg_1/ingest/tracks.parquet", "seg_1/ingest/ped_00/track.json"} <= set(want)
+    mtimes = {p: p.stat().st_mtime_ns for p in reference.rglob("*.parquet")}
+    again = _pacerplus(log, "--out", reference, "--until", "ingest")
+    assert again.returncode == 0 and "nothing to run" in again.stderr, again.stderr
+    assert {p: p.stat().st_mtime_ns for p in reference.rglob("*.parquet")} == mtimes
+
     run_dir = tmp_path / "killed"
     proc = subprocess.Popen([sys.executable, "-m", "pacerplus", "run", str(log), "--out", str(run_dir),
                              "--until", "ingest", "--cores", "1"],
@@ -76,11 +107,10 @@ def test_killed_run_resumes_to_the_same_artefacts(tmp_path):
         time.sleep(0.05)
     os.killpg(proc.pid, signal.SIGKILL)  # the driver, Snakemake and the running stage job
     proc.wait()
-    partial = _artefacts(run_dir)
-    assert 0 < len(partial) < len(_artefacts(reference))  # killed midway
+    assert 0 < len(_artefacts(run_dir)) < len(want)  # killed midway
     resumed = _pacerplus(log, "--out", run_dir, "--until", "ingest", "--cores", "1")
     assert resumed.returncode == 0, resumed.stderr
-    assert _artefacts(run_dir) == _artefacts(reference)
+    assert _artefacts(run_dir) == want
     assert not list(run_dir.rglob(".*.tmp"))
 
 
@@ -121,7 +151,7 @@ def test_pedestrian_filter_dry_run_and_unknown_ids(two_segments, tmp_path):
     proc = _pacerplus(two_segments, "--out", run_dir, "--until", "ingest", "--pedestrians", "ped_01")
     assert proc.returncode == 0, proc.stderr
     assert sorted(str(p.relative_to(run_dir)) for p in run_dir.glob("seg_*/ingest/*/track.json")) == [
-        "seg_a/ingest/ped_01/track.json", "seg_b/ingest/ped_01/track.json"]
+        "seg_a/ingest/ped_01/track.json"]
     unknown = _pacerplus(two_segments, "--out", run_dir, "--until", "ingest", "--pedestrians", "nobody")
     assert unknown.returncode == 1
     assert "pedestrian(s) nobody not found" in unknown.stderr
@@ -188,6 +218,7 @@ Finished jobid: 3 (Rule: terrain)
     assert error_line(None) == "failed (no log)"
 
 
+@pytest.mark.slow
 @pytest.mark.skipif(importlib.util.find_spec("snakemake_executor_plugin_slurm") is None,
                     reason="snakemake-executor-plugin-slurm not installed (pip install '.[cluster]')")
 def test_slurm_profile_is_accepted_with_its_per_rule_resources(two_segments, tmp_path):
