@@ -75,3 +75,14 @@ def test_packaged_skeleton_matches_shared_reference() -> None:
     if not shared.exists():
         pytest.skip("no ../shared/reference beside this checkout")
     assert SKELETON_YAML.read_bytes() == shared.read_bytes()
+
+
+def test_artefacts_get_ordinary_file_permissions(tmp_path: Path) -> None:
+    import os
+    import stat
+
+    path = artefacts.write_bytes(tmp_path / "perm.txt", b"x")
+    mode = stat.S_IMODE(path.stat().st_mode)
+    umask = os.umask(0)
+    os.umask(umask)
+    assert mode == 0o666 & ~umask
