@@ -48,16 +48,16 @@ def demo(seed: int) -> list[Scenario]:
     x = (4.0, 44.0)
     peds = _jitter(rng, [
         # walks towards the ego along the right road edge, then waits: from the ego's camera a parked
-        # car's cabin hides its legs (below ~0.6 m) for the second half of the clip
-        PedestrianSpec("ped_legs", ((29.5, -ROAD_EDGE_Y), (25.5, -ROAD_EDGE_Y)), speed=1.0),
+        # car's cabin hides its lower legs at first, its legs up to ~0.8 m once it waits (from ~4 s)
+        PedestrianSpec("ped_legs", ((28.5, -ROAD_EDGE_Y), (24.5, -ROAD_EDGE_Y)), speed=1.0),
         # stands on the left lane and waves at the car
         PedestrianSpec("ped_wave", ((22.0, 1.8), (21.5, 1.3)), speed=0.0, style="stand", gestures=(("wave", 0.8, 7.0),)),
         # crosses from the middle of the road (off the zebra crossing) and steps up the right curb
-        PedestrianSpec("ped_curb", ((24.0, 1.2), (24.0, -8.0)), speed=1.3, start_time=0.3),
+        PedestrianSpec("ped_curb", ((23.0, 1.2), (23.0, -8.0)), speed=1.3, start_time=0.3),
     ], amount=0.1)
     return [Scenario(
         name="demo", duration=8.0, terrain=street_terrain(x, crossing_x=31.0),
-        props=street_props(x, seed, parked=((16.8, -1), (33.0, 1), (4.0, -1))),
+        props=street_props(x, seed, parked=((17.3, -1), (33.0, 1), (4.0, -1))),
         pedestrians=peds, ego=EgoSpec(x0=6.0, speeds=((0.0, 2.0), (2.0, 0.0), (8.0, 0.0))),
         cameras=_cams(("FRONT", "FRONT_LEFT", "FRONT_RIGHT")), lidar=LidarSpec(columns=1024),
         width=1280, height=854, terrain_kind="curb", occlusion="legs_behind_car", grid_extent=(4.0, 34.0, -9.0, 9.0),
