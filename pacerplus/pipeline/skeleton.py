@@ -17,7 +17,7 @@ from scipy.spatial.transform import Rotation
 
 from pacerplus.pipeline.errors import InputError
 from pacerplus.pipeline.paths import SKELETON_YAML
-from pacerplus.pipeline.rotations import from_euler, from_scipy, quat_mul, to_scipy
+from pacerplus.pipeline.rotations import from_euler, from_scipy, to_scipy
 
 PART_NAMES = ("lower", "upper", "left_arm", "right_arm")
 
@@ -266,7 +266,6 @@ __all__ = [
     "standing_root_height",
     "foot_lowest_points",
     "FOOT_JOINT_NAMES",
-    "quat_mul",
 ]
 
 
