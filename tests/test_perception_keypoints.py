@@ -183,3 +183,14 @@ def test_keypoints_command_writes_json_and_overlay(tmp_path: Path) -> None:
     assert overlay.shape == (512, 512, 3)
     assert main(["keypoints", str(image), "--box", "5,5,1", "--out", str(out)]) == 2
     assert main(["keypoints", str(tmp_path / "none.png"), "--out", str(out)]) == 2
+
+
+def test_shipped_lite_model_loads_with_its_notice_checksum() -> None:
+    notice = (Path(__file__).resolve().parent.parent / "models" / "NOTICE").read_text()
+    block = notice.split("blazepose_lite.onnx\n", 1)[1]
+    sha = block.split("onnx sha256:", 1)[1].split()[0]
+    cfg = {**_default_model_cfg(), "path": "models/blazepose_lite.onnx", "sha256": sha}
+    est = KeypointEstimator(load_model(cfg))
+    kp = est.predict(skimage.data.astronaut(), np.array([[0, 0, 512, 512]]), margin=0.0)
+    u, v = kp.landmarks_uv[0, BLAZEPOSE_33.index("nose")]
+    assert 170 < u < 290 and 60 < v < 170
