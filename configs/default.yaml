@@ -89,19 +89,23 @@ masks:
   edits_file: null           # optional YAML file with more edits (same form), applied after `edits`
 
 simulate:
-  controller: balance        # feedback controller inside the beam search: pd (reference PD) | balance (PD + balance feedback)
+  controller: pd             # feedback controller inside the beam search: pd (reference PD) | balance (PD + tuned balance feedback; experimental)
   variants: [masked, full]   # masked = track mask-1 joints + trajectory, infill the rest; full = track the whole reference
   timestep: 0.008333333333333333  # physics step (s): 1/120 (1/60 gives soft contacts, PHYSICS_NOTES.md)
-  gain_scale: 1.0            # multiplies the skeleton yaml's PD gains (kp, kd) of every hinge
+  gain_scale: 2.0            # multiplies the skeleton yaml's PD gains (kp, kd) of every hinge (2 = stiffer tracking, fewer falls)
+  contact:                   # MuJoCo contact solver (physics only, no added force)
+    cone: pyramidal          # friction cone: pyramidal | elliptic
+    impratio: 1.0            # frictional / normal impedance ratio (>1 = harder friction, use with elliptic)
+    noslip_iterations: 0     # noslip post-solver iterations against contact slip (0 = off)
   threads: 1                 # rollout threads for the search (0 = run.threads); results do not depend on it
   fall_height: 0.5           # pelvis height above the terrain below which the humanoid has fallen (m)
   reset_delay: 0.5           # after a fall, seconds under the plain controller before the reset to the reference pose
   search:                    # the search budget: CPU cost ~ beam * samples * (segment_steps + lookahead_steps)
-    beam: 4                  # K states kept per 0.1 s segment (fast demo setting; 10-20 for quality)
+    beam: 8                  # K states kept per 0.1 s segment (demo setting; 10-20 for quality)
     samples: 8               # N offset samples per beam state (fast demo setting; 16-20 for quality)
     segment_steps: 3         # 30 Hz control steps per segment (3 = 0.1 s)
-    lookahead_steps: 6       # control steps simulated past the segment in each sample's score (6 = 0.2 s)
-    sigma: 0.08              # std of the sampled leg/torso PD-target offsets (rad)
+    lookahead_steps: 9       # control steps simulated past the segment in each sample's score (9 = 0.3 s)
+    sigma: 0.15              # std of the sampled leg/torso PD-target offsets (rad)
     mean_carry: 0.6          # share of the previous segment's elite mean offset used as the next sampling mean
     backtrack_cost: 2.5      # mean per-step cost above which the search goes back and retries with 2x samples
     backtrack_segments: 5    # segments to go back (5 = 0.5 s)

@@ -25,7 +25,7 @@ from pacerplus.pipeline.motion.clip import MotionClip
 from pacerplus.pipeline.skeleton import SKELETON
 from pacerplus.pipeline.stage import StageContext
 from pacerplus.stages.simulate.controllers import CONTROLLERS
-from pacerplus.stages.simulate.model import build_sim_model
+from pacerplus.stages.simulate.model import ContactOptions, build_sim_model
 from pacerplus.stages.simulate.prior import infill
 from pacerplus.stages.simulate.recorder import record
 from pacerplus.stages.simulate.runner import SimResult, simulate
@@ -88,7 +88,7 @@ def run_variant(reference: MotionClip, mask: np.ndarray, variant: str, section: 
     used_mask = mask if variant == "masked" else np.ones_like(mask)
     nominal = infill(reference, used_mask) if variant == "masked" else reference
     target = build_target(nominal, used_mask, terrain)
-    sim = build_sim_model(terrain, float(section["timestep"]), float(section["gain_scale"]))
+    sim = build_sim_model(terrain, float(section["timestep"]), float(section["gain_scale"]), contact=ContactOptions(**section["contact"]))
     cfg = search_config(section, threads)
     controller = CONTROLLERS[section["controller"]]()
     res = simulate(sim, target, controller, cfg, terrain, seed, start_frame=k0, reset_delay=float(section["reset_delay"]))
@@ -100,7 +100,7 @@ def run_variant(reference: MotionClip, mask: np.ndarray, variant: str, section: 
         "mask": used_mask.astype(bool), "fall": res.fall, "t": reference.times, "ctrl": res.ctrl,
     }
     settings = {
-        "variant": variant, "controller": section["controller"], "physics_timestep": sim.timestep, "gain_scale": float(section["gain_scale"]),
+        "variant": variant, "controller": section["controller"], "physics_timestep": sim.timestep, "gain_scale": float(section["gain_scale"]), "contact": dict(section["contact"]),
         "control_rate": 30.0, "integrator": "implicitfast", "search": asdict(cfg), "start_frame": k0,
         "falls": res.falls, "n_falls": len(res.falls), "env_steps": int(res.env_steps), "backtracks": int(res.backtracks),
         "external_force": 0.0, "root_actuators": 0,

@@ -42,13 +42,27 @@ def _humanoid_module():
     return humanoid
 
 
-def build_sim_model(terrain: HeightGrid | None, timestep: float, gain_scale: float = 1.0, humanoid_module=None) -> SimModel:
+@dataclass(frozen=True)
+class ContactOptions:
+    """MuJoCo contact-solver options (physics only: no force is added)."""
+
+    cone: str = "pyramidal"  # friction cone: pyramidal | elliptic
+    impratio: float = 1.0  # frictional-to-normal impedance ratio (> 1 makes friction harder, with elliptic cones)
+    noslip_iterations: int = 0  # post-solver iterations that remove contact slip (0 = off)
+
+
+def build_sim_model(terrain: HeightGrid | None, timestep: float, gain_scale: float = 1.0, humanoid_module=None,
+                    contact: ContactOptions | None = None) -> SimModel:
     """Compile the humanoid (on `terrain`, or flat ground; PD gains x `gain_scale`) with the stage's sensors added."""
     hm = humanoid_module or _humanoid_module()
     if gain_scale == 1.0:
         spec = hm.build_humanoid_spec(terrain=terrain, timestep=timestep)
     else:
         spec = hm.build_humanoid_spec(terrain=terrain, timestep=timestep, options=hm.HumanoidOptions(gain_scale=gain_scale))
+    contact = contact or ContactOptions()
+    spec.option.cone = mujoco.mjtCone.mjCONE_ELLIPTIC if contact.cone == "elliptic" else mujoco.mjtCone.mjCONE_PYRAMIDAL
+    spec.option.impratio = float(contact.impratio)
+    spec.option.noslip_iterations = int(contact.noslip_iterations)
     for name in SKELETON.names:
         spec.add_sensor(name=f"pp_pos_{name}", type=mujoco.mjtSensor.mjSENS_FRAMEPOS,
                         objtype=mujoco.mjtObj.mjOBJ_XBODY, objname=name)

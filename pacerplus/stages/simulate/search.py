@@ -29,6 +29,12 @@ from pacerplus.stages.simulate.target import TrackingTarget
 
 FOOT_IDX = np.array([SKELETON.index(n) for n in ("L_Ankle", "L_Toe", "R_Ankle", "R_Toe")])
 SAMPLED_JOINTS = ("L_Hip", "L_Knee", "L_Ankle", "R_Hip", "R_Knee", "R_Ankle", "Torso", "Spine", "Chest")
+SIGMA_SCALE = {"L_Ankle": 0.3, "R_Ankle": 0.3}  # ankles sampled narrower: wide ankle offsets rock the planted foot
+
+
+def sampling_scale() -> np.ndarray:
+    """Per sampled hinge multiplier of `sigma`."""
+    return np.repeat([SIGMA_SCALE.get(n, 1.0) for n in SAMPLED_JOINTS], 3)
 
 
 def sampled_hinges() -> np.ndarray:
@@ -63,6 +69,7 @@ class SearchConfig:
     max_retries: int = 2  # backtracks from one place before accepting
     max_backtracks_per_s: float = 1.0  # overall cap on backtracks per simulated second
     fall_height: float = 0.5  # pelvis height above the ground counted as a fall (m)
+    ankle_sigma_scale: float | None = None  # sigma multiplier of the ankle hinges (None: SIGMA_SCALE)
     threads: int = 1  # rollout threads
     weights: CostWeights = field(default_factory=CostWeights)
 
@@ -91,6 +98,8 @@ class BeamSearch:
         self.terrain, self.rng = terrain, rng
         self.substeps = max(1, int(round(1.0 / (target.fps * sim.timestep))))
         self.hinges = sampled_hinges()
+        self.sigma_scale = sampling_scale() if cfg.ankle_sigma_scale is None else np.where(
+            np.isin(self.hinges, _ankle_hinges()), cfg.ankle_sigma_scale, 1.0)
         self.nq, self.nv = sim.model.nq, sim.model.nv
         self.stats = SearchStats()
         self._pool = rollout.Rollout(nthread=cfg.threads if cfg.threads > 1 else 0)
@@ -214,7 +223,7 @@ class BeamSearch:
         cfg = self.cfg
         K = beam.shape[0]
         B = K * n
-        eps = self.rng.standard_normal((B, len(self.hinges))) * cfg.sigma
+        eps = self.rng.standard_normal((B, len(self.hinges))) * (cfg.sigma * self.sigma_scale)
         eps[::n] = 0.0  # each beam state keeps one sample at the mean
         offsets = mean[None] + eps
         parent = np.repeat(np.arange(K), n)
@@ -266,6 +275,10 @@ class BeamSearch:
             ctrls.append(rec.ctrl[idx])
             idx = int(rec.parent[idx])
         return np.concatenate(states[::-1]), np.concatenate(ctrls[::-1])
+
+
+def _ankle_hinges() -> np.ndarray:
+    return np.concatenate([3 * (SKELETON.index(n) - 1) + np.arange(3) for n in ("L_Ankle", "R_Ankle")])
 
 
 def fall_reason(sim: SimModel, data: mujoco.MjData, ground_z: float, fall_height: float) -> str | None:
