@@ -5,10 +5,11 @@ Rule (per joint, in local rotations, on the 30 Hz time base):
   rotation to the next one (the arms' natural interpolation);
 - before the first / after the last confident frame: hold the nearest confident rotation;
 - a joint never confident: the standing A-pose rotation (arms down, legs straight).
-- lower body (hips, knees, ankles, toes) with a gap longer than `gait_min_gap` frames while the
-  trajectory moves faster than `gait_min_speed`: the procedural gait of the motion core
-  (`pacerplus.pipeline.motion.procedural`), driven by the trajectory's speed, when that module
-  is available; otherwise the interpolation above.
+- lower body (hips, knees, ankles, toes) in a gap of GAIT_MIN_GAP frames or more while the
+  trajectory moves faster than GAIT_MIN_SPEED: the procedural gait of the motion core
+  (`pacerplus.pipeline.motion.procedural`) walked along the reference root's path at its mean
+  speed, time-shifted (within one stride) so its leg pose best matches the last confident leg
+  frame, slerp-blended in and out over BLEND frames; only the untrusted leg joints take it.
 The root (position and Pelvis orientation) always stays the reference trajectory.
 """
 
@@ -17,8 +18,14 @@ from __future__ import annotations
 import numpy as np
 
 from pacerplus.pipeline.motion.clip import MotionClip
-from pacerplus.pipeline.rotations import slerp
+from pacerplus.pipeline.rotations import quat_inv, quat_mul, slerp, to_rotvec
 from pacerplus.pipeline.skeleton import SKELETON, a_pose_local_quat
+
+LEG_JOINTS = tuple(j for j in SKELETON.parts["lower"] if j != 0)
+GAIT_MIN_GAP = 10  # frames: shorter lower-body gaps are interpolated
+GAIT_MIN_SPEED = 0.3  # m/s: slower trajectories are interpolated
+PHASE_WINDOW = 45  # frames of reference before the gap used to align the gait's phase
+BLEND = 6  # frames of slerp from / to the reference at the gap's ends
 
 
 def interpolate_joint(local_quat: np.ndarray, valid: np.ndarray, fallback: np.ndarray) -> np.ndarray:
@@ -38,18 +45,83 @@ def interpolate_joint(local_quat: np.ndarray, valid: np.ndarray, fallback: np.nd
     return out
 
 
-def infill(reference: MotionClip, mask: np.ndarray) -> MotionClip:
-    """The nominal clip: reference where mask = 1, the prior where mask = 0 (root kept)."""
+def interpolate(reference: MotionClip, mask: np.ndarray) -> MotionClip:
+    """Every mask-0 joint-frame by slerp between confident frames (hold at the ends, A-pose if never seen)."""
     mask = np.asarray(mask, bool)
     lq = reference.local_quat.copy()
     rest = a_pose_local_quat()
     for j in range(1, SKELETON.num_joints):
-        if mask[:, j].all():
+        if not mask[:, j].all():
+            lq[:, j] = interpolate_joint(reference.local_quat[:, j], mask[:, j], rest[j])
+    return MotionClip(reference.root_pos.copy(), lq, fps=reference.fps, t0=reference.t0, meta=dict(reference.meta))
+
+
+def leg_gaps(mask: np.ndarray) -> list[tuple[int, int]]:
+    """Frame ranges [a, b) where any leg joint is untrusted, GAIT_MIN_GAP frames or longer."""
+    hidden = ~mask[:, list(LEG_JOINTS)].all(axis=1)
+    edges = np.flatnonzero(np.diff(np.concatenate([[0], hidden.astype(np.int8), [0]])))
+    return [(int(a), int(b)) for a, b in zip(edges[::2], edges[1::2]) if b - a >= GAIT_MIN_GAP]
+
+
+def gait_legs(reference: MotionClip, a: int, b: int) -> np.ndarray | None:
+    """[b - a, n_legs, 4] procedural-gait leg rotations for frames [a, b), phase-aligned with frame a - 1.
+
+    The gait walks the reference root's xy path (extended past b along its last heading) at the
+    path's mean speed; its time offset (within one gait period) is the one whose leg pose best
+    matches the last confident leg frame. None when the trajectory is too slow.
+    """
+    from pacerplus.pipeline.motion.procedural import PedestrianSpec, Style, generate
+
+    fps = reference.fps
+    lo = max(0, a - PHASE_WINDOW)
+    xy = reference.root_pos[lo:b, :2]
+    if len(xy) < 2:
+        return None
+    speed = float(np.linalg.norm(np.diff(xy, axis=0), axis=1).sum() / ((len(xy) - 1) / fps))
+    if speed < GAIT_MIN_SPEED:
+        return None
+    heading = xy[-1] - xy[-min(len(xy), 10)]
+    heading = heading / max(np.linalg.norm(heading), 1e-9)
+    path = [tuple(map(float, p)) for p in xy[::5]] + [tuple(map(float, xy[-1] + 3.0 * speed * heading))]
+    period = int(round(2.0 * fps / max(1.4 * speed ** 0.5 * 1.3, 1.0)))  # generous bound on one stride
+    spec = PedestrianSpec(path=path, speed=min(speed, 3.5), duration=(b - lo + period) / fps + 0.5,
+                          start_speed=min(speed, 3.5), style=Style(), fps=fps)
+    gait = generate(spec).local_quat[:, list(LEG_JOINTS)]
+    legs = list(LEG_JOINTS)
+    if a >= 1 and a - 1 >= lo:
+        last = reference.local_quat[a - 1, legs]
+        shifts = np.arange(0, min(period, len(gait) - (b - lo)))
+        cand = gait[(a - 1 - lo) + shifts]  # [S, n_legs, 4]
+        err = np.linalg.norm(to_rotvec(quat_mul(quat_inv(np.broadcast_to(last, cand.shape)), cand)), axis=-1).sum(axis=1)
+        shift = int(shifts[int(np.argmin(err))])
+    else:
+        shift = 0
+    return gait[(a - lo) + shift:(b - lo) + shift]
+
+
+def infill(reference: MotionClip, mask: np.ndarray) -> MotionClip:
+    """The nominal clip: reference where mask = 1, the prior where mask = 0 (root kept). See the module rule."""
+    mask = np.asarray(mask, bool)
+    nominal = interpolate(reference, mask)
+    lq = nominal.local_quat
+    legs = list(LEG_JOINTS)
+    T = reference.num_frames
+    for a, b in leg_gaps(mask):
+        g = gait_legs(reference, a, b)
+        if g is None or len(g) != b - a:
             continue
-        lq[:, j] = interpolate_joint(reference.local_quat[:, j], mask[:, j], rest[j])
+        w = np.ones(b - a)
+        ramp = (np.arange(1, BLEND + 1)) / (BLEND + 1)
+        if a > 0:
+            w[:BLEND] = np.minimum(w[:BLEND], ramp[: min(BLEND, b - a)])
+        if b < T:
+            w[-BLEND:] = np.minimum(w[-BLEND:], ramp[::-1][-min(BLEND, b - a):])
+        hidden = ~mask[a:b][:, legs]  # only the untrusted leg joint-frames take the gait
+        blended = slerp(lq[a:b][:, legs], g, w[:, None])
+        lq[a:b, legs] = np.where(hidden[..., None], blended, lq[a:b][:, legs])
     return MotionClip(reference.root_pos.copy(), lq, fps=reference.fps, t0=reference.t0, meta=dict(reference.meta))
 
 
 def linear_interpolation_baseline(reference: MotionClip, mask: np.ndarray) -> MotionClip:
-    """What the benchmark compares infilled joints against: plain interpolation between confident frames."""
-    return infill(reference, mask)
+    """What the benchmark compares infilled joints against: plain slerp between confident frames."""
+    return interpolate(reference, mask)
