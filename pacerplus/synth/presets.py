@@ -102,7 +102,7 @@ def benchmark(seed: int) -> list[Scenario]:
         _bench("slope_walk", [P("ped_0", ((11.5, walk), (15.5, walk)))], rng, seed, "slope", slope=(12.0, 5.0, 0.45)),
         _bench("slope_run_down", [P("ped_0", ((19.5, walk), (11.0, walk)), speed=2.8, style="run")], rng, seed,
                "slope", slope=(12.0, 5.0, 0.45)),
-        _bench("crossing_group", [P("ped_0", ((12.5, -6.5), (12.5, 4.0))), P("ped_1", ((13.5, 5.5), (13.5, -5.5)), speed=1.1),
+        _bench("crossing_group", [P("ped_0", ((12.5, -6.5), (12.5, 4.0))), P("ped_1", ((13.5, 3.0), (13.5, -6.0)), speed=1.1),
                                   P("ped_2", ((15.5, -6.2), (15.5, -5.2)), speed=0.0, style="stand",
                                     gestures=(("phone", 0.0, 3.0),))],
                rng, seed, "curb", "behind_pedestrian", crossing=13.0, bump=20.0, ego_speed=1.0),
