@@ -115,3 +115,26 @@ def test_ego_speed_profile_integrates_to_distance() -> None:
     np.testing.assert_allclose(poses[:, 0, 3], [2.0, 5.0, 6.0, 6.0], atol=1e-3)
     with pytest.raises(InputError):
         ego_motion.speed_at(EgoSpec(speeds=((0.0, 20.0),)), np.zeros(1))
+
+
+def test_benchmark_preset_spans_motions_occlusions_and_terrains() -> None:
+    from pacerplus.synth.presets import preset_scenarios
+
+    scenarios = preset_scenarios("benchmark", 0)
+    assert len(scenarios) >= 12 and len({s.name for s in scenarios}) == len(scenarios)
+    assert {s.terrain_kind for s in scenarios} == {"flat", "curb", "slope"}
+    assert {"legs_behind_car", "out_of_frame", "behind_pedestrian", "far"} <= {s.occlusion for s in scenarios}
+    peds = [p for s in scenarios for p in s.pedestrians]
+    assert {"walk", "run", "stand"} <= {p.style for p in peds}
+    assert {"wave", "phone"} <= {g[0] for p in peds for g in p.gestures}
+    assert any(p.stops for p in peds) and any(len(p.path) > 2 for p in peds)  # stop-and-go, a turn
+    assert preset_scenarios("benchmark", 1)[0].pedestrians[0].path != scenarios[0].pedestrians[0].path
+
+
+def test_unknown_prop_kind_is_an_input_error() -> None:
+    from dataclasses import replace
+
+    from pacerplus.synth.spec import Prop
+
+    with pytest.raises(InputError, match="unknown kind 'spaceship'"):
+        build_scene(replace(_scenario(), props=(Prop("spaceship", 0.0, 0.0),)))
