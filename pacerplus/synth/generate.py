@@ -4,7 +4,8 @@ from __future__ import annotations
 
 import logging
 import time
-from collections.abc import Callable
+from collections.abc import Callable, Iterator
+from contextlib import contextmanager
 from dataclasses import dataclass, field
 from pathlib import Path
 
@@ -81,7 +82,7 @@ def generate_segment(scenario: Scenario, segment: str, out_dir: Path, seed: int,
     timings.add("setup", tic)
     prov = provenance({"synth": {"preset": preset, "scenario": scenario.name, "width": scenario.width,
                                  "height": scenario.height}}, seed)
-    with ww.SegmentWriter(out_dir, segment) as w:
+    with ww.SegmentWriter(out_dir, segment) as w, _closing(renderer):
         for c in cams:
             w.add("camera_calibration", ww.camera_calibration_row(CAMERA_IDS[c.name], intr[c.name], extr[c.name],
                                                                  scenario.width, scenario.height))
@@ -94,12 +95,19 @@ def generate_segment(scenario: Scenario, segment: str, out_dir: Path, seed: int,
                 progress(k + 1, len(stamps))
         for folder in ("camera_box", "camera_hkp", "lidar_hkp", "lidar_box", "camera_to_lidar_box_association"):
             w.declare(folder)
-    renderer.close()
     tic = clock()
     grid = height_grid(scenario.terrain, scenario.grid_extent, scenario.grid_cell)
     write_ground_truth(out_dir, segment, scenario, clips, visible, stamps, grid, prov, preset)
     timings.add("ground_truth", tic)
     return timings
+
+
+@contextmanager
+def _closing(renderer: CameraRenderer) -> Iterator[CameraRenderer]:
+    try:
+        yield renderer
+    finally:
+        renderer.close()
 
 
 def _frame(scene: Scene, scenario: Scenario, posed: list[PosedClip], k: int, ts: int, wfv: np.ndarray,
