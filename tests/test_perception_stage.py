@@ -55,3 +55,17 @@ def test_keypoints_stage_is_deterministic(ingested) -> None:
     first = (out / "keypoints.npz").read_bytes()
     out = _run_keypoints(ingested, "ped_00")
     assert (out / "keypoints.npz").read_bytes() == first
+
+
+def test_joints_outside_the_image_get_zero_confidence() -> None:
+    from pacerplus.stages.keypoints.predict import Keypoints
+    from pacerplus.stages.keypoints.stage import outside_image_unseen
+
+    uv = np.full((2, 24, 2), 50.0)
+    uv[0, 3] = [-5.0, 50.0]  # left of frame 0's image
+    uv[1, 7] = [50.0, 120.0]  # below frame 1's 100-row image
+    kp = Keypoints(uv=uv, conf=np.full((2, 24), 0.9), landmarks_uv=uv[:, :5], landmarks_conf=np.full((2, 5), 0.9),
+                   landmarks3d=None, joints3d=None, crops=[])
+    out = outside_image_unseen(kp, [(200, 100), (200, 100)])
+    assert out.conf[0, 3] == 0 and out.conf[1, 7] == 0 and out.landmarks_conf[0, 3] == 0
+    assert (out.conf > 0).sum() == 46 and (out.landmarks_conf > 0).sum() == 9

@@ -13,7 +13,7 @@ camera -1, conf 0 and NaN coordinates) and overlay_<frame>.png for a sample of f
 from __future__ import annotations
 
 import logging
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 
 import cv2
 import numpy as np
@@ -157,6 +157,20 @@ def resolve_left_right(kp: Keypoints, est: KeypointEstimator, choices: list[Fram
     return fixed, swapped
 
 
+def outside_image_unseen(kp: Keypoints, sizes: list[tuple[int, int]]) -> Keypoints:
+    """Confidence 0 for joints and landmarks that fall outside their image: the model only
+    guessed them from the black padding of the crop."""
+    if not sizes:
+        return kp
+    wh = np.array(sizes, float)[:, None, :]  # [N, 1, 2]
+
+    def inside(uv: np.ndarray) -> np.ndarray:
+        return ((uv >= 0) & (uv < wh)).all(-1)
+
+    return replace(kp, conf=np.where(inside(kp.uv), kp.conf, 0.0),
+                   landmarks_conf=np.where(inside(kp.landmarks_uv), kp.landmarks_conf, 0.0))
+
+
 def _pedestrian_rows(table, ped: str) -> dict[str, np.ndarray]:
     rows = table.filter(pc.equal(table.column("laser_object_id"), ped))
     return {name: rows.column(name).to_numpy(zero_copy_only=False) for name in rows.column_names}
@@ -193,6 +207,7 @@ def run(ctx: StageContext) -> None:
                zip(ego.column("frame_index").to_pylist(), ego.column("world_from_vehicle").to_pylist())}
         cams = {int(c["camera_name"]): c for c in cameras["cameras"]}
         kp, swapped = resolve_left_right(kp, est, choices, tracks, cams, wfv)
+    kp = outside_image_unseen(kp, [sizes[c.camera_name] for c in choices])
     log.info("keypoints %s/%s: %d of %d frames seen", ctx.segment, ped, len(choices), len(frame_index))
 
     F, J, L = len(frame_index), SKELETON.num_joints, len(est.model.landmark_names)
