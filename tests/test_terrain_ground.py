@@ -165,3 +165,22 @@ def test_in_corridor_measures_distance_to_the_path() -> None:
     samples = trajectory_samples([np.array([[0.0, 0.0], [10.0, 0.0]])], spacing=0.05)
     pts = np.array([[5.0, 2.9], [5.0, 3.1], [-2.9, 0.0], [-3.1, 0.0], [12.0, 2.0], [12.0, 3.0], [50.0, 0.0]])
     assert in_corridor(pts, samples, 3.0).tolist() == [True, False, True, False, True, False, False]
+
+
+def test_horizontal_test_on_planes_lone_scan_lines_and_isolated_returns() -> None:
+    from pacerplus.stages.terrain.ground import horizontal_mask
+
+    rng = np.random.default_rng(7)
+    ground = np.column_stack([rng.uniform(0, 2, 400), rng.uniform(0, 2, 400), np.zeros(400)])
+    wall = np.column_stack([np.full(400, 5.0), rng.uniform(0, 2, 400), rng.uniform(0, 2, 400)])
+    t = np.arange(0, 1.5, 0.07)
+    ground_line = np.column_stack([10 + t, np.zeros_like(t), np.zeros_like(t)])  # a sparse scan line on the road
+    pole_line = np.column_stack([np.full_like(t, 20.0), np.zeros_like(t), t])  # a vertical column of returns
+    lone = np.array([[30.0, 0.0, 0.0], [40.0, 0.0, 1.0]])
+    pts = np.concatenate([ground, wall, ground_line, pole_line, lone])
+    ok = horizontal_mask(pts, SETTINGS)
+    n = [len(ground), len(wall), len(ground_line), len(pole_line), len(lone)]
+    parts = np.split(ok, np.cumsum(n)[:-1])
+    assert parts[0].mean() > 0.95 and parts[1].mean() < 0.05
+    assert parts[2].mean() > 0.9 and parts[3].mean() < 0.1
+    assert parts[4].all()  # no neighbours: left to the envelope and foot-height tests

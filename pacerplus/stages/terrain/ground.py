@@ -6,9 +6,10 @@ Method (open3d + a morphological lower envelope), and why:
    to the ego path gets orders of magnitude more returns than a sidewalk 20 m away), and
    `remove_statistical_outlier` drops isolated returns (multipath points below the ground,
    dust, spray) that would otherwise pull a cell down.
-2. `estimate_normals` (open3d, hybrid radius/kNN search) and a tilt test keep only returns on
-   near-horizontal surfaces: walls, poles, tree trunks, car flanks and the vertical face of a
-   curb are rejected here whatever their height.
+2. Local covariances (open3d `estimate_covariances`, hybrid radius/kNN search) and a tilt test
+   keep only returns on near-horizontal surfaces: walls, poles, tree trunks, car flanks and the
+   vertical face of a curb are rejected here whatever their height. Where the LiDAR is so sparse
+   that a neighbourhood is a single scan line (no normal), the line must be near horizontal.
 3. A lower envelope of what is left: the per-cell minimum height on a coarse grid, then a
    grey-scale morphological opening (scipy.ndimage) with a window wider than a car. The opening
    erases anything smaller than the window (a car roof or bonnet, a bench, the top of a pole or
@@ -35,6 +36,9 @@ from scipy import ndimage
 from pacerplus.stages.terrain.settings import TerrainSettings
 
 
+LINEAR_RATIO = 0.05  # a neighbourhood is a line when its second spread is under 5 % of its first
+
+
 @dataclass(frozen=True)
 class GroundStats:
     input_points: int
@@ -58,13 +62,27 @@ def downsample(points: np.ndarray, s: TerrainSettings) -> tuple[np.ndarray, int]
 
 
 def horizontal_mask(points: np.ndarray, s: TerrainSettings) -> np.ndarray:
-    """[N] bool: the local surface normal is within `max_normal_tilt_deg` of vertical."""
+    """[N] bool: the local surface is within `max_normal_tilt_deg` of horizontal.
+
+    From each point's neighbourhood covariance (open3d, hybrid radius/kNN search): a planar
+    neighbourhood passes if its normal (smallest axis) is near vertical; a linear one (a lone
+    scan line where the LiDAR is sparse, second axis under `linear_ratio` of the first) has no
+    normal, so it passes if the line itself is near horizontal (a curb face or a pole does not);
+    a point with no neighbour in reach passes (the envelope and the foot heights decide).
+    """
     if len(points) < 3:
         return np.zeros(len(points), dtype=bool)
     pcd = _point_cloud(points)
-    pcd.estimate_normals(o3d.geometry.KDTreeSearchParamHybrid(radius=s.normal_radius, max_nn=s.normal_max_neighbors))
-    nz = np.abs(np.asarray(pcd.normals)[:, 2])
-    return nz >= np.cos(np.deg2rad(s.max_normal_tilt_deg))
+    pcd.estimate_covariances(o3d.geometry.KDTreeSearchParamHybrid(radius=s.normal_radius, max_nn=s.normal_max_neighbors))
+    eigval, eigvec = np.linalg.eigh(np.asarray(pcd.covariances))  # ascending eigenvalues
+    tilt = np.deg2rad(s.max_normal_tilt_deg)
+    planar_ok = np.abs(eigvec[:, 2, 0]) >= np.cos(tilt)  # normal's z
+    line_ok = np.abs(eigvec[:, 2, 2]) <= np.sin(tilt)  # main axis's z
+    linear = eigval[:, 1] < LINEAR_RATIO * eigval[:, 2]
+    # Fewer than 3 neighbours in reach: open3d returns the identity (a spread no neighbourhood of
+    # radius r can have, > r^2); no shape at all, left to the envelope test.
+    alone = (eigval[:, 2] <= 1e-12) | (eigval[:, 2] > s.normal_radius**2)
+    return alone | np.where(linear, line_ok, planar_ok)
 
 
 def lower_envelope(points: np.ndarray, cell: float, window: float) -> tuple[np.ndarray, tuple[float, float]]:
