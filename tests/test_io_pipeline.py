@@ -15,16 +15,27 @@ from pathlib import Path
 import pyarrow as pa
 import pyarrow.parquet as pq
 import pytest
+import yaml
 
+from pacerplus.pipeline.config import load_config
 from pacerplus.pipeline.waymo.testing import write_test_log
 
 pytestmark = pytest.mark.slow
 
 
-def _run(log, out, *extra, timeout=900):
+@pytest.fixture(scope="module")
+def frozen_config(tmp_path_factory) -> Path:
+    """Today's full config as a user file: runs minutes apart use the same settings even when
+    someone edits configs/default.yaml in between."""
+    path = tmp_path_factory.mktemp("config") / "frozen.yaml"
+    path.write_text(yaml.safe_dump(load_config(None)))
+    return path
+
+
+def _run(log, out, config, *extra, timeout=900):
     env = dict(os.environ, MUJOCO_GL="osmesa")
-    return subprocess.run([sys.executable, "-m", "pacerplus", "run", str(log), "--out", str(out), "--cores", "2", *extra],
-                          capture_output=True, text=True, timeout=timeout, env=env)
+    return subprocess.run([sys.executable, "-m", "pacerplus", "run", str(log), "--out", str(out), "--cores", "2",
+                           "--config", str(config), *extra], capture_output=True, text=True, timeout=timeout, env=env)
 
 
 def _artefacts(run_dir: Path) -> dict[str, bytes]:
@@ -54,7 +65,7 @@ def _set_column(path: Path, col: str, fn) -> None:
     pq.write_table(table.set_column(i, col, pa.array(values, table.schema.field(col).type)), path)
 
 
-def test_bad_inputs_fail_alone_with_a_summary(tmp_path):
+def test_bad_inputs_fail_alone_with_a_summary(tmp_path, frozen_config):
     log = tmp_path / "log"
     write_test_log(log, segment="seg_a", n_frames=10, n_pedestrians=2, seed=1)
     write_test_log(log, segment="seg_b", n_frames=10, n_pedestrians=1, seed=2)
@@ -67,7 +78,7 @@ def test_bad_inputs_fail_alone_with_a_summary(tmp_path):
     _set_column(log / "camera_image" / "seg_b.parquet", "[CameraImageComponent].image",
                 lambda table, values: [b"not a jpeg"] * len(values))
     run_dir = tmp_path / "run"
-    proc = _run(log, run_dir)
+    proc = _run(log, run_dir, frozen_config)
     assert proc.returncode == 1, proc.stderr
     err = proc.stderr
     assert "ingest_pedestrian (segment=seg_a, pedestrian=ped_01)" in err
@@ -81,27 +92,28 @@ def test_bad_inputs_fail_alone_with_a_summary(tmp_path):
     assert "seg_a/evaluate/table.md" in proc.stdout
 
 
-def test_sigkill_at_a_random_point_resumes_to_identical_artefacts(tmp_path):
+def test_sigkill_at_a_random_point_resumes_to_identical_artefacts(tmp_path, frozen_config):
     log = tmp_path / "log"
     write_test_log(log, segment="seg_k", n_frames=10, n_pedestrians=2, seed=4)
     reference = tmp_path / "reference"
-    first = _run(log, reference)
+    first = _run(log, reference, frozen_config)
     assert first.returncode == 0, first.stderr
     run_dir = tmp_path / "killed"
     delay = random.Random(0).uniform(5.0, 40.0)
     env = dict(os.environ, MUJOCO_GL="osmesa")
-    proc = subprocess.Popen([sys.executable, "-m", "pacerplus", "run", str(log), "--out", str(run_dir), "--cores", "2"],
+    proc = subprocess.Popen([sys.executable, "-m", "pacerplus", "run", str(log), "--out", str(run_dir), "--cores", "2",
+                             "--config", str(frozen_config)],
                             stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL, start_new_session=True, env=env)
     time.sleep(delay)
     assert proc.poll() is None, "the run finished before the kill"
     os.killpg(proc.pid, signal.SIGKILL)
     proc.wait()
     assert len(_artefacts(run_dir)) < len(_artefacts(reference))
-    resumed = _run(log, run_dir)
+    resumed = _run(log, run_dir, frozen_config)
     assert resumed.returncode == 0, resumed.stderr
     want, got = _artefacts(reference), _artefacts(run_dir)
     assert sorted(got) == sorted(want)
     differ = [k for k in want if want[k] != got[k]]
-    assert not differ, differ
-    again = _run(log, run_dir)
+    assert not differ, " ".join(differ)
+    again = _run(log, run_dir, frozen_config)
     assert again.returncode == 0 and "nothing to run" in again.stderr

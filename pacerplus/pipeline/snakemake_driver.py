@@ -251,6 +251,7 @@ class Progress:
         from rich.console import Console
 
         self.plan = plan  # rule -> planned jobs (for the ETA)
+        self.dry_run = False
         self.parallel = parallel
         self.console = console or Console(stderr=True, soft_wrap=True)
         self.start = time.monotonic()
@@ -296,7 +297,7 @@ class Progress:
                 self._live.console.print(f"[red]failed[/red] {job.label()} ({_where(job)})")
             return
         if event in ("start", "fail") and job is not None:
-            verb = "started" if event == "start" else "FAILED "
+            verb = ("would run" if self.dry_run else "started") if event == "start" else "FAILED "
             self.console.print(f"[{follower.done}/{follower.total or '?'}] {verb} {job.label()} ({_where(job)}) "
                                f"eta {self.eta(follower)}", highlight=False)
         elif event == "nothing":
@@ -427,6 +428,7 @@ def run_workflow(opts: RunOptions, progress: Progress | None = None,
     progress = progress or Progress()
     until = opts.until or _last_available_stage()
     progress.plan = lambda: planned_jobs(run_dir, segments, until, opts.pedestrians)
+    progress.dry_run = opts.dry_run
     progress.parallel = max(1, opts.cores // max(1, int(load_config(opts.config_file)["run"]["threads"])))
     raw_log = run_dir / "logs" / "snakemake.log"
     failures: list[JobFailure] = []
