@@ -77,6 +77,12 @@ def _bench(name: str, peds: list[PedestrianSpec], rng: np.random.Generator, seed
         grid_extent=(0.0, 50.0, -9.0, 9.0) if name == "far_small" else (0.0, 24.0, -9.0, 9.0))
 
 
+def _front_right_edge_y(x: float, ego: EgoSpec = EgoSpec(x0=0.0)) -> float:
+    """World y of the right edge of the FRONT camera's view at world x (ego standing at ego.x0)."""
+    cam = waymo_camera("FRONT")
+    return float(ego.lane_y + cam.position[1] - np.tan(cam.hfov / 2) * (x - ego.x0 - cam.position[0]))
+
+
 def benchmark(seed: int) -> list[Scenario]:
     """14 scenarios, 3 s each, the ego mostly stopped: every pedestrian is in the FRONT view."""
     rng = np.random.default_rng(seed)
@@ -93,7 +99,8 @@ def benchmark(seed: int) -> list[Scenario]:
                ego_speed=1.0),
         _bench("legs_behind_car", [P("ped_0", ((13.5, edge), (16.5, edge)), speed=1.0)], rng, seed, "curb",
                "legs_behind_car", parked=((8.8, -1),)),
-        _bench("half_out_of_frame", [P("ped_0", ((7.0, edge), (11.0, edge)))], rng, seed, "curb", "out_of_frame"),
+        _bench("half_out_of_frame", [P("ped_0", ((12.2, _front_right_edge_y(12.2)), (8.6, _front_right_edge_y(8.6))))],
+               rng, seed, "curb", "out_of_frame"),
         _bench("behind_pedestrian", [P("ped_front", ((9.0, 0.0), (8.0, -0.3)), speed=0.0, style="stand"),
                                      P("ped_back", ((15.0, -1.0), (15.0, 6.0)), speed=1.5)],
                rng, seed, "flat", "behind_pedestrian"),
