@@ -107,10 +107,10 @@ simulate:
     lookahead_steps: 9       # control steps simulated past the segment in each sample's score (9 = 0.3 s)
     sigma: 0.15              # std of the sampled leg/torso PD-target offsets (rad)
     mean_carry: 0.6          # share of the previous segment's elite mean offset used as the next sampling mean
-    backtrack_cost: 2.5      # mean per-step cost above which the search goes back and retries with 2x samples
-    backtrack_segments: 5    # segments to go back (5 = 0.5 s)
-    max_retries: 1           # retries from one place before the result is accepted (or a fall is recorded)
-    max_backtracks_per_s: 1.0  # overall cap on backtracks per simulated second (bounds the cost)
+    backtrack_cost: 2.0      # mean per-step cost above which the search goes back and retries with 2x samples
+    backtrack_segments: 10   # segments to go back (10 = 1 s: the drift before a fall starts ~1 s earlier)
+    max_retries: 2           # retries from one place before the result is accepted (or a fall is recorded)
+    max_backtracks_per_s: 2.0  # overall cap on backtracks per simulated second (bounds the cost)
   weights:                   # cost weights of the search score (per step)
     pose: 4.0                # root-relative position error of tracked (mask 1) joints (per m)
     infill: 0.5              # the same for infilled (mask 0) joints against the infill prior (per m)

@@ -146,3 +146,13 @@ def test_missing_mask_is_a_named_input_error(tmp_path: Path) -> None:
     ctx = StageContext("simulate", _config(), tmp_path, tmp_path, "seg", "p")
     with pytest.raises(InputError, match=r"mask\.npz: file not found"):
         run_stage(ctx)
+
+
+def test_bilinear_height_matches_heightgrid() -> None:
+    from pacerplus.pipeline.heightgrid import HeightGrid
+    from pacerplus.stages.simulate.search import bilinear_height
+
+    rng = np.random.default_rng(0)
+    grid = HeightGrid(origin=(-1.0, -2.0), cell=0.1, heights=rng.uniform(0, 0.2, (30, 40)))
+    xy = rng.uniform([-1.5, -2.5], [3.5, 1.5], (200, 2))  # inside and outside (clamped)
+    np.testing.assert_allclose(bilinear_height(grid, xy), grid.height_at(xy), atol=1e-12)

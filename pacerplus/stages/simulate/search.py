@@ -105,20 +105,27 @@ class BeamSearch:
         self._pool = rollout.Rollout(nthread=cfg.threads if cfg.threads > 1 else 0)
         self._datas = [mujoco.MjData(sim.model) for _ in range(max(1, cfg.threads))]
         self._goal_cache: dict[int, Goal] = {}
+        self._ref_ground_cache: dict[int, float] = {}
 
     def close(self) -> None:
         self._pool.close()
 
     # -- pieces ------------------------------------------------------------------------------
+    def _ref_ground(self, k: int) -> float:
+        if k not in self._ref_ground_cache:
+            self._ref_ground_cache[k] = float(self.ground_z(self.target.root_pos[k][None, :2])[0])
+        return self._ref_ground_cache[k]
+
     def goal(self, k: int) -> Goal:
         if k not in self._goal_cache:
             self._goal_cache[k] = self.target.goal(k, self.terrain)
         return self._goal_cache[k]
 
     def ground_z(self, xy: np.ndarray) -> np.ndarray:
+        """[N] terrain height at xy [N, 2] (bilinear between cell centres, clamped like HeightGrid.height_at)."""
         if self.terrain is None:
             return np.zeros(xy.shape[0])
-        return self.terrain.height_at(xy)
+        return bilinear_height(self.terrain, xy)
 
     def observe(self, states: np.ndarray) -> Observation:
         qpos = states[:, 1:1 + self.nq]
@@ -153,7 +160,7 @@ class BeamSearch:
         root = obs.qpos[:, :3]
         root_xy = np.linalg.norm(root[:, :2] - g.root_pos[None, :2], axis=-1)
         height = obs.qpos[:, 2] - obs.ground_z
-        ref_height = g.root_pos[2] - self.ground_z(g.root_pos[None, :2])[0]
+        ref_height = g.root_pos[2] - self._ref_ground(k)
         root_z = np.abs(height - ref_height)
         up = _up_vectors(obs.qpos[:, 3:7])
         ref_up = _up_vectors(g.root_quat[None])[0]
@@ -275,6 +282,18 @@ class BeamSearch:
             ctrls.append(rec.ctrl[idx])
             idx = int(rec.parent[idx])
         return np.concatenate(states[::-1]), np.concatenate(ctrls[::-1])
+
+
+def bilinear_height(terrain: HeightGrid, xy: np.ndarray) -> np.ndarray:
+    """HeightGrid.height_at without building an interpolator per call (same bilinear rule)."""
+    h = terrain.heights
+    ny, nx = h.shape
+    fx = np.clip((xy[:, 0] - terrain.origin[0]) / terrain.cell - 0.5, 0.0, nx - 1.0)
+    fy = np.clip((xy[:, 1] - terrain.origin[1]) / terrain.cell - 0.5, 0.0, ny - 1.0)
+    ix = np.minimum(fx.astype(int), nx - 2)
+    iy = np.minimum(fy.astype(int), ny - 2)
+    tx, ty = fx - ix, fy - iy
+    return ((1 - ty) * ((1 - tx) * h[iy, ix] + tx * h[iy, ix + 1]) + ty * ((1 - tx) * h[iy + 1, ix] + tx * h[iy + 1, ix + 1]))
 
 
 def _ankle_hinges() -> np.ndarray:
