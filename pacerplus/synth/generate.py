@@ -130,21 +130,30 @@ def _frame(scene: Scene, scenario: Scenario, posed: list[PosedClip], k: int, ts:
         tic = clock()
         in_view = any(lab.box_in_view(b.corners(), wfv, extr[cam.name], intr[cam.name], scenario.width,
                                       scenario.height) for b in boxes)
-        rgb, seg = renderer.render(cam.name, segmentation=in_view)
+        rgb = renderer.render_rgb(cam.name)
+        pix = renderer.segment_pixels(scene.geom_owner >= 0) if in_view else None
         timings.add("render", tic)
         tic = clock()
         w.add("camera_image", ww.camera_image_row(ts, CAMERA_IDS[cam.name], encode_jpeg(rgb), wfv, linear_velocity=vel))
         timings.add("jpeg", tic)
+        if pix is None:  # no pedestrian can be in this image: nothing visible, no boxes
+            continue
         tic = clock()
-        owner = np.where(seg >= 0, scene.geom_owner[np.maximum(seg, 0)], -99)
-        joint = np.where(seg >= 0, scene.geom_joint[np.maximum(seg, 0)], -1)
+        owner, joint = scene.geom_owner[pix.geom], scene.geom_joint[pix.geom]
         eye = (wfv @ extr[cam.name])[:3, 3]
         for i, p in enumerate(posed):
+            mine = owner == i
+            if not mine.any():
+                continue
+            rows, cols = pix.rows[mine], pix.cols[mine]
+            r0, c0 = int(rows.min()), int(cols.min())
+            seg_joint = np.full((int(rows.max()) - r0 + 1, int(cols.max()) - c0 + 1), -1, dtype=np.int64)
+            seg_joint[rows - r0, cols - c0] = joint[mine]
+            crop = dict(image_shape=pix.shape, offset=(r0, c0))
             jp, jr = p.positions[frames[i]], p.rotations[frames[i]]
-            seg_joint = np.where(owner == i, joint, -1)
             uv, front = lab.project_world(jp, wfv, extr[cam.name], intr[cam.name])
-            visible[i, k, c_idx] = lab.point_visibility(uv, front, np.arange(SKELETON.num_joints), seg_joint)
-            box = lab.mask_box(owner == i)
+            visible[i, k, c_idx] = lab.point_visibility(uv, front, np.arange(SKELETON.num_joints), seg_joint, **crop)
+            box = lab.pixel_box(rows, cols)
             if box is None:
                 continue
             ped_id = scene.ped_ids[i]
@@ -153,7 +162,7 @@ def _frame(scene: Scene, scenario: Scenario, posed: list[PosedClip], k: int, ts:
             w.add("camera_to_lidar_box_association", ww.association_row(ts, CAMERA_IDS[cam.name], obj, ped_id))
             kp, kj, kn = lab.keypoints_world(jp, jr)
             kuv, kfront = lab.project_world(kp, wfv, extr[cam.name], intr[cam.name])
-            occluded = ~(lab.point_visibility(kuv, kfront, kj, seg_joint) & lab.facing(kp, kn, eye))
+            occluded = ~(lab.point_visibility(kuv, kfront, kj, seg_joint, **crop) & lab.facing(kp, kn, eye))
             inside = kfront & (kuv[:, 0] >= 0) & (kuv[:, 0] < scenario.width) & (kuv[:, 1] >= 0) & (kuv[:, 1] < scenario.height)
             if inside.any():
                 xyz_cam = lab.camera_points(kp, wfv, extr[cam.name])

@@ -92,9 +92,13 @@ def pedestrian_box(model: mujoco.MjModel, data: mujoco.MjData, geoms: np.ndarray
 
 def mask_box(mask: np.ndarray) -> tuple[np.ndarray, np.ndarray] | None:
     """(centre uv, size uv) of the tight pixel box around a boolean mask [H, W], None if too small."""
-    if mask.sum() < MIN_BOX_PIXELS:
+    return pixel_box(*np.nonzero(mask))
+
+
+def pixel_box(rows: np.ndarray, cols: np.ndarray) -> tuple[np.ndarray, np.ndarray] | None:
+    """(centre uv, size uv) of the tight pixel box around pixels (rows, cols), None if too few."""
+    if len(rows) < MIN_BOX_PIXELS:
         return None
-    rows, cols = np.nonzero(mask)
     u0, u1, v0, v1 = cols.min(), cols.max() + 1, rows.min(), rows.max() + 1
     return np.array([(u0 + u1) / 2, (v0 + v1) / 2], float), np.array([u1 - u0, v1 - v0], float)
 
@@ -111,22 +115,30 @@ def part_neighbours() -> list[set[int]]:
 
 
 NEIGHBOURS = part_neighbours()
+# NEIGHBOUR_MASK[j, k + 1]: joint k's shape counts for joint j (column 0: no shape of this pedestrian)
+NEIGHBOUR_MASK = np.zeros((SKELETON.num_joints, SKELETON.num_joints + 1), bool)
+for _j, _near in enumerate(NEIGHBOURS):
+    NEIGHBOUR_MASK[_j, [k + 1 for k in _near]] = True
 
 
 def point_visibility(uv: np.ndarray, in_front: np.ndarray, joint_idx: np.ndarray, seg_joint: np.ndarray,
-                     window: int = 1) -> np.ndarray:
+                     window: int = 1, image_shape: tuple[int, int] | None = None,
+                     offset: tuple[int, int] = (0, 0)) -> np.ndarray:
     """[N] bool: projected inside the image and the segmentation near `uv` shows one of the joint's parts.
 
-    seg_joint [H, W] holds, per pixel, the joint index of this pedestrian's shape seen there (-1 else).
+    seg_joint [h, w] holds, per pixel, the joint index of this pedestrian's shape seen there (-1 else);
+    it may be a crop of the image (`image_shape` (H, W), default its own shape) whose first pixel is
+    at image (row, col) `offset`, as long as no pixel of the pedestrian lies outside the crop.
     """
-    h, w = seg_joint.shape
+    h, w = image_shape if image_shape is not None else seg_joint.shape
+    r0, c0 = offset
     out = np.zeros(len(uv), bool)
     for i, ((u, v), front, j) in enumerate(zip(uv, in_front, joint_idx)):
         if not front or not (0 <= u < w and 0 <= v < h):
             continue
-        col, row = int(np.floor(u)), int(np.floor(v))
-        patch = seg_joint[max(row - window, 0): row + window + 1, max(col - window, 0): col + window + 1]
-        out[i] = bool(np.isin(patch, list(NEIGHBOURS[int(j)])).any())
+        row, col = int(np.floor(v)) - r0, int(np.floor(u)) - c0
+        patch = seg_joint[max(row - window, 0): max(row + window + 1, 0), max(col - window, 0): max(col + window + 1, 0)]
+        out[i] = bool(NEIGHBOUR_MASK[int(j), patch + 1].any())
     return out
 
 

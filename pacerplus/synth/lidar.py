@@ -33,15 +33,24 @@ class TopLidar:
         self.extrinsic = vehicle_from_lidar(spec)
         self.inclinations = lidar_inclinations(spec)
         self.dirs_vehicle = ray_directions(spec.beams, spec.columns, self.extrinsic, self.inclinations)
+        self._static: tuple[tuple, tuple[np.ndarray, np.ndarray, np.ndarray]] | None = None  # last static cast
+
+    def _static_cast(self, scene: Scene, origin: np.ndarray, dirs: np.ndarray, pose_key: bytes):
+        """Static geometry hits (copies); cast again only for another scene or ego pose (statics never move)."""
+        key = (id(scene.model), pose_key)
+        if self._static is None or self._static[0] != key:
+            self._static = (key, self._cast(scene, origin, dirs, STATIC_GROUPS))
+        return tuple(a.copy() for a in self._static[1])
 
     def scan(self, scene: Scene, world_from_vehicle: np.ndarray, ped_boxes: list[np.ndarray] | None = None) -> LidarScan:
-        """One scan. Static geometry (terrain, props) takes every ray; pedestrians only the rays
-        inside their boxes' angular extent (`ped_boxes`: world corners [8, 3] each; None = all rays)."""
+        """One scan. Static geometry (terrain, props) takes every ray (cast again only when the ego
+        moved); pedestrians only the rays inside their boxes' angular extent (`ped_boxes`: world
+        corners [8, 3] each; None = all rays)."""
         h, w = self.spec.beams, self.spec.columns
         rot, trans = world_from_vehicle[:3, :3], world_from_vehicle[:3, 3]
         origin = rot @ self.extrinsic[:3, 3] + trans
         dirs = np.ascontiguousarray(self.dirs_vehicle.reshape(-1, 3) @ rot.T)
-        geom, dist, normal = self._cast(scene, origin, dirs, STATIC_GROUPS)
+        geom, dist, normal = self._static_cast(scene, origin, dirs, np.ascontiguousarray(world_from_vehicle).tobytes())
         rays = np.arange(len(dirs)) if ped_boxes is None else self._rays_towards(origin, dirs, ped_boxes)
         if len(rays):
             g2, d2, n2 = self._cast(scene, origin, np.ascontiguousarray(dirs[rays]), PED_GROUPS)
