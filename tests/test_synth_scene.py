@@ -138,3 +138,44 @@ def test_unknown_prop_kind_is_an_input_error() -> None:
 
     with pytest.raises(InputError, match="unknown kind 'spaceship'"):
         build_scene(replace(_scenario(), props=(Prop("spaceship", 0.0, 0.0),)))
+
+
+def test_window_segmentation_matches_the_full_image() -> None:
+    """The pedestrians' pixels from a window render (sub-frustum) equal those of the full render, and
+    the window from their 3D boxes holds every one of them."""
+    from pacerplus.synth.labels import pixel_window
+
+    peds = [PedestrianSpec("a", ((9.0, 0.8), (11.0, -1.5)), speed=1.4), PedestrianSpec("b", ((14.0, -2.5), (12.0, 1.0)))]
+    sc = replace_size(_scenario(peds), 240, 160)
+    scene = build_scene(sc)
+    posed = [PosedClip(pedestrian_clip(p, 1.0, 0.0, lambda x, y: terrain_height(sc.terrain, x, y))) for p in peds]
+    wfv = ego_motion.world_from_vehicle(sc.ego, [0.0])[0]
+    cam = sc.cameras[0]
+    renderer = CameraRenderer(scene, sc.width, sc.height)
+    keep = scene.geom_owner >= 0
+    try:
+        for frame in (0, 15, 30):
+            for i, p in enumerate(posed):
+                pose_pedestrian(scene.data, scene.ped_mocap[i], p, frame)
+            scene.set_ego_pose(wfv)
+            mujoco.mj_forward(scene.model, scene.data)
+            boxes = [pedestrian_box(scene.model, scene.data, scene.ped_geoms(i), p.rotations[frame, 0]).corners()
+                     for i, p in enumerate(posed)]
+            window = pixel_window(boxes, wfv, vehicle_from_camera(cam), intrinsic(cam, sc.width, sc.height),
+                                  sc.width, sc.height)
+            _, dense = renderer.render(cam.name)
+            full = renderer.segment_pixels(keep)
+            part = renderer.segment_pixels(keep, window)
+            np.testing.assert_array_equal(full.dense(), np.where(keep[np.maximum(dense, 0)] & (dense >= 0), dense, -1))
+            r0, r1, c0, c1 = window
+            assert (r1 - r0) * (c1 - c0) < 0.6 * sc.width * sc.height  # a real window, not the whole image
+            assert len(full.rows) > 50
+            np.testing.assert_array_equal(part.dense(), full.dense())
+    finally:
+        renderer.close()
+
+
+def replace_size(sc: Scenario, width: int, height: int) -> Scenario:
+    from dataclasses import replace
+
+    return replace(sc, width=width, height=height)

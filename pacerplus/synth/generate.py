@@ -131,7 +131,9 @@ def _frame(scene: Scene, scenario: Scenario, posed: list[PosedClip], k: int, ts:
         in_view = any(lab.box_in_view(b.corners(), wfv, extr[cam.name], intr[cam.name], scenario.width,
                                       scenario.height) for b in boxes)
         rgb = renderer.render_rgb(cam.name)
-        pix = renderer.segment_pixels(scene.geom_owner >= 0) if in_view else None
+        window = lab.pixel_window([b.corners() for b in boxes], wfv, extr[cam.name], intr[cam.name], scenario.width,
+                                  scenario.height) if in_view else None
+        pix = renderer.segment_pixels(scene.geom_owner >= 0, window) if window is not None else None
         timings.add("render", tic)
         tic = clock()
         w.add("camera_image", ww.camera_image_row(ts, CAMERA_IDS[cam.name], encode_jpeg(rgb), wfv, linear_velocity=vel))

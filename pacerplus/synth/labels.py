@@ -170,3 +170,21 @@ def box_in_view(corners_world: np.ndarray, world_from_vehicle: np.ndarray, vehic
         return True
     uv, _ = project(p, intr)
     return bool(uv[:, 0].max() >= 0 and uv[:, 0].min() < width and uv[:, 1].max() >= 0 and uv[:, 1].min() < height)
+
+
+def pixel_window(boxes_world: list[np.ndarray], world_from_vehicle: np.ndarray, vehicle_from_camera: np.ndarray,
+                 intr: np.ndarray, width: int, height: int, pad: int = 2) -> tuple[int, int, int, int] | None:
+    """Image window (row0, row1, col0, col1), half-open, holding every pixel that 3D boxes (world
+    corners [8, 3] each) can cover; the whole image when one crosses the near plane; None if none shows."""
+    r0, r1, c0, c1 = height, 0, width, 0
+    for corners in boxes_world:
+        p = camera_points(corners, world_from_vehicle, vehicle_from_camera)
+        if not (p[:, 0] > 0.05).any():
+            continue
+        if (p[:, 0] <= 0.05).any():
+            return 0, height, 0, width
+        uv, _ = project(p, intr)
+        c0, c1 = min(c0, int(np.floor(uv[:, 0].min())) - pad), max(c1, int(np.floor(uv[:, 0].max())) + pad + 1)
+        r0, r1 = min(r0, int(np.floor(uv[:, 1].min())) - pad), max(r1, int(np.floor(uv[:, 1].max())) + pad + 1)
+    r0, r1, c0, c1 = max(r0, 0), min(r1, height), max(c0, 0), min(c1, width)
+    return (r0, r1, c0, c1) if r1 > r0 and c1 > c0 else None

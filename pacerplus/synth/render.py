@@ -50,11 +50,18 @@ class CameraRenderer:
         self.renderer.update_scene(self.scene.data, camera=self.scene.camera_ids[camera], scene_option=self.option)
         return self.renderer.render()
 
-    def segment_pixels(self, keep: np.ndarray) -> GeomPixels:
-        """The pixels of the last `render_rgb` view whose front-most geom g has keep[g] (bool [ngeom])."""
-        code = self._segid_lut(keep)[self._segment_ids()]
+    def segment_pixels(self, keep: np.ndarray, roi: tuple[int, int, int, int] | None = None) -> GeomPixels:
+        """The pixels of the last `render_rgb` view whose front-most geom g has keep[g] (bool [ngeom]).
+
+        roi (row0, row1, col0, col1), half-open image bounds: only that window is rasterised (an
+        off-centre sub-frustum of the same camera, pixel for pixel the same as the full image there);
+        pixels outside it are not reported, so it must hold every pixel the caller needs.
+        """
+        h, w = self.renderer.height, self.renderer.width
+        r0, r1, c0, c1 = roi if roi is not None else (0, h, 0, w)
+        code = self._segid_lut(keep)[self._segment_ids((r0, r1, c0, c1))]
         rows, cols = np.nonzero(code >= 0)
-        return GeomPixels(rows=rows, cols=cols, geom=code[rows, cols].astype(np.int64), shape=code.shape)
+        return GeomPixels(rows=rows + r0, cols=cols + c0, geom=code[rows, cols].astype(np.int64), shape=(h, w))
 
     def render(self, camera: str, segmentation: bool = True) -> tuple[np.ndarray, np.ndarray]:
         """RGB [H, W, 3] uint8 and geom id per pixel [H, W] int (NO_GEOM where there is sky).
@@ -67,20 +74,49 @@ class CameraRenderer:
         every = np.ones(self.scene.model.ngeom, bool)
         return rgb, self._segid_lut(every)[self._segment_ids()].astype(np.int32)
 
-    def _segment_ids(self) -> np.ndarray:
-        """[H, W] segid + 1 of the front-most scene geom per pixel (0 = none), from an id-colour render."""
-        flags = self.renderer.scene.flags
-        saved = flags.copy()
+    def _segment_ids(self, roi: tuple[int, int, int, int] | None = None) -> np.ndarray:
+        """[h, w] segid + 1 of the front-most scene geom per pixel (0 = none) of the image or its window
+        `roi`, from an id-colour render."""
+        r = self.renderer
+        scn = r.scene
+        saved = scn.flags.copy()
         for f in _SEG_FLAGS:
-            flags[f] = True
+            scn.flags[f] = True
         try:
-            img = self.renderer.render()
+            if roi is None or tuple(roi) == (0, r.height, 0, r.width):
+                img = r.render()
+            else:
+                img = self._render_window(*roi)
         finally:
-            np.copyto(flags, saved)
-        if self.renderer.scene.ngeom + 1 < 1 << 16:  # blue is 0: read red + 256 green as one uint16
+            np.copyto(scn.flags, saved)
+        if scn.ngeom + 1 < 1 << 16:  # blue is 0: read red + 256 green as one uint16
             return np.ascontiguousarray(img[..., :2]).view(np.uint16)[..., 0]
         img = img.astype(np.int32)
         return img[..., 0] | (img[..., 1] << 8) | (img[..., 2] << 16)
+
+    def _render_window(self, r0: int, r1: int, c0: int, c1: int) -> np.ndarray:
+        """RGB [r1 - r0, c1 - c0, 3] of an image window: the camera's frustum cut to the window's
+        pixels, rendered into a viewport of the window's size (uses mujoco.Renderer's MjrContext)."""
+        r = self.renderer
+        h, w = r.height, r.width
+        saved = []
+        for cam in r.scene.camera:  # both stereo slots, as mjv_updateScene filled them
+            saved.append((cam.frustum_center, cam.frustum_width, cam.frustum_bottom, cam.frustum_top))
+            bottom, top = cam.frustum_bottom, cam.frustum_top
+            half = cam.frustum_width if cam.frustum_width > 0 else 0.5 * (w / h) * (top - bottom)
+            left, right = cam.frustum_center - half + (c0 / w) * 2 * half, cam.frustum_center - half + (c1 / w) * 2 * half
+            cam.frustum_center, cam.frustum_width = 0.5 * (left + right), 0.5 * (right - left)
+            cam.frustum_top = bottom + ((h - r0) / h) * (top - bottom)
+            cam.frustum_bottom = bottom + ((h - r1) / h) * (top - bottom)
+        try:
+            rect = mujoco.MjrRect(0, 0, c1 - c0, r1 - r0)
+            mujoco.mjr_render(rect, r.scene, r._mjr_context)
+            img = np.empty((r1 - r0, c1 - c0, 3), np.uint8)
+            mujoco.mjr_readPixels(img, None, rect, r._mjr_context)
+        finally:
+            for cam, (centre, width, bottom, top) in zip(r.scene.camera, saved):
+                cam.frustum_center, cam.frustum_width, cam.frustum_bottom, cam.frustum_top = centre, width, bottom, top
+        return np.flipud(img)  # OpenGL rows run bottom-up
 
     def _segid_lut(self, keep: np.ndarray) -> np.ndarray:
         """[scene ngeom + 1] model geom id (or NO_GEOM) per segid + 1, for model geoms with keep[g]."""
