@@ -121,7 +121,7 @@ def snakemake_command(opts: RunOptions, exclude: list[str] | None = None,
 
 _RULE = re.compile(r"^(?:local)?(?:rule|checkpoint) (\S+):$")
 _ERROR = re.compile(r"^Error in rule (\S+):$")
-_FIELD = re.compile(r"^\s+(jobid|wildcards|log|output): (.*)$")
+_FIELD = re.compile(r"^\s+(jobid|wildcards|log|output|resources): (.*)$")
 _FINISHED = re.compile(r"^Finished job(?:id)?:? (\d+)")
 _STEPS = re.compile(r"^(\d+) of (\d+) steps")
 
@@ -185,6 +185,8 @@ class OutputFollower:
                 self._block.wildcards = dict(kv.split("=", 1) for kv in value.split(", ") if "=" in kv)
             elif key == "log":
                 self._block.log = value.split(" (check log file")[0].strip()
+            elif key == "resources" and not self._block_is_error:
+                return self._close_block()  # the last field of a job block: the job has started
             return None
         event = self._close_block() if line.strip() == "" or not line.startswith(" ") else None
         if m := _FINISHED.match(line):
