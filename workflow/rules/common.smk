@@ -123,4 +123,6 @@ def final_targets(wildcards):
 
 
 def threads_for(stage):
-    return int(SETTINGS["run"].get("threads", 1))
+    """Threads a stage's job uses: its section's `threads` knob when set (> 0), else run.threads."""
+    own = (SETTINGS.get(stage) or {}).get("threads", 0)
+    return int(own or SETTINGS["run"].get("threads", 1))
