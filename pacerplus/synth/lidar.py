@@ -34,6 +34,7 @@ class TopLidar:
         self.inclinations = lidar_inclinations(spec)
         self.dirs_vehicle = ray_directions(spec.beams, spec.columns, self.extrinsic, self.inclinations)
         self._static: tuple[tuple, tuple[np.ndarray, np.ndarray, np.ndarray]] | None = None  # last static cast
+        self._angles: tuple[bytes, np.ndarray, np.ndarray] | None = None  # last rays' world azimuth, elevation
 
     def _static_cast(self, scene: Scene, origin: np.ndarray, dirs: np.ndarray, pose_key: bytes):
         """Static geometry hits (copies); cast again only for another scene or ego pose (statics never move)."""
@@ -51,7 +52,8 @@ class TopLidar:
         origin = rot @ self.extrinsic[:3, 3] + trans
         dirs = np.ascontiguousarray(self.dirs_vehicle.reshape(-1, 3) @ rot.T)
         geom, dist, normal = self._static_cast(scene, origin, dirs, np.ascontiguousarray(world_from_vehicle).tobytes())
-        rays = np.arange(len(dirs)) if ped_boxes is None else self._rays_towards(origin, dirs, ped_boxes)
+        rays = (np.arange(len(dirs)) if ped_boxes is None
+                else self._rays_towards(origin, dirs, ped_boxes, np.ascontiguousarray(rot).tobytes()))
         if len(rays):
             g2, d2, n2 = self._cast(scene, origin, np.ascontiguousarray(dirs[rays]), PED_GROUPS)
             nearer = (g2 >= 0) & ((geom[rays] < 0) | (d2 < dist[rays]))
@@ -76,11 +78,19 @@ class TopLidar:
                            normal.reshape(-1), n, self.spec.max_range)
         return geom, dist, normal
 
-    @staticmethod
-    def _rays_towards(origin: np.ndarray, dirs: np.ndarray, boxes: list[np.ndarray], pad: float = 0.02) -> np.ndarray:
+    def _ray_angles(self, dirs: np.ndarray, rot_key: bytes) -> tuple[np.ndarray, np.ndarray]:
+        """World azimuth and elevation [n] of the rays, computed again only when the ego turned."""
+        if self._angles is None or self._angles[0] != rot_key:
+            az = np.arctan2(dirs[:, 1], dirs[:, 0])
+            el = np.arcsin(np.clip(dirs[:, 2], -1.0, 1.0))
+            self._angles = (rot_key, az, el)
+        return self._angles[1], self._angles[2]
+
+    def _rays_towards(self, origin: np.ndarray, dirs: np.ndarray, boxes: list[np.ndarray], rot_key: bytes = b"",
+                      pad: float = 0.02) -> np.ndarray:
         """Indices of the rays whose direction falls inside any box's angular bounds (padded, rad)."""
-        az = np.arctan2(dirs[:, 1], dirs[:, 0])
-        el = np.arcsin(np.clip(dirs[:, 2], -1.0, 1.0))
+        az, el = self._ray_angles(dirs, rot_key) if rot_key else (np.arctan2(dirs[:, 1], dirs[:, 0]),
+                                                                  np.arcsin(np.clip(dirs[:, 2], -1.0, 1.0)))
         keep = np.zeros(len(dirs), bool)
         for corners in boxes:
             v = corners - origin
@@ -90,6 +100,7 @@ class TopLidar:
             cel = np.arctan2(v[:, 2], np.linalg.norm(v[:, :2], axis=1))
             if np.linalg.norm(v[:, :2], axis=1).min() < 1.0:  # the LiDAR is next to it: take every ray
                 return np.arange(len(dirs))
-            d_az = np.angle(np.exp(1j * (az - centre)))
-            keep |= (d_az >= rel.min() - pad) & (d_az <= rel.max() + pad) & (el >= cel.min() - pad) & (el <= cel.max() + pad)
+            band = np.flatnonzero((el >= cel.min() - pad) & (el <= cel.max() + pad))  # azimuths only within it
+            d_az = np.angle(np.exp(1j * (az[band] - centre)))
+            keep[band[(d_az >= rel.min() - pad) & (d_az <= rel.max() + pad)]] = True
         return np.flatnonzero(keep)
