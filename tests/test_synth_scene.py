@@ -175,6 +175,39 @@ def test_window_segmentation_matches_the_full_image() -> None:
         renderer.close()
 
 
+def test_reused_rgb_matches_a_full_render_while_the_ego_stands() -> None:
+    """Re-rendering only the windows where pedestrians are or were leaves no trace of their old places."""
+    from pacerplus.synth.labels import pixel_window
+
+    peds = [PedestrianSpec("a", ((9.0, 0.8), (11.0, -1.5)), speed=1.4), PedestrianSpec("b", ((14.0, -2.5), (12.0, 1.0)))]
+    sc = replace_size(_scenario(peds), 240, 160)
+    scene = build_scene(sc)
+    posed = [PosedClip(pedestrian_clip(p, 1.0, 0.0, lambda x, y: terrain_height(sc.terrain, x, y))) for p in peds]
+    wfv = ego_motion.world_from_vehicle(sc.ego, [0.0])[0]
+    cam = sc.cameras[0]
+    extr, intr = vehicle_from_camera(cam), intrinsic(cam, sc.width, sc.height)
+    reusing, fresh = CameraRenderer(scene, sc.width, sc.height), CameraRenderer(scene, sc.width, sc.height)
+    last = None
+    try:
+        for frame in range(0, 31, 5):  # the pedestrians move ~0.2 m between images
+            for i, p in enumerate(posed):
+                pose_pedestrian(scene.data, scene.ped_mocap[i], p, frame)
+            scene.set_ego_pose(wfv)
+            mujoco.mj_forward(scene.model, scene.data)
+            boxes = [pedestrian_box(scene.model, scene.data, scene.ped_geoms(i), p.rotations[frame, 0]).corners()
+                     for i, p in enumerate(posed)]
+            windows = [pixel_window([b, prev], wfv, extr, intr, sc.width, sc.height) for b, prev in zip(boxes, last or boxes)]
+            last = boxes
+            img = reusing.render_rgb_reusing(cam.name, wfv.tobytes(), [w for w in windows if w is not None])
+            ref = fresh.render_rgb(cam.name)
+            diff = np.abs(img.astype(int) - ref.astype(int)).max(axis=-1)
+            assert (diff > 2).mean() < 1e-3, (frame, int((diff > 2).sum()))
+        assert frame == 30 and (ref != fresh.render_rgb(cam.name)).sum() == 0
+    finally:
+        reusing.close()
+        fresh.close()
+
+
 def replace_size(sc: Scenario, width: int, height: int) -> Scenario:
     from dataclasses import replace
 

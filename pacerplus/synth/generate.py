@@ -82,6 +82,7 @@ def generate_segment(scenario: Scenario, segment: str, out_dir: Path, seed: int,
     timings.add("setup", tic)
     prov = provenance({"synth": {"preset": preset, "scenario": scenario.name, "width": scenario.width,
                                  "height": scenario.height}}, seed)
+    state: dict = {}  # carried from frame to frame: the pedestrians' previous 3D boxes
     with ww.SegmentWriter(out_dir, segment) as w, _closing(renderer):
         for c in cams:
             w.add("camera_calibration", ww.camera_calibration_row(CAMERA_IDS[c.name], intr[c.name], extr[c.name],
@@ -89,7 +90,8 @@ def generate_segment(scenario: Scenario, segment: str, out_dir: Path, seed: int,
         w.add("lidar_calibration", ww.lidar_calibration_row(TOP_LASER, lidar.extrinsic, scenario.lidar.inclination_min,
                                                             scenario.lidar.inclination_max, lidar.inclinations))
         for k, ts in enumerate(stamps):
-            _frame(scene, scenario, posed, k, int(ts), poses[k], ego_vel[k], renderer, lidar, intr, extr, visible, w, timings)
+            _frame(scene, scenario, posed, k, int(ts), poses[k], ego_vel[k], renderer, lidar, intr, extr, visible, w, timings,
+                   state)
             timings.frames += 1
             if progress is not None:
                 progress(k + 1, len(stamps))
@@ -112,7 +114,7 @@ def _closing(renderer: CameraRenderer) -> Iterator[CameraRenderer]:
 
 def _frame(scene: Scene, scenario: Scenario, posed: list[PosedClip], k: int, ts: int, wfv: np.ndarray,
            vel: np.ndarray, renderer: CameraRenderer, lidar: TopLidar, intr: dict, extr: dict,
-           visible: np.ndarray, w: ww.SegmentWriter, timings: Timings) -> None:
+           visible: np.ndarray, w: ww.SegmentWriter, timings: Timings, state: dict) -> None:
     tic = clock()
     t = (ts - T0_MICROS) * 1e-6
     frames = [p.frame_at(p.clip.t0 + t) for p in posed]
@@ -126,11 +128,17 @@ def _frame(scene: Scene, scenario: Scenario, posed: list[PosedClip], k: int, ts:
 
     boxes = [lab.pedestrian_box(scene.model, scene.data, scene.ped_geoms(i), p.rotations[frames[i]][0])
              for i, p in enumerate(posed)]
+    last_boxes = state.get("boxes")
+    state["boxes"] = boxes
+    view_key = np.ascontiguousarray(wfv).tobytes()
     for c_idx, cam in enumerate(scenario.cameras):
         tic = clock()
         in_view = any(lab.box_in_view(b.corners(), wfv, extr[cam.name], intr[cam.name], scenario.width,
                                       scenario.height) for b in boxes)
-        rgb = renderer.render_rgb(cam.name)
+        # only the pedestrians move: while the ego stands, re-render just where each one is or was
+        moved = [lab.pixel_window([b.corners(), prev.corners()], wfv, extr[cam.name], intr[cam.name], scenario.width,
+                                  scenario.height) for b, prev in zip(boxes, last_boxes or boxes)]
+        rgb = renderer.render_rgb_reusing(cam.name, view_key, [m for m in moved if m is not None])
         window = lab.pixel_window([b.corners() for b in boxes], wfv, extr[cam.name], intr[cam.name], scenario.width,
                                   scenario.height) if in_view else None
         pix = renderer.segment_pixels(scene.geom_owner >= 0, window) if window is not None else None

@@ -44,11 +44,28 @@ class CameraRenderer:
         self.option = mujoco.MjvOption()
         for group in range(6):
             self.option.geomgroup[group] = 1
+        self._last: dict[str, tuple[bytes, np.ndarray]] = {}  # camera -> (view key, its last RGB image)
 
     def render_rgb(self, camera: str) -> np.ndarray:
         """RGB [H, W, 3] uint8 of a camera (also prepares `segment_pixels` for the same view)."""
         self.renderer.update_scene(self.scene.data, camera=self.scene.camera_ids[camera], scene_option=self.option)
         return self.renderer.render()
+
+    def render_rgb_reusing(self, camera: str, view_key: bytes, windows: list[tuple[int, int, int, int]]) -> np.ndarray:
+        """RGB [H, W, 3] of a camera, like `render_rgb`; when `view_key` (e.g. the ego pose) is that of the
+        camera's previous image, only `windows` (row0, row1, col0, col1) are rendered again and pasted
+        into a copy of it. The windows must hold every pixel that can have changed since (the moving
+        things now and at the previous image); window pixels match a full render to 1-2 levels of 255."""
+        self.renderer.update_scene(self.scene.data, camera=self.scene.camera_ids[camera], scene_option=self.option)
+        last = self._last.get(camera)
+        if last is None or last[0] != view_key:
+            img = self.renderer.render()
+        else:
+            img = last[1].copy()
+            for r0, r1, c0, c1 in windows:
+                img[r0:r1, c0:c1] = self._render_window(r0, r1, c0, c1)
+        self._last[camera] = (view_key, img)
+        return img
 
     def segment_pixels(self, keep: np.ndarray, roi: tuple[int, int, int, int] | None = None) -> GeomPixels:
         """The pixels of the last `render_rgb` view whose front-most geom g has keep[g] (bool [ngeom]).
