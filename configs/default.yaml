@@ -122,6 +122,7 @@ simulate:
     fall: 50.0               # penalty when the pelvis is within 0.15 m of the fall height
     foot_height: 0.0         # foot (ankle, toe) height error vs the reference (per m)
     foot_slide: 0.0          # foot horizontal motion per 30 Hz step while the reference foot is planted (per m)
+    offset: 0.0              # mean squared sampled offset / sigma^2 (> 0 prefers the plain controller)
 
 evaluate:
   baselines: [kinematic, interpolated, physics_full, physics_masked]  # rows of the tables, in this order

@@ -53,6 +53,7 @@ class CostWeights:
     com: float = 2.0  # centre of mass xy ahead of / behind the reference root (per m, heading frame)
     foot_height: float = 0.0  # foot joint height error vs the reference (per m, world z)
     foot_slide: float = 0.0  # foot horizontal motion per control step while the reference foot is planted (per m)
+    offset: float = 0.0  # mean squared target offset in units of sigma^2 (prefers the plain controller)
     fall: float = 50.0  # penalty once the pelvis is below fall_height above the ground
 
 
@@ -231,8 +232,10 @@ class BeamSearch:
         K = beam.shape[0]
         B = K * n
         eps = self.rng.standard_normal((B, len(self.hinges))) * (cfg.sigma * self.sigma_scale)
-        eps[::n] = 0.0  # each beam state keeps one sample at the mean
+        eps[::n] = 0.0  # each beam state keeps one sample at the mean ...
         offsets = mean[None] + eps
+        if n > 1:
+            offsets[1::n] = 0.0  # ... and one with no offset (the plain controller)
         parent = np.repeat(np.arange(K), n)
         x = beam[parent]
         seg_states = np.empty((B, steps, x.shape[1]))
@@ -256,6 +259,7 @@ class BeamSearch:
             cost += self.step_cost(self.observe(y), sens, min(k + 1, last), prev)
             prev = sens
         cost /= steps + n_look
+        cost += cfg.weights.offset * np.mean(offsets ** 2, axis=1) / max(cfg.sigma, 1e-9) ** 2
         keep = np.argsort(cost, kind="stable")[: cfg.beam]
         elite = offsets[keep]
         new_mean = cfg.mean_carry * elite.mean(axis=0)
