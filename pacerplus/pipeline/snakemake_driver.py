@@ -388,7 +388,7 @@ def _stream(cmd: list[str], follower: OutputFollower, progress: Progress, raw_lo
     env.setdefault("MUJOCO_GL", "osmesa")  # stages render headless (report videos)
     env.setdefault("PYOPENGL_PLATFORM", env["MUJOCO_GL"])
     raw_log.parent.mkdir(parents=True, exist_ok=True)
-    with open(raw_log, "a") as raw, subprocess.Popen(cmd, stdout=subprocess.PIPE, stderr=subprocess.STDOUT,
+    with open(raw_log, "a", buffering=1) as raw, subprocess.Popen(cmd, stdout=subprocess.PIPE, stderr=subprocess.STDOUT,
                                                      text=True, env=env, bufsize=1) as proc:
         assert proc.stdout is not None
         for line in proc.stdout:
