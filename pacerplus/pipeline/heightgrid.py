@@ -12,7 +12,6 @@ from pathlib import Path
 from typing import Any
 
 import numpy as np
-from scipy.interpolate import RegularGridInterpolator
 
 from pacerplus.pipeline.artefacts import read_npz, write_npz
 from pacerplus.pipeline.errors import InputError
@@ -45,6 +44,8 @@ class HeightGrid:
 
     def height_at(self, xy: np.ndarray) -> np.ndarray:
         """Bilinear height at world xy points [..., 2]; clamped to the grid's border."""
+        from scipy.interpolate import RegularGridInterpolator  # lazy: keeps CLI start-up short
+
         xy = np.asarray(xy, dtype=float)
         xs, ys = self.cell_centres()
         pts = np.stack(
