@@ -201,7 +201,7 @@ def camera_calibrations(reader: SegmentReader) -> list[dict[str, Any]]:
 
 def frames_table(reader: SegmentReader, base: FrameBase) -> pa.Table:
     cams = reader.read("camera_image", [TIMESTAMP, CAMERA])
-    lidar = reader.read("lidar", [TIMESTAMP])
+    lidar_stamps = reader.read("lidar", [TIMESTAMP]).column(TIMESTAMP).to_numpy() if reader.has_lidar else np.zeros(0, np.int64)
     present = {}
     for num, name in CAMERA_NAMES.items():
         stamps = cams.filter(pc.equal(cams.column(CAMERA), num)).column(TIMESTAMP).to_numpy()
@@ -210,7 +210,7 @@ def frames_table(reader: SegmentReader, base: FrameBase) -> pa.Table:
     return make_table("frames.parquet", {
         "frame_index": np.arange(len(t), dtype=np.int32), "timestamp_micros": base.timestamps, "t": t,
         "t_rel": (base.timestamps - base.timestamps[0]) / 1e6,
-        "lidar": np.isin(base.timestamps, lidar.column(TIMESTAMP).to_numpy()), **present,
+        "lidar": np.isin(base.timestamps, lidar_stamps), **present,
     })
 
 
@@ -420,6 +420,11 @@ def hkp_lidar_table(reader: SegmentReader, base: FrameBase) -> pa.Table:
 
 
 def lidar_info(reader: SegmentReader, cfg: IngestConfig) -> dict[str, Any]:
+    """lidar.json's content; a log without LiDAR gets no lasers and `has_lidar: false`."""
+    if not reader.has_lidar:
+        LOG.warning("%s: the log has no LiDAR for segment %s (camera only): lidar.json lists no lasers",
+                    reader.path("lidar"), reader.segment)
+        return {"has_lidar": False, "lasers": [], "has_lidar_pose": reader.has("lidar_pose")}
     calib = LidarCalibration(reader)
     counts = lidar_points_per_frame(reader) if cfg.count_lidar_points else {}
     spec = COMPONENTS["lidar"]
@@ -439,7 +444,7 @@ def lidar_info(reader: SegmentReader, cfg: IngestConfig) -> dict[str, Any]:
             "range_image_shape": shapes.get(laser), "frames": len(c),
             "points_per_frame_mean": float(np.mean(c)) if c else 0.0,
         })
-    return {"lasers": lasers, "has_lidar_pose": reader.has("lidar_pose")}
+    return {"has_lidar": True, "lasers": lasers, "has_lidar_pose": reader.has("lidar_pose")}
 
 
 def pedestrian_info(tracks: pa.Table, boxes2d: pa.Table, hkp_cam: pa.Table, hkp_lidar: pa.Table) -> dict[str, dict]:

@@ -45,6 +45,11 @@ def list_segments(root: str | Path) -> list[str]:
         if not found[folder]:
             raise InputError(f"{d}: no <segment>.parquet file in component folder '{folder}'")
     segments = sorted(set().union(*found.values()))
+    for folder in LIDAR_COMPONENTS:  # optional (a segment without is camera-only), but no stray segment names
+        stray = sorted(p for p in (root / folder).glob("*.parquet") if p.stem not in segments)
+        if stray:
+            raise InputError(f"{stray[0]}: component '{folder}' has a file for segment '{stray[0].stem}', which the "
+                             f"required components do not have (segment names differ between components)")
     for folder, names in found.items():
         missing = [s for s in segments if s not in names]
         if missing:
@@ -53,6 +58,9 @@ def list_segments(root: str | Path) -> list[str]:
                 f"'{missing[0]}' (segment names differ between components)"
             )
     return segments
+
+
+LIDAR_COMPONENTS = ("lidar", "lidar_calibration")
 
 
 class SegmentReader:
@@ -67,12 +75,20 @@ class SegmentReader:
         for folder in REQUIRED_COMPONENTS:
             if not self.path(folder).exists():
                 raise InputError(f"{self.path(folder)}: required component '{folder}' missing for segment '{segment}'")
+        if self.has("lidar") and not self.has("lidar_calibration"):
+            raise InputError(f"{self.path('lidar_calibration')}: component 'lidar_calibration' missing for segment "
+                             f"'{segment}' (needed to decode its 'lidar' range images)")
 
     def path(self, folder: str) -> Path:
         return self.root / folder / f"{self.segment}.parquet"
 
     def has(self, folder: str) -> bool:
         return self.path(folder).exists()
+
+    @property
+    def has_lidar(self) -> bool:
+        """Whether the segment has a `lidar` component (a camera-only export has none)."""
+        return self.has("lidar")
 
     def file(self, folder: str) -> pq.ParquetFile:
         """The opened Parquet file of a component, with its columns and segment name checked."""

@@ -150,6 +150,7 @@ COMPONENTS: dict[str, ComponentSpec] = {
                 *_range_image("range_image_return1"),
                 *_range_image("range_image_return2", required=False),
             ]),
+            optional=True,  # camera-only exports have no LiDAR (SegmentReader.has_lidar)
         ),
         ComponentSpec(
             "lidar_calibration", "LiDARCalibrationComponent", (SEGMENT, LASER),
@@ -159,6 +160,7 @@ COMPONENTS: dict[str, ComponentSpec] = {
                 ("beam_inclination.max", F64),
                 ("beam_inclination.values", pa.list_(F64), False),
             ]),
+            optional=True,  # but required when `lidar` is there (SegmentReader checks it)
         ),
         ComponentSpec(
             "lidar_pose", "LiDARPoseComponent", _LASER_FRAME,

@@ -65,8 +65,9 @@ def summarise_segment(reader: SegmentReader) -> dict[str, Any]:
         per_cam[int(cam)] = per_cam.get(int(cam), 0) + 1
     for c in cameras:
         c["frames"] = per_cam.get(c["camera_name"], 0)
+    counts = lidar_points_per_frame(reader) if reader.has_lidar else {}
     lidar = {LASER_NAMES.get(k, str(k)): {"mean": float(np.mean(v)), "min": int(min(v)), "max": int(max(v))}
-             for k, v in sorted(lidar_points_per_frame(reader).items())}
+             for k, v in sorted(counts.items())}
     bspec = COMPONENTS["lidar_box"]
     boxes = reader.read("lidar_box", [LASER_OBJECT, bspec.col("type")])
     peds = boxes.filter(pc.equal(boxes.column(bspec.col("type")), TYPE_PEDESTRIAN))
@@ -87,6 +88,7 @@ def summarise_segment(reader: SegmentReader) -> dict[str, Any]:
         "cameras": cameras,
         "lidar_points_per_frame": lidar,
         "pedestrians": pedestrians,
+        "has_lidar": reader.has_lidar,
         "pedestrians_with_keypoints": sum(p["lidar_keypoints"] or p["camera_keypoints"] for p in pedestrians),
         "optional_components": {f: reader.has(f) for f, s in COMPONENTS.items() if s.optional},
     }
@@ -112,8 +114,9 @@ def format_summary(summary: dict[str, Any]) -> str:
         f"frames    {summary['frames']}  ({summary['duration_s']:.1f} s)",
         "cameras   " + ", ".join(f"{c['name']} {c['width']}x{c['height']} ({c['frames']} frames)"
                                  for c in summary["cameras"]),
-        "lidar     " + ", ".join(f"{k}: {v['mean']:.0f} points/frame (min {v['min']}, max {v['max']})"
-                                 for k, v in summary["lidar_points_per_frame"].items()),
+        "lidar     " + (", ".join(f"{k}: {v['mean']:.0f} points/frame (min {v['min']}, max {v['max']})"
+                                  for k, v in summary["lidar_points_per_frame"].items())
+                          if summary["has_lidar"] else "none (no LiDAR in this log: terrain falls back to flat ground)"),
         f"pedestrians {len(summary['pedestrians'])} tracks, {summary['pedestrians_with_keypoints']} with keypoint labels",
     ]
     for p in summary["pedestrians"]:

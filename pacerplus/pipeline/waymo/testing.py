@@ -79,10 +79,14 @@ def write_test_log(
     keypoints: bool = True,
     camera_labels: bool = True,
     lidar_pose: bool = False,
+    lidar: bool = True,
     seed: int = 0,
     t0_micros: int = 1_600_000_000_000_000,
 ) -> TestLog:
-    """Write a small valid segment under `root`; deterministic for a given seed."""
+    """Write a small valid segment under `root`; deterministic for a given seed.
+
+    `lidar=False` writes a camera-only log: no lidar, lidar_calibration or lidar_pose component.
+    """
     rng = np.random.default_rng(seed)
     root = Path(root)
     width, height = image_size
@@ -114,7 +118,8 @@ def write_test_log(
     with w.SegmentWriter(root, segment) as out:
         for cam in cameras:
             out.add("camera_calibration", w.camera_calibration_row(cam, intrinsic, camera_extrinsic(0.0), width, height))
-        out.add("lidar_calibration", w.lidar_calibration_row(1, lidar_ext, incl[0], incl[-1], incl))
+        if lidar:
+            out.add("lidar_calibration", w.lidar_calibration_row(1, lidar_ext, incl[0], incl[-1], incl))
         for folder in ("camera_box", "camera_hkp", "lidar_hkp", "camera_to_lidar_box_association"):
             if (folder != "camera_box" or camera_labels) and (keypoints or not folder.endswith("hkp")):
                 if folder != "camera_to_lidar_box_association" or camera_labels:
@@ -161,6 +166,8 @@ def write_test_log(
             ok, jpeg = cv2.imencode(".jpg", img)
             for cam in cameras:
                 out.add("camera_image", w.camera_image_row(t, cam, jpeg.tobytes(), pose))
+            if not lidar:
+                continue
             r1 = _ground_range_image(pose, lidar_ext, incl, *lidar_shape)
             out.add("lidar", w.lidar_row(t, 1, r1))
             if lidar_pose:
