@@ -24,7 +24,13 @@ test-slow: $(STAMP)
 	$(PY) -m pytest -q -m slow
 
 bench: $(STAMP)
-	for b in benchmarks/bench_*.py; do $(PY) $$b || exit 1; done
+	$(PY) benchmarks/bench_io.py
+	$(PY) benchmarks/bench_body.py
+	$(PY) benchmarks/bench_synth.py --preset demo
+	$(PY) benchmarks/bench_terrain.py
+	$(PY) benchmarks/bench_perception.py --generate runs/bench_synth
+	$(PY) benchmarks/bench_physics.py --quick
+	$(PY) benchmarks/bench_eval.py
 
 clean:
 	rm -rf runs .snakemake
