@@ -6,6 +6,7 @@ never leaves a half-written file under the final name.
 
 from __future__ import annotations
 
+import hashlib
 import io
 import json
 import os
@@ -175,3 +176,12 @@ def save_figure(path: str | Path, fig: Any, dpi: int = 100) -> Path:
     buf = io.BytesIO()
     fig.savefig(buf, format="png", dpi=dpi, metadata={"Software": None})
     return write_bytes(path, buf.getvalue())
+
+
+def file_sha256(path: str | Path) -> str:
+    """sha256 hex digest of a file, read in 1 MiB chunks (model files are checked with it)."""
+    h = hashlib.sha256()
+    with open(path, "rb") as f:
+        for chunk in iter(lambda: f.read(1 << 20), b""):
+            h.update(chunk)
+    return h.hexdigest()

@@ -17,13 +17,13 @@ confidence in [0, 1] per landmark and, where the model has them, 3D landmarks.
 
 from __future__ import annotations
 
-import hashlib
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
 import numpy as np
 
+from pacerplus.pipeline.artefacts import file_sha256
 from pacerplus.pipeline.errors import InputError
 from pacerplus.pipeline.paths import REPO_DIR
 from pacerplus.stages.keypoints.landmarks import LANDMARK_SETS
@@ -68,14 +68,6 @@ class ModelOutput:
     uv: np.ndarray  # [N, L, 2] crop pixels
     conf: np.ndarray  # [N, L] in [0, 1]
     xyz: np.ndarray | None = None  # [N, L, 3] metres, model frame (BlazePose: hip-centred)
-
-
-def file_sha256(path: Path) -> str:
-    h = hashlib.sha256()
-    with open(path, "rb") as f:
-        for chunk in iter(lambda: f.read(1 << 20), b""):
-            h.update(chunk)
-    return h.hexdigest()
 
 
 def _session(path: Path, threads: int) -> Any:

@@ -78,7 +78,7 @@ class HMRModel:
     def __init__(self, cfg: HMRConfig, threads: int = 1) -> None:
         import onnxruntime as ort
 
-        from pacerplus.stages.pose3d.checksum import file_sha256
+        from pacerplus.pipeline.artefacts import file_sha256
 
         self.cfg = cfg
         self.path = cfg.resolved_path()
