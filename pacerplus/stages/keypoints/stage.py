@@ -8,6 +8,8 @@ through the model in batches, and results are mapped back to image pixels.
 
 Output: keypoints/<ped>/keypoints.npz (docs/INTERFACES.md; frames without a usable box have
 camera -1, conf 0 and NaN coordinates) and overlay_<frame>.png for a sample of frames.
+A pedestrian with no usable box in any frame is an InputError naming it (its job fails; the run's
+other pedestrians go on).
 """
 
 from __future__ import annotations
@@ -76,6 +78,22 @@ def choose_cameras(boxes: dict[str, np.ndarray], sizes: dict[int, tuple[int, int
         if score > 0 and (int(fi) not in best or key > (best[int(fi)][0], -best[int(fi)][1])):
             best[int(fi)] = (score, int(cam), box)
     return {fi: (cam, box) for fi, (_, cam, box) in best.items()}
+
+
+def why_never_usable(boxes: dict[str, np.ndarray], frame_index: np.ndarray, sizes: dict[int, tuple[int, int]],
+                     min_height: float) -> str:
+    """Why no frame of a track has a usable box: per track frame, its best reason across cameras
+    (a tall-enough box outside every image beats a too-small one, which beats no box at all)."""
+    rank: dict[int, int] = {}  # frame -> 0 no finite box, 1 too small, 2 outside every image
+    n = len(boxes.get("frame_index", []))
+    for fi, cam, u, v, w, h in zip(*(boxes[k] if n else [] for k in
+                                     ("frame_index", "camera_name", "center_u", "center_v", "width_px", "height_px"))):
+        r = 0 if not np.isfinite([u, v, w, h]).all() else 1 if h < min_height else 2
+        rank[int(fi)] = max(rank.get(int(fi), 0), r)
+    counts = np.bincount([rank.get(int(fi), 0) for fi in frame_index], minlength=3)
+    return (f"{counts[1]} with boxes shorter than keypoints.min_box_height={min_height:g} px, "
+            f"{counts[2]} with boxes outside every image or from an unknown camera, "
+            f"{counts[0]} with no camera box")
 
 
 def decode_image(data: bytes, where: str) -> np.ndarray:
@@ -194,6 +212,10 @@ def run(ctx: StageContext) -> None:
     choices = [
         FrameChoice(int(fi), int(ts), *chosen[int(fi)]) for fi, ts in zip(frame_index, timestamps) if int(fi) in chosen
     ]
+    if not choices:
+        reason = why_never_usable(boxes, frame_index, sizes, cfg.min_box_height)
+        raise InputError(f"{ingest / 'boxes2d.parquet'}: pedestrian {ped}: no usable camera frame in "
+                         f"{len(frame_index)} track frames ({reason}); left out of keypoints and later stages")
     overlay_at = set(overlay_frames([c.frame_index for c in choices], cfg.overlays))
 
     est = KeypointEstimator.from_config(cfg)

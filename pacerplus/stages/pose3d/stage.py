@@ -186,6 +186,10 @@ def run(ctx: StageContext) -> None:
     if any(r is None for r in rows):
         raise InputError(f"{kp_path}: frames not in {ingest / 'tracks.parquet'} for '{ped}'")
 
+    seen = np.asarray(kp["camera"]) >= 0
+    if not seen.any():
+        raise InputError(f"{kp_path}: pedestrian {ped}: seen in no camera in {len(seen)} frames (camera all -1); "
+                         "no reference can be fitted")
     init = None
     if cfg.hmr.enabled:
         targets, init = hmr_targets(ctx, HMRModel(cfg.hmr, cfg.threads), kp, cameras, wfv)
@@ -193,6 +197,9 @@ def run(ctx: StageContext) -> None:
         targets = world_targets(kp, cameras, wfv)
     conf = kp["conf"].astype(np.float64)
     weights = np.where(np.isfinite(targets).all(-1), conf, 0.0)
+    if not ((weights >= cfg.min_confidence) & (weights > 0)).any():
+        raise InputError(f"{kp_path}: pedestrian {ped}: no joint with confidence >= pose3d.min_confidence="
+                         f"{cfg.min_confidence:g} in {len(seen)} frames; no reference can be fitted")
     ik_cfg = IKConfig(smoothing=cfg.smoothing, iterations=cfg.iterations, min_weight=cfg.min_confidence,
                       reprojection=cfg.reprojection)
     anchor = np.stack([np.asarray(track[k], float)[rows] for k in ("center_x", "center_y", "center_z")], -1)
