@@ -14,9 +14,10 @@ import pyarrow as pa
 import pyarrow.parquet as pq
 import pytest
 
-from pacerplus.pipeline.artefacts import read_json, read_npz
+from pacerplus.pipeline.artefacts import read_json, read_npz, write_json
 from pacerplus.pipeline.config import load_config
 from pacerplus.pipeline.waymo.testing import write_test_log
+from pacerplus.stages.evaluate.inputs import left_out_pedestrians
 from pacerplus.stages.keypoints.stage import choose_cameras, why_never_usable
 
 SEG = "seg_nv"
@@ -72,6 +73,22 @@ def test_reasons_count_each_track_frame_once() -> None:
                       "1 with boxes outside every image or from an unknown camera, 2 with no camera box")
 
 
+def test_evaluate_names_the_pedestrians_it_could_not_score(tmp_path: Path) -> None:
+    seg = tmp_path / SEG
+    write_json(seg / "ingest" / "segment.json", {"pedestrians": ["a", "b", "c", "d"]})
+    for ped, stages in {"a": ("ingest", "keypoints"), "b": ("ingest",), "c": ()}.items():
+        for stage in stages:
+            (seg / stage / ped).mkdir(parents=True)
+            (seg / stage / ped / {"ingest": "track.json", "keypoints": "keypoints.npz"}[stage]).write_text("x")
+    assert left_out_pedestrians(seg, ["d"]) == {
+        "a": f"no pose3d/a/reference.npz; see logs/{SEG}/pose3d/a.log",
+        "b": f"no keypoints/b/keypoints.npz; see logs/{SEG}/keypoints/b.log",
+        "c": f"no ingest/c/track.json; see logs/{SEG}/ingest/c.log",
+    }
+    assert left_out_pedestrians(seg, ["d"], only=["b", "d"]) == {"b": f"no keypoints/b/keypoints.npz; see logs/{SEG}/keypoints/b.log"}
+    assert left_out_pedestrians(tmp_path / "no_such_segment", []) == {}
+
+
 def test_invisible_pedestrian_fails_alone_until_pose3d(log_with_an_invisible_pedestrian: Path, tmp_path: Path) -> None:
     run_dir = tmp_path / "run"
     proc = _run(log_with_an_invisible_pedestrian, run_dir, "--until", "pose3d")
@@ -97,8 +114,11 @@ def test_invisible_pedestrian_fails_alone_and_the_other_is_evaluated(log_with_an
     seg = run_dir / SEG
     assert (seg / "simulate" / "ped_00" / "masked" / "sim.npz").exists()
     assert not (seg / "masks" / "ped_01").exists() and not (seg / "simulate" / "ped_01").exists()
-    evaluated = read_json(seg / "evaluate" / "evaluate.json")["pedestrians"]
-    assert list(evaluated) == ["ped_00"]
+    summary = read_json(seg / "evaluate" / "evaluate.json")
+    assert list(summary["pedestrians"]) == ["ped_00"]
+    why = "no keypoints/ped_01/keypoints.npz; see logs/seg_nv/keypoints/ped_01.log"
+    assert summary["pedestrians_left_out"] == {"ped_01": why}
+    assert f"Not evaluated: ped_01 ({why})" in (seg / "evaluate" / "table.md").read_text()
     metrics = pq.read_table(seg / "evaluate" / "metrics.parquet")
     assert set(metrics.column("pedestrian").to_pylist()) == {"ped_00"}
     assert (seg / "report" / "index.html").exists()

@@ -6,7 +6,9 @@ Writes under RUN/<segment>/evaluate/:
 - `table.md`, `table.csv`, `table.tex`: the main and the tracked/infilled tables;
 - `tables.json`: the same tables as captions, headers and formatted cells (the report renders it);
 - `<ped>/curves.npz`: per-frame G-MPJPE and MPJPE of every row (m), for the report;
-- `evaluate.json`: what was scored against what, which rows were left out and why.
+- `evaluate.json`: what was scored against what, which rows were left out and why, and
+  `pedestrians_left_out`: the pedestrians ingest lists that have no reference (e.g. a failed
+  keypoints job), each with the artefact it lacks; table.md ends with the same list.
 """
 
 from __future__ import annotations
@@ -20,7 +22,7 @@ from pacerplus.pipeline.artefacts import provenance, write_bytes, write_json, wr
 from pacerplus.pipeline.errors import InputError
 from pacerplus.pipeline.stage import StageContext
 from pacerplus.stages.evaluate.baselines import ROWS
-from pacerplus.stages.evaluate.inputs import list_pedestrians, read_pedestrian, read_terrain
+from pacerplus.stages.evaluate.inputs import left_out_pedestrians, list_pedestrians, read_pedestrian, read_terrain
 from pacerplus.stages.evaluate.scoring import FootContext, score_pedestrian
 from pacerplus.stages.evaluate.tables import build_tables, table_rows, to_csv, to_json, to_latex, to_markdown
 
@@ -63,7 +65,9 @@ class EvaluateConfig:
 def run(ctx: StageContext) -> None:
     cfg = EvaluateConfig.from_config(ctx.config)
     seg_dir = ctx.run_dir / ctx.segment
-    peds = list_pedestrians(seg_dir, ctx.config["run"].get("pedestrians") or None)
+    only = ctx.config["run"].get("pedestrians") or None
+    peds = list_pedestrians(seg_dir, only)
+    left_out = left_out_pedestrians(seg_dir, peds, only)
     if not peds:
         raise InputError(f"{seg_dir / 'pose3d'}: no pedestrian has a reference.npz to evaluate")
     terrain, terrain_label = read_terrain(seg_dir, ctx.log_dir, ctx.segment)
@@ -86,7 +90,10 @@ def run(ctx: StageContext) -> None:
     tables = build_tables(records, rows)
     title = f"pacerplus evaluation: segment {ctx.segment}"
     write_parquet(ctx.out_dir / "metrics.parquet", pa.Table.from_pylist(records, schema=PARQUET_SCHEMA), meta=prov)
-    write_bytes(ctx.out_dir / "table.md", to_markdown(tables, title).encode())
+    markdown = to_markdown(tables, title)
+    if left_out:
+        markdown += "\nNot evaluated: " + "; ".join(f"{p} ({why})" for p, why in left_out.items()) + "\n"
+    write_bytes(ctx.out_dir / "table.md", markdown.encode())
     write_bytes(ctx.out_dir / "table.csv", to_csv(tables).encode())
     write_bytes(ctx.out_dir / "table.tex", to_latex(tables).encode())
     write_json(ctx.out_dir / "tables.json", {**prov, "title": title, "tables": to_json(tables)}, schema=TABLES_SCHEMA)
@@ -98,6 +105,7 @@ def run(ctx: StageContext) -> None:
         "rows": rows,
         "rows_left_out": [r for r in cfg.rows if r not in rows],
         "pedestrians": summary_peds,
+        "pedestrians_left_out": left_out,
         "contact_height_m": cfg.contact_height,
         "fall_height_m": cfg.fall_height,
     }

@@ -140,6 +140,27 @@ def list_pedestrians(seg_dir: Path, only: list[str] | None = None) -> list[str]:
     return [p for p in found if not only or p in only]
 
 
+# Per-pedestrian artefacts before the reference, in stage order: the first one missing says where
+# a pedestrian that evaluate cannot score stopped.
+UPSTREAM = (("ingest", "track.json"), ("keypoints", "keypoints.npz"), ("pose3d", "reference.npz"))
+
+
+def left_out_pedestrians(seg_dir: Path, scored: list[str], only: list[str] | None = None) -> dict[str, str]:
+    """Pedestrians ingest/segment.json lists (restricted to `only`) that are not in `scored`,
+    each with the first per-pedestrian artefact it lacks and the log of the job that should have made it."""
+    seg_json = seg_dir / "ingest" / "segment.json"
+    if not seg_json.exists():
+        return {}
+    listed = {str(p["id"]) if isinstance(p, dict) else str(p) for p in read_json(seg_json).get("pedestrians", [])}
+    out: dict[str, str] = {}
+    for ped in sorted(listed - set(scored)):
+        if only and ped not in only:
+            continue
+        stage, name = next(((st, n) for st, n in UPSTREAM if not (seg_dir / st / ped / n).exists()), UPSTREAM[-1])
+        out[ped] = f"no {stage}/{ped}/{name}; see logs/{seg_dir.name}/{stage}/{ped}.log"
+    return out
+
+
 def read_terrain(seg_dir: Path, log_dir: Path, segment: str) -> tuple[HeightGrid, str]:
     """The run's terrain (what the simulator stood on), else the log's ground-truth terrain."""
     run_grid = seg_dir / "terrain" / "heightgrid.npz"
