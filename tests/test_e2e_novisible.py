@@ -14,7 +14,8 @@ import pyarrow as pa
 import pyarrow.parquet as pq
 import pytest
 
-from pacerplus.pipeline.artefacts import read_json, read_npz, write_json
+from pacerplus.pipeline.artefacts import read_json, read_npz, write_json, write_npz
+from pacerplus.pipeline.cli import main
 from pacerplus.pipeline.config import load_config
 from pacerplus.pipeline.waymo.testing import write_test_log
 from pacerplus.stages.evaluate.inputs import left_out_pedestrians
@@ -89,7 +90,8 @@ def test_evaluate_names_the_pedestrians_it_could_not_score(tmp_path: Path) -> No
     assert left_out_pedestrians(tmp_path / "no_such_segment", []) == {}
 
 
-def test_invisible_pedestrian_fails_alone_until_pose3d(log_with_an_invisible_pedestrian: Path, tmp_path: Path) -> None:
+def test_invisible_pedestrian_fails_alone_until_pose3d(log_with_an_invisible_pedestrian: Path, tmp_path: Path,
+                                                       capsys: pytest.CaptureFixture) -> None:
     run_dir = tmp_path / "run"
     proc = _run(log_with_an_invisible_pedestrian, run_dir, "--until", "pose3d")
     _assert_failure_summary(proc)
@@ -103,6 +105,17 @@ def test_invisible_pedestrian_fails_alone_until_pose3d(log_with_an_invisible_ped
     assert ref_meta["frames_with_pose"] >= 1 and np.isfinite(ref["root_pos"]).all()
     log_text = (run_dir / "logs" / SEG / "keypoints" / "ped_01.log").read_text()
     assert "pedestrian ped_01: no usable camera frame" in log_text
+
+    # pose3d refuses a keypoints file in which the pedestrian is never seen (no garbage reference).
+    ped_01_frames = {k: v[1:] for k, v in kp.items()}  # ped_01 appears from frame 1 on
+    unseen = {**ped_01_frames, "camera": np.full(9, -1, np.int8), "conf": np.zeros_like(ped_01_frames["conf"])}
+    unseen = {k: (np.full_like(v, np.nan) if k in ("uv", "joints3d", "landmarks3d") else v) for k, v in unseen.items()}
+    write_npz(seg / "keypoints" / "ped_01" / "keypoints.npz", meta={**meta, "pedestrian": "ped_01", "frames_seen": 0}, **unseen)
+    rc = main(["stage", "pose3d", "--log", str(log_with_an_invisible_pedestrian), "--run", str(run_dir),
+               "--segment", SEG, "--pedestrian", "ped_01"])
+    err = capsys.readouterr().err
+    assert rc == 2 and "pedestrian ped_01: seen in no camera" in err and "keypoints/ped_01/keypoints.npz" in err, err
+    assert not (seg / "pose3d" / "ped_01" / "reference.npz").exists()
 
 
 @pytest.mark.slow
