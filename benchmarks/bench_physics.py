@@ -27,8 +27,9 @@ from pacerplus.pipeline.humanoid import frame_from_qpos  # noqa: E402
 from pacerplus.pipeline.motion.clip import MotionClip  # noqa: E402
 from pacerplus.pipeline.motion.gestures import Gesture  # noqa: E402
 from pacerplus.pipeline.motion.procedural import PedestrianSpec, Stop, Style, generate  # noqa: E402
-from pacerplus.pipeline.skeleton import SKELETON, fk_numpy, foot_lowest_points  # noqa: E402
+from pacerplus.pipeline.skeleton import SKELETON, fk_numpy  # noqa: E402
 from pacerplus.stages.evaluate import metrics  # noqa: E402
+from pacerplus.stages.evaluate.feet import foot_points  # noqa: E402
 from pacerplus.stages.simulate import run_variant, start_frame  # noqa: E402
 from pacerplus.stages.simulate.prior import linear_interpolation_baseline  # noqa: E402
 
@@ -80,7 +81,7 @@ def evaluate(qpos: np.ndarray, gt: MotionClip, mask: np.ndarray, terrain: Height
     g_pos = gt.joint_positions()
     sl = slice(k0, None)
     pos, quat, g_pos, m = pos[sl], quat[sl], g_pos[sl], mask[sl]
-    feet = foot_lowest_points(pos, quat)
+    feet = foot_points(pos, quat)  # the evaluate stage's FS/FL points: lowest corner z, fixed sole-centre xy
     ground = ground_of(terrain, feet[..., :2])
     pelvis_h = pos[:, 0, 2] - ground_of(terrain, pos[:, 0, :2])
     mm = 1000.0

@@ -93,6 +93,7 @@ simulate:
   variants: [masked, full]   # masked = track mask-1 joints + trajectory, infill the rest; full = track the whole reference
   timestep: 0.008333333333333333  # physics step (s): 1/120 (1/60 gives soft contacts, PHYSICS_NOTES.md)
   gain_scale: 2.0            # multiplies the skeleton yaml's PD gains (kp, kd) of every hinge (2 = stiffer tracking, fewer falls)
+  armature: 0.01             # hinge armature (kg m^2): 0.3 cuts foot sliding ~2.5x and penetration to ~2 mm on clean references (benchmark) but fell more often on the demo's perceived references; 0.01 = the humanoid's default
   contact:                   # MuJoCo contact solver (physics only, no added force)
     cone: pyramidal          # friction cone: pyramidal | elliptic
     impratio: 1.0            # frictional / normal impedance ratio (>1 = harder friction, use with elliptic)

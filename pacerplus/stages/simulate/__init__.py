@@ -88,7 +88,8 @@ def run_variant(reference: MotionClip, mask: np.ndarray, variant: str, section: 
     used_mask = mask if variant == "masked" else np.ones_like(mask)
     nominal = infill(reference, used_mask) if variant == "masked" else reference
     target = build_target(nominal, used_mask, terrain)
-    sim = build_sim_model(terrain, float(section["timestep"]), float(section["gain_scale"]), contact=ContactOptions(**section["contact"]))
+    sim = build_sim_model(terrain, float(section["timestep"]), float(section["gain_scale"]), contact=ContactOptions(**section["contact"]),
+                          armature=section.get("armature"))
     cfg = search_config(section, threads)
     controller = CONTROLLERS[section["controller"]]()
     res = simulate(sim, target, controller, cfg, terrain, seed, start_frame=k0, reset_delay=float(section["reset_delay"]))
@@ -100,7 +101,7 @@ def run_variant(reference: MotionClip, mask: np.ndarray, variant: str, section: 
         "mask": used_mask.astype(bool), "fall": res.fall, "t": reference.times, "ctrl": res.ctrl,
     }
     settings = {
-        "variant": variant, "controller": section["controller"], "physics_timestep": sim.timestep, "gain_scale": float(section["gain_scale"]), "contact": dict(section["contact"]),
+        "variant": variant, "controller": section["controller"], "physics_timestep": sim.timestep, "gain_scale": float(section["gain_scale"]), "armature": float(sim.model.dof_armature[6]), "contact": dict(section["contact"]),
         "control_rate": 30.0, "integrator": "implicitfast", "search": asdict(cfg), "start_frame": k0,
         "falls": res.falls, "n_falls": len(res.falls), "env_steps": int(res.env_steps), "backtracks": int(res.backtracks),
         "external_force": 0.0, "root_actuators": 0,

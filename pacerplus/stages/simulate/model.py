@@ -52,13 +52,15 @@ class ContactOptions:
 
 
 def build_sim_model(terrain: HeightGrid | None, timestep: float, gain_scale: float = 1.0, humanoid_module=None,
-                    contact: ContactOptions | None = None) -> SimModel:
-    """Compile the humanoid (on `terrain`, or flat ground; PD gains x `gain_scale`) with the stage's sensors added."""
+                    contact: ContactOptions | None = None, armature: float | None = None) -> SimModel:
+    """Compile the humanoid (on `terrain`, or flat ground; PD gains x `gain_scale`; hinge armature
+    `armature` kg m^2, None = the body core's default) with the stage's sensors added."""
     hm = humanoid_module or _humanoid_module()
-    if gain_scale == 1.0:
+    if gain_scale == 1.0 and armature is None:
         spec = hm.build_humanoid_spec(terrain=terrain, timestep=timestep)
     else:
-        spec = hm.build_humanoid_spec(terrain=terrain, timestep=timestep, options=hm.HumanoidOptions(gain_scale=gain_scale))
+        extra = {} if armature is None else {"armature": float(armature)}
+        spec = hm.build_humanoid_spec(terrain=terrain, timestep=timestep, options=hm.HumanoidOptions(gain_scale=gain_scale, **extra))
     contact = contact or ContactOptions()
     spec.option.cone = mujoco.mjtCone.mjCONE_ELLIPTIC if contact.cone == "elliptic" else mujoco.mjtCone.mjCONE_PYRAMIDAL
     spec.option.impratio = float(contact.impratio)
