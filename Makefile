@@ -14,7 +14,7 @@ $(STAMP): pyproject.toml scripts/setup.sh
 setup: $(STAMP)
 
 demo: $(STAMP)
-	$(VENV)/bin/pacerplus synth --preset demo --seed 0 --out runs/demo_log
+	test -d runs/demo_log/vehicle_pose || $(VENV)/bin/pacerplus synth --preset demo --seed 0 --out runs/demo_log
 	$(VENV)/bin/pacerplus run runs/demo_log --out runs/demo --cores 2
 
 test: $(STAMP)
