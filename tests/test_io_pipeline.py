@@ -3,7 +3,6 @@ point resumes to the same artefacts as an uninterrupted run (which also checks d
 
 from __future__ import annotations
 
-import json
 import os
 import random
 import signal
@@ -19,6 +18,7 @@ import yaml
 
 from pacerplus.pipeline.config import load_config
 from pacerplus.pipeline.waymo.testing import write_test_log
+from run_artefacts import run_artefacts
 
 pytestmark = pytest.mark.slow
 
@@ -36,26 +36,6 @@ def _run(log, out, config, *extra, timeout=900):
     env = dict(os.environ, MUJOCO_GL="osmesa")
     return subprocess.run([sys.executable, "-m", "pacerplus", "run", str(log), "--out", str(out), "--cores", "2",
                            "--config", str(config), *extra], capture_output=True, text=True, timeout=timeout, env=env)
-
-
-def _artefacts(run_dir: Path) -> dict[str, bytes]:
-    return {str(p.relative_to(run_dir)): _normalised(p) for p in sorted(run_dir.rglob("*"))
-            if p.is_file() and p.relative_to(run_dir).parts[0] not in (".snakemake", "logs", "benchmarks")}
-
-
-def _normalised(path: Path) -> bytes:
-    """File bytes, with the config hash taken out of JSON and Parquet provenance: other engineers
-    edit configs/default.yaml while tests run, which changes the hash but nothing else."""
-    if path.suffix == ".json":
-        data = json.loads(path.read_text())
-        data.pop("config_hash", None)
-        return json.dumps(data, sort_keys=True).encode()
-    if path.suffix == ".parquet":
-        table = pq.read_table(path)
-        meta = json.loads((table.schema.metadata or {}).get(b"pacerplus", b"{}"))
-        meta.pop("config_hash", None)
-        return json.dumps([table.replace_schema_metadata(None).to_pylist(), meta], sort_keys=True, default=str).encode()
-    return path.read_bytes()
 
 
 def _set_column(path: Path, col: str, fn) -> None:
@@ -108,10 +88,10 @@ def test_sigkill_at_a_random_point_resumes_to_identical_artefacts(tmp_path, froz
     assert proc.poll() is None, "the run finished before the kill"
     os.killpg(proc.pid, signal.SIGKILL)
     proc.wait()
-    assert len(_artefacts(run_dir)) < len(_artefacts(reference))
+    assert len(run_artefacts(run_dir)) < len(run_artefacts(reference))
     resumed = _run(log, run_dir, frozen_config)
     assert resumed.returncode == 0, resumed.stderr
-    want, got = _artefacts(reference), _artefacts(run_dir)
+    want, got = run_artefacts(reference), run_artefacts(run_dir)
     assert sorted(got) == sorted(want)
     differ = [k for k in want if want[k] != got[k]]
     assert not differ, " ".join(differ)

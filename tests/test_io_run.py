@@ -3,7 +3,6 @@
 from __future__ import annotations
 
 import importlib.util
-import json
 import os
 import signal
 import subprocess
@@ -17,36 +16,12 @@ import pytest
 
 from pacerplus.pipeline.snakemake_driver import OutputFollower, error_line
 from pacerplus.pipeline.waymo.testing import write_test_log
+from run_artefacts import run_artefacts
 
 
 def _pacerplus(*args, timeout=240):
     return subprocess.run([sys.executable, "-m", "pacerplus", "run", *map(str, args)],
                           capture_output=True, text=True, timeout=timeout)
-
-
-def _artefacts(run_dir: Path) -> dict[str, bytes]:
-    """Every artefact under RUN/<segment>/ (not Snakemake metadata, logs or benchmarks)."""
-    out = {}
-    for p in sorted(run_dir.rglob("*")):
-        rel = p.relative_to(run_dir)
-        if p.is_file() and rel.parts[0] not in (".snakemake", "logs", "benchmarks"):
-            out[str(rel)] = _normalised(p)
-    return out
-
-
-def _normalised(path: Path) -> bytes:
-    """File bytes, with the config hash taken out of JSON and Parquet provenance: other engineers
-    edit configs/default.yaml while tests run, which changes the hash but nothing else."""
-    if path.suffix == ".json":
-        data = json.loads(path.read_text())
-        data.pop("config_hash", None)
-        return json.dumps(data, sort_keys=True).encode()
-    if path.suffix == ".parquet":
-        table = pq.read_table(path)
-        meta = json.loads((table.schema.metadata or {}).get(b"pacerplus", b"{}"))
-        meta.pop("config_hash", None)
-        return json.dumps([table.replace_schema_metadata(None).to_pylist(), meta], sort_keys=True, default=str).encode()
-    return path.read_bytes()
 
 
 @pytest.fixture(scope="module")
@@ -64,7 +39,7 @@ def test_run_then_rerun_does_nothing_then_force(two_segments, tmp_path):
     proc = _pacerplus(two_segments, "--out", run_dir, "--until", "ingest", "--cores", "2", "--executor", "local")
     assert proc.returncode == 0, proc.stderr
     assert "configs/profiles/local" in (run_dir / "logs" / "snakemake.log").read_text()
-    files = _artefacts(run_dir)
+    files = run_artefacts(run_dir)
     for seg in ("seg_a", "seg_b"):
         assert f"{seg}/ingest/segment.json" in files and f"{seg}/ingest/tracks.parquet" in files
         assert f"{seg}/ingest/ped_00/track.json" in files
@@ -78,7 +53,7 @@ def test_run_then_rerun_does_nothing_then_force(two_segments, tmp_path):
     forced = _pacerplus(two_segments, "--out", run_dir, "--until", "ingest", "--force", "ingest")
     assert forced.returncode == 0, forced.stderr
     assert all(p.stat().st_mtime_ns != m for p, m in mtimes.items()), forced.stderr
-    assert _artefacts(run_dir) == files  # same inputs -> identical artefacts (bar the config hash)
+    assert run_artefacts(run_dir) == files  # same inputs -> identical artefacts (bar the config hash)
 
 
 def test_rerun_does_nothing_and_a_killed_run_resumes_to_the_same_artefacts(tmp_path):
@@ -91,7 +66,7 @@ def test_rerun_does_nothing_and_a_killed_run_resumes_to_the_same_artefacts(tmp_p
     assert first.returncode == 0, first.stderr
     assert "started ingest" in first.stderr and "eta" in first.stderr, first.stderr
     assert "configs/profiles/local" in (reference / "logs" / "snakemake.log").read_text()
-    want = _artefacts(reference)
+    want = run_artefacts(reference)
     assert {"seg_0/ingest/segment.json", "seg_1/ingest/tracks.parquet", "seg_1/ingest/ped_00/track.json"} <= set(want)
     mtimes = {p: p.stat().st_mtime_ns for p in reference.rglob("*.parquet")}
     again = _pacerplus(log, "--out", reference, "--until", "ingest")
@@ -107,10 +82,10 @@ def test_rerun_does_nothing_and_a_killed_run_resumes_to_the_same_artefacts(tmp_p
         time.sleep(0.05)
     os.killpg(proc.pid, signal.SIGKILL)  # the driver, Snakemake and the running stage job
     proc.wait()
-    assert 0 < len(_artefacts(run_dir)) < len(want)  # killed midway
+    assert 0 < len(run_artefacts(run_dir)) < len(want)  # killed midway
     resumed = _pacerplus(log, "--out", run_dir, "--until", "ingest", "--cores", "1")
     assert resumed.returncode == 0, resumed.stderr
-    assert _artefacts(run_dir) == want
+    assert run_artefacts(run_dir) == want
     assert not list(run_dir.rglob(".*.tmp"))
 
 
