@@ -360,17 +360,21 @@ def _explode(t: pa.Table, prefix: str, fields: list[str]) -> dict[str, np.ndarra
     return out
 
 
-def hkp_camera_table(reader: SegmentReader, base: FrameBase) -> pa.Table:
-    spec = COMPONENTS["camera_hkp"]
-    t = reader.read_or_empty("camera_hkp")
-    path = str(reader.path("camera_hkp"))
-    prefix = spec.col("camera_keypoints[*]")
-    fields = ["keypoint_2d.location_px.x", "keypoint_2d.location_px.y", "keypoint_2d.visibility.is_occluded",
-              "keypoint_3d.location_m.x", "keypoint_3d.location_m.y", "keypoint_3d.location_m.z"]
+def _read_keypoints(reader: SegmentReader, component: str, list_field: str,
+                    fields: list[str]) -> tuple[pa.Table, str, dict[str, np.ndarray]]:
+    """A keypoint component's table, its path, and its repeated keypoint fields exploded per keypoint."""
+    t = reader.read_or_empty(component)
+    path = str(reader.path(component))
     try:
-        kp = _explode(t, prefix, fields)
+        return t, path, _explode(t, COMPONENTS[component].col(list_field), fields)
     except InputError as exc:
         raise InputError(f"{path}: {exc}") from exc
+
+
+def hkp_camera_table(reader: SegmentReader, base: FrameBase) -> pa.Table:
+    t, path, kp = _read_keypoints(reader, "camera_hkp", "camera_keypoints[*]", [
+        "keypoint_2d.location_px.x", "keypoint_2d.location_px.y", "keypoint_2d.visibility.is_occluded",
+        "keypoint_3d.location_m.x", "keypoint_3d.location_m.y", "keypoint_3d.location_m.z"])
     row = kp["row"]
     stamps = t.column(TIMESTAMP).to_numpy()[row]
     cams = t.column(CAMERA).to_numpy()[row]
@@ -393,16 +397,9 @@ def hkp_camera_table(reader: SegmentReader, base: FrameBase) -> pa.Table:
 
 
 def hkp_lidar_table(reader: SegmentReader, base: FrameBase) -> pa.Table:
-    spec = COMPONENTS["lidar_hkp"]
-    t = reader.read_or_empty("lidar_hkp")
-    path = str(reader.path("lidar_hkp"))
-    prefix = spec.col("lidar_keypoints[*]")
-    fields = ["keypoint_3d.location_m.x", "keypoint_3d.location_m.y", "keypoint_3d.location_m.z",
-              "keypoint_3d.visibility.is_occluded"]
-    try:
-        kp = _explode(t, prefix, fields)
-    except InputError as exc:
-        raise InputError(f"{path}: {exc}") from exc
+    t, path, kp = _read_keypoints(reader, "lidar_hkp", "lidar_keypoints[*]", [
+        "keypoint_3d.location_m.x", "keypoint_3d.location_m.y", "keypoint_3d.location_m.z",
+        "keypoint_3d.visibility.is_occluded"])
     row = kp["row"]
     stamps = t.column(TIMESTAMP).to_numpy()[row]
     ids = np.array(t.column(LASER_OBJECT).to_pylist(), dtype=object)[row]
