@@ -45,7 +45,7 @@ def search_config(section: dict[str, Any], threads: int) -> SearchConfig:
         lookahead_steps=int(s["lookahead_steps"]), sigma=float(s["sigma"]), mean_carry=float(s["mean_carry"]),
         backtrack_cost=float(s["backtrack_cost"]), backtrack_segments=int(s["backtrack_segments"]),
         max_retries=int(s["max_retries"]), max_backtracks_per_s=float(s["max_backtracks_per_s"]),
-        fall_height=float(section["fall_height"]), threads=int(threads),
+        ramp_offsets=bool(s.get("ramp_offsets", False)), velocity_feedforward=bool(section.get("velocity_feedforward", False)), fall_height=float(section["fall_height"]), threads=int(threads),
         weights=CostWeights(**{k: float(v) for k, v in section["weights"].items()}),
     )
 
@@ -89,7 +89,7 @@ def run_variant(reference: MotionClip, mask: np.ndarray, variant: str, section: 
     nominal = infill(reference, used_mask) if variant == "masked" else reference
     target = build_target(nominal, used_mask, terrain)
     sim = build_sim_model(terrain, float(section["timestep"]), float(section["gain_scale"]), contact=ContactOptions(**section["contact"]),
-                          armature=section.get("armature"))
+                          armature=section.get("armature"), leg_armature=section.get("leg_armature"))
     cfg = search_config(section, threads)
     controller = CONTROLLERS[section["controller"]]()
     res = simulate(sim, target, controller, cfg, terrain, seed, start_frame=k0, reset_delay=float(section["reset_delay"]))
@@ -101,7 +101,7 @@ def run_variant(reference: MotionClip, mask: np.ndarray, variant: str, section: 
         "mask": used_mask.astype(bool), "fall": res.fall, "t": reference.times, "ctrl": res.ctrl,
     }
     settings = {
-        "variant": variant, "controller": section["controller"], "physics_timestep": sim.timestep, "gain_scale": float(section["gain_scale"]), "armature": float(sim.model.dof_armature[6]), "contact": dict(section["contact"]),
+        "variant": variant, "controller": section["controller"], "physics_timestep": sim.timestep, "gain_scale": float(section["gain_scale"]), "armature": float(sim.model.dof_armature[-1]), "leg_armature": float(sim.model.dof_armature[6]), "contact": dict(section["contact"]),
         "control_rate": 30.0, "integrator": "implicitfast", "search": asdict(cfg), "start_frame": k0,
         "falls": res.falls, "n_falls": len(res.falls), "env_steps": int(res.env_steps), "backtracks": int(res.backtracks),
         "external_force": 0.0, "root_actuators": 0,

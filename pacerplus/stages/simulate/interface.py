@@ -47,6 +47,7 @@ class Goal:
     mask: np.ndarray  # [24] bool, 1 = tracked joint (reference trusted), 0 = infilled
     height_map: np.ndarray  # [H, W] terrain heights around the reference root, heading-aligned grid (m)
     foot_contact: np.ndarray  # [2] reference left / right foot in contact (0..1)
+    map_cell: float = 0.1  # cell size of height_map (m)
 
 
 class Controller(Protocol):

@@ -52,9 +52,11 @@ class ContactOptions:
 
 
 def build_sim_model(terrain: HeightGrid | None, timestep: float, gain_scale: float = 1.0, humanoid_module=None,
-                    contact: ContactOptions | None = None, armature: float | None = None) -> SimModel:
+                    contact: ContactOptions | None = None, armature: float | None = None,
+                    leg_armature: float | None = None) -> SimModel:
     """Compile the humanoid (on `terrain`, or flat ground; PD gains x `gain_scale`; hinge armature
-    `armature` kg m^2, None = the body core's default) with the stage's sensors added."""
+    `armature` kg m^2, None = the body core's default; `leg_armature` for the hip, knee, ankle and
+    toe hinges, None = the same as the others) with the stage's sensors added."""
     hm = humanoid_module or _humanoid_module()
     if gain_scale == 1.0 and armature is None:
         spec = hm.build_humanoid_spec(terrain=terrain, timestep=timestep)
@@ -71,6 +73,8 @@ def build_sim_model(terrain: HeightGrid | None, timestep: float, gain_scale: flo
     spec.add_sensor(name="pp_com", type=mujoco.mjtSensor.mjSENS_SUBTREECOM,
                     objtype=mujoco.mjtObj.mjOBJ_BODY, objname=SKELETON.names[0])
     model = spec.compile()
+    if leg_armature is not None:
+        model.dof_armature[leg_dofs(model)] = float(leg_armature)
     body_ids = np.array([mujoco.mj_name2id(model, mujoco.mjtObj.mjOBJ_BODY, n) for n in SKELETON.names])
     if (body_ids < 0).any():
         raise RuntimeError("humanoid model lacks a body named after a skeleton joint")
@@ -83,6 +87,14 @@ def build_sim_model(terrain: HeightGrid | None, timestep: float, gain_scale: flo
     check_no_external_actuation(model)
     return SimModel(model, body_ids, foot_ids, foot_geoms, ground,
                     slice(adr, adr + 72), slice(com_adr, com_adr + 3), nstate)
+
+
+def leg_dofs(model: mujoco.MjModel) -> np.ndarray:
+    """Dof indices of the hinges of the hip, knee, ankle and toe joints (both legs)."""
+    legs = {SKELETON.names[j] for j in SKELETON.parts["lower"]} - {SKELETON.names[0]}
+    joints = [j for j in range(model.njnt) if model.jnt_type[j] == mujoco.mjtJoint.mjJNT_HINGE
+              and (mujoco.mj_id2name(model, mujoco.mjtObj.mjOBJ_JOINT, j) or "").rsplit("_", 1)[0] in legs]
+    return model.jnt_dofadr[joints]
 
 
 def check_no_external_actuation(model: mujoco.MjModel) -> None:

@@ -71,6 +71,8 @@ class SearchConfig:
     max_backtracks_per_s: float = 1.0  # overall cap on backtracks per simulated second
     fall_height: float = 0.5  # pelvis height above the ground counted as a fall (m)
     ankle_sigma_scale: float | None = None  # sigma multiplier of the ankle hinges (None: SIGMA_SCALE)
+    velocity_feedforward: bool = False  # PD around (q_ref, qdot_ref): target += (kd / kp) * reference hinge rate
+    ramp_offsets: bool = False  # ramp each sample's offset linearly from its parent's over the segment (no torque steps)
     threads: int = 1  # rollout threads
     weights: CostWeights = field(default_factory=CostWeights)
 
@@ -81,6 +83,7 @@ class SegmentRecord:
     states: np.ndarray  # [K, S, nstate] states after each control step
     ctrl: np.ndarray  # [K, S, nu] PD targets used
     cost: np.ndarray  # [K]
+    offsets: np.ndarray | None = None  # [K, H] offset each kept state ends its segment with
 
 
 @dataclass
@@ -107,6 +110,7 @@ class BeamSearch:
         self._datas = [mujoco.MjData(sim.model) for _ in range(max(1, cfg.threads))]
         self._goal_cache: dict[int, Goal] = {}
         self._ref_ground_cache: dict[int, float] = {}
+        self.lead = velocity_lead(sim.model) if cfg.velocity_feedforward else np.zeros(sim.model.nu)
 
     def close(self) -> None:
         self._pool.close()
@@ -175,7 +179,9 @@ class BeamSearch:
                 + w.foot_height * foot_h + w.foot_slide * slide)
 
     def targets(self, states: np.ndarray, k: int, offsets: np.ndarray) -> np.ndarray:
-        ctrl = self.controller.act(self.observe(states), self.goal(k))
+        goal = self.goal(k)
+        ctrl = self.controller.act(self.observe(states), goal)
+        ctrl += self.lead * goal.hinge_vel
         ctrl[:, self.hinges] += offsets
         lo, hi = self.sim.model.actuator_ctrlrange[:, 0], self.sim.model.actuator_ctrlrange[:, 1]
         limited = self.sim.model.actuator_ctrllimited.astype(bool)
@@ -191,6 +197,7 @@ class BeamSearch:
         S = cfg.segment_steps
         n_seg = int(np.ceil((k1 - k0) / S))
         beams: list[np.ndarray] = [np.repeat(start_state[None], 1, axis=0)]
+        beam_offsets: list[np.ndarray] = [np.zeros((1, len(self.hinges)))]
         means: list[np.ndarray] = [np.zeros(len(self.hinges))]
         records: list[SegmentRecord] = []
         retries: dict[int, int] = {}
@@ -202,7 +209,7 @@ class BeamSearch:
             ka = k0 + s * S
             steps = min(S, k1 - ka)
             mult = 2 if s <= boost_until else 1
-            rec, best_cost, mean, fell = self._segment(beams[s], means[s], ka, steps, cfg.samples * mult)
+            rec, best_cost, mean, fell = self._segment(beams[s], beam_offsets[s], means[s], ka, steps, cfg.samples * mult)
             self.stats.segments += 1
             if (best_cost > cfg.backtrack_cost or fell) and s > 0:
                 back = max(0, s - cfg.backtrack_segments)
@@ -211,11 +218,12 @@ class BeamSearch:
                     budget -= 1
                     self.stats.backtracks += 1
                     boost_until = s
-                    del beams[back + 1:], means[back + 1:], records[back:]
+                    del beams[back + 1:], beam_offsets[back + 1:], means[back + 1:], records[back:]
                     s = back
                     continue
             records.append(rec)
             beams.append(rec.states[:, -1])
+            beam_offsets.append(rec.offsets)
             means.append(mean)
             s += 1
             if fell:
@@ -227,7 +235,7 @@ class BeamSearch:
             done = min(done, k1 - k0)
         return path_states[:done], path_ctrl[:done], done
 
-    def _segment(self, beam: np.ndarray, mean: np.ndarray, ka: int, steps: int, n: int):
+    def _segment(self, beam: np.ndarray, beam_off: np.ndarray, mean: np.ndarray, ka: int, steps: int, n: int):
         cfg = self.cfg
         K = beam.shape[0]
         B = K * n
@@ -237,6 +245,7 @@ class BeamSearch:
         if n > 1:
             offsets[1::n] = 0.0  # ... and one with no offset (the plain controller)
         parent = np.repeat(np.arange(K), n)
+        start_off = beam_off[parent] if cfg.ramp_offsets else offsets
         x = beam[parent]
         seg_states = np.empty((B, steps, x.shape[1]))
         seg_ctrl = np.empty((B, steps, self.sim.model.nu))
@@ -244,7 +253,7 @@ class BeamSearch:
         prev = None
         for i in range(steps):
             k = ka + i
-            ctrl = self.targets(x, k, offsets)
+            ctrl = self.targets(x, k, start_off + (offsets - start_off) * ((i + 1) / steps))
             x, sens = self.step(x, ctrl)
             seg_states[:, i], seg_ctrl[:, i] = x, ctrl
             cost += self.step_cost(self.observe(x), sens, k + 1, prev)
@@ -263,7 +272,7 @@ class BeamSearch:
         keep = np.argsort(cost, kind="stable")[: cfg.beam]
         elite = offsets[keep]
         new_mean = cfg.mean_carry * elite.mean(axis=0)
-        rec = SegmentRecord(parent=parent[keep], states=seg_states[keep], ctrl=seg_ctrl[keep], cost=cost[keep])
+        rec = SegmentRecord(parent=parent[keep], states=seg_states[keep], ctrl=seg_ctrl[keep], cost=cost[keep], offsets=offsets[keep])
         best = seg_states[keep[0], -1]
         fell = self.is_fallen(best)
         return rec, float(cost[keep[0]]), new_mean, fell
@@ -286,6 +295,14 @@ class BeamSearch:
             ctrls.append(rec.ctrl[idx])
             idx = int(rec.parent[idx])
         return np.concatenate(states[::-1]), np.concatenate(ctrls[::-1])
+
+
+def velocity_lead(model: mujoco.MjModel) -> np.ndarray:
+    """[nu] kd / kp of each position actuator (s): with target q_ref + lead * qdot_ref the actuator force is
+    kp (q_ref - q) + kd (qdot_ref - qdot), a PD around the reference rate instead of around rest."""
+    kp = model.actuator_gainprm[:, 0]
+    kd = -model.actuator_biasprm[:, 2]
+    return np.where(kp > 0, kd / np.maximum(kp, 1e-12), 0.0)
 
 
 def bilinear_height(terrain: HeightGrid, xy: np.ndarray) -> np.ndarray:

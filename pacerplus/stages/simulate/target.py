@@ -46,7 +46,7 @@ class TrackingTarget:
             joint_rot=self.joint_rot[k], joint_vel=self.joint_vel[k], hinge_ref=self.hinge[k],
             hinge_vel=self.hinge_vel[k], mask=self.mask[k],
             height_map=local_height_map(terrain, self.root_pos[k], float(yaw_of(self.root_quat[k])), map_size, map_cell),
-            foot_contact=self.foot_contact[k],
+            foot_contact=self.foot_contact[k], map_cell=map_cell,
         )
 
 

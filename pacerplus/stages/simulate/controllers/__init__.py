@@ -4,7 +4,8 @@ from __future__ import annotations
 
 from pacerplus.stages.simulate.controllers.balance import BalancePD
 from pacerplus.stages.simulate.controllers.pd import ReferencePD
+from pacerplus.stages.simulate.controllers.stance import StanceIK
 
-CONTROLLERS = {"pd": ReferencePD, "balance": BalancePD}
+CONTROLLERS = {"pd": ReferencePD, "balance": BalancePD, "stance": StanceIK}
 
-__all__ = ["CONTROLLERS", "BalancePD", "ReferencePD"]
+__all__ = ["CONTROLLERS", "BalancePD", "ReferencePD", "StanceIK"]

@@ -1,0 +1,123 @@
+"""Pieces of the physics tracker: PD around the reference rate, leg armature, stance-leg IK, ramped offsets."""
+
+from __future__ import annotations
+
+import mujoco
+import numpy as np
+
+from pacerplus.pipeline.heightgrid import HeightGrid
+from pacerplus.pipeline.motion.procedural import PedestrianSpec, generate
+from pacerplus.pipeline.skeleton import SKELETON, fk_numpy
+from pacerplus.stages.simulate.controllers import CONTROLLERS, ReferencePD
+from pacerplus.stages.simulate.controllers.stance import ANKLE, StanceIK, ground_at
+from pacerplus.stages.simulate.interface import Observation
+from pacerplus.stages.simulate.model import build_sim_model, leg_dofs, local_quat_from_hinges, qpos_from_pose
+from pacerplus.stages.simulate.runner import simulate
+from pacerplus.stages.simulate.search import SearchConfig, velocity_lead
+from pacerplus.stages.simulate.target import build_target
+
+
+def _curb() -> HeightGrid:
+    xs = np.arange(-2.0, 8.0, 0.02)
+    h = np.where((xs >= 1.5) & (xs < 4.0), 0.10, 0.0)[None].repeat(150, 0)
+    return HeightGrid(origin=(-2.0, -1.5), cell=0.02, heights=h)
+
+
+def _walk(terrain: HeightGrid | None, duration: float = 3.0):
+    clip = generate(PedestrianSpec(path=[(0, 0), (20, 0)], speed=1.3, duration=duration), terrain)
+    return clip, build_target(clip, np.ones((clip.num_frames, 24), bool), terrain)
+
+
+def test_velocity_lead_turns_the_position_actuator_into_pd_around_the_reference_rate() -> None:
+    sim = build_sim_model(None, 1 / 120, gain_scale=2.0)
+    m = sim.model
+    lead = velocity_lead(m)
+    np.testing.assert_allclose(lead, 0.1)  # the skeleton yaml's kd / kp, unchanged by gain_scale
+    d = mujoco.MjData(m)
+    rng = np.random.default_rng(0)
+    d.qpos[7:] = rng.uniform(-0.2, 0.2, m.nu)
+    d.qvel[6:] = rng.uniform(-1.0, 1.0, m.nu)
+    q_ref, qd_ref = rng.uniform(-0.2, 0.2, m.nu), rng.uniform(-1.0, 1.0, m.nu)
+    d.ctrl[:] = q_ref + lead * qd_ref
+    mujoco.mj_forward(m, d)
+    kp, kd = m.actuator_gainprm[:, 0], -m.actuator_biasprm[:, 2]
+    lo, hi = m.actuator_ctrlrange.T
+    inside = (d.ctrl > lo) & (d.ctrl < hi)  # targets outside the joint range are clamped by MuJoCo
+    assert inside.sum() > 50
+    want = kp * (q_ref - d.qpos[7:]) + kd * (qd_ref - d.qvel[6:])
+    np.testing.assert_allclose(d.actuator_force[inside], want[inside], atol=1e-8)
+
+
+def test_leg_armature_sets_only_the_leg_hinges() -> None:
+    m = build_sim_model(None, 1 / 120, armature=0.02, leg_armature=0.3).model
+    legs = leg_dofs(m)
+    assert len(legs) == 8 * 3
+    names = {mujoco.mj_id2name(m, mujoco.mjtObj.mjOBJ_JOINT, int(m.dof_jntid[i])).rsplit("_", 1)[0] for i in legs}
+    assert names == {"L_Hip", "L_Knee", "L_Ankle", "L_Toe", "R_Hip", "R_Knee", "R_Ankle", "R_Toe"}
+    np.testing.assert_allclose(m.dof_armature[legs], 0.3)
+    others = np.setdiff1d(np.arange(6, m.nv), legs)
+    np.testing.assert_allclose(m.dof_armature[others], 0.02)
+    np.testing.assert_allclose(m.dof_armature[:6], 0.0)  # the free root stays unactuated and bare
+
+
+def test_stance_ik_reproduces_the_reference_on_the_reference_state() -> None:
+    terrain = _curb()
+    clip, target = _walk(terrain)
+    ctl = StanceIK()
+    stance_frames = 0
+    for k in range(0, clip.num_frames, 7):
+        goal = target.goal(k, terrain)
+        stance_frames += int(goal.foot_contact.max() > 0.5)
+        q = qpos_from_pose(clip.root_pos[k], clip.local_quat[k])
+        q[7:] = target.hinge[k]
+        obs = Observation(q[None], np.zeros((1, 75)), terrain.height_at(q[None, :2]))
+        dev = (ctl.act(obs, goal)[0] - target.hinge[k] + np.pi) % (2 * np.pi) - np.pi
+        assert np.abs(dev).max() < 1e-6, k
+    assert stance_frames > 5
+
+
+def test_stance_ik_puts_a_displaced_stance_foot_back_on_the_ground() -> None:
+    clip, target = _walk(None)
+    k = next(k for k in range(clip.num_frames) if target.foot_contact[k, 0] > 0.5 and target.foot_contact[k, 1] < 0.5)
+    goal = target.goal(k, None)
+    q = qpos_from_pose(clip.root_pos[k], clip.local_quat[k])
+    q[7:] = target.hinge[k]
+    q[2] += 0.03  # the simulated pelvis 3 cm high: with the reference angles the foot would hover
+    ctl = StanceIK()
+    u = ctl.act(Observation(q[None], np.zeros((1, 75)), np.zeros(1)), goal)
+    ref_pos, _ = fk_numpy(q[None, :3], local_quat_from_hinges(q[None, 3:7], target.hinge[k][None]))
+    # the virtual pelvis rises by at most max_shift towards the reference (here: back down 3 cm)
+    virtual = q.copy()
+    virtual[2] -= min(0.03, ctl.g.max_shift)
+    pos, _ = fk_numpy(virtual[None, :3], local_quat_from_hinges(virtual[None, 3:7], u))
+    a = ANKLE["L"]
+    assert abs(pos[0, a, 2] - goal.joint_pos[a, 2]) < 2e-3  # ankle at the reference height above the ground
+    np.testing.assert_allclose(pos[0, a, :2], ref_pos[0, a, :2], atol=2e-3)  # where the simulated foot is
+    swing = 3 * (SKELETON.index("R_Hip") - 1)
+    np.testing.assert_allclose(u[0, swing:swing + 3], target.hinge[k, swing:swing + 3])  # the swing leg untouched
+
+
+def test_ground_at_reads_the_goal_height_map() -> None:
+    terrain = _curb()
+    clip, target = _walk(terrain)
+    k = int(np.argmin(np.abs(clip.root_pos[:, 0] - 1.6)))  # the curb edge (x = 1.5 m) in the map
+    goal = target.goal(k, terrain)
+    xy = goal.root_pos[None, :2] + np.array([[0.3, 0.1], [-0.35, -0.2], [0.0, 0.0]])
+    got = ground_at(goal, xy)
+    np.testing.assert_allclose(got, terrain.height_at(xy), atol=1e-6)
+    assert got[0] > 0.09 and got[1] < 0.01  # on the curb, in the street
+
+
+def test_stance_controller_is_registered() -> None:
+    assert CONTROLLERS["stance"] is StanceIK and CONTROLLERS["pd"] is ReferencePD
+
+
+def test_ramped_offsets_search_is_deterministic_and_differs_from_stepped() -> None:
+    clip, target = _walk(None, duration=1.0)
+    sim = build_sim_model(None, 1 / 120, gain_scale=2.0, leg_armature=0.3)
+    runs = []
+    for ramp in (True, True, False):
+        cfg = SearchConfig(beam=2, samples=3, lookahead_steps=3, sigma=0.05, ramp_offsets=ramp, velocity_feedforward=True)
+        runs.append(simulate(sim, target, ReferencePD(), cfg, None, seed=3).states)
+    np.testing.assert_array_equal(runs[0], runs[1])
+    assert not np.array_equal(runs[0], runs[2])
