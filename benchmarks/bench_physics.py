@@ -9,6 +9,7 @@ procedural clip (the reference the controller gets is the same clip: no percepti
 
     python benchmarks/bench_physics.py --quick            # ~4 s clips, the config's search budget
     python benchmarks/bench_physics.py --beam 8 --samples 16
+    python benchmarks/bench_physics.py --leg-armature 0.3   # heavier legs: ~3x less foot sliding on these clean clips
 """
 
 from __future__ import annotations
@@ -107,19 +108,28 @@ def main() -> None:
     ap.add_argument("--beam", type=int, default=None)
     ap.add_argument("--samples", type=int, default=None)
     ap.add_argument("--lookahead", type=int, default=None, help="lookahead control steps")
-    ap.add_argument("--controller", default=None, choices=["pd", "balance"])
+    ap.add_argument("--controller", default=None, choices=["pd", "balance", "stance"])
+    ap.add_argument("--leg-armature", type=float, default=None, help="hinge armature of the legs (kg m^2), e.g. 0.3")
+    ap.add_argument("--sigma", type=float, default=None, help="std of the sampled PD-target offsets (rad)")
+    ap.add_argument("--no-feedforward", action="store_true", help="PD around rest velocity (no reference-rate feedforward)")
     ap.add_argument("--threads", type=int, default=1)
     ap.add_argument("--seed", type=int, default=0)
     args = ap.parse_args()
     duration = args.duration or (4.0 if args.quick else 10.0)
-    search = {k: v for k, v in (("beam", args.beam), ("samples", args.samples), ("lookahead_steps", args.lookahead)) if v is not None}
+    search = {k: v for k, v in (("beam", args.beam), ("samples", args.samples), ("lookahead_steps", args.lookahead),
+                                ("sigma", args.sigma)) if v is not None}
     over: dict = {"simulate": {"search": search}}
     if args.controller:
         over["simulate"]["controller"] = args.controller
+    if args.leg_armature is not None:
+        over["simulate"]["leg_armature"] = args.leg_armature
+    if args.no_feedforward:
+        over["simulate"]["velocity_feedforward"] = False
     section = load_config(overrides=over)["simulate"]
     s = section["search"]
     print(f"# bench_physics: {duration:.0f} s clips, controller={section['controller']}, beam={s['beam']} x samples={s['samples']}, "
-          f"segment={s['segment_steps']} + lookahead={s['lookahead_steps']} steps @30 Hz, physics dt={section['timestep']:.5f} s, "
+          f"segment={s['segment_steps']} + lookahead={s['lookahead_steps']} steps @30 Hz, sigma={s['sigma']}, physics dt={section['timestep']:.5f} s, "
+          f"velocity feedforward={section['velocity_feedforward']}, leg armature={section['leg_armature']}, armature={section['armature']}, "
           f"threads={args.threads}, seed={args.seed}")
     print("# metrics vs the procedural ground truth at 30 Hz; tr = tracked joints (mask 1), inf = infilled (mask 0); "
           "lin = linear interpolation baseline for the infilled joints")

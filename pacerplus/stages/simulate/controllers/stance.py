@@ -23,7 +23,7 @@ import numpy as np
 from scipy.spatial.transform import Rotation
 
 from pacerplus.pipeline.motion.ik import LEGS, solve_two_bone_batch
-from pacerplus.pipeline.rotations import to_scipy
+from pacerplus.pipeline.rotations import to_scipy, yaw_of
 from pacerplus.pipeline.skeleton import SKELETON, fk_numpy
 from pacerplus.stages.simulate.interface import Goal, Observation
 from pacerplus.stages.simulate.model import local_quat_from_hinges
@@ -62,7 +62,7 @@ class StanceIK:
         r_pelvis = to_scipy(obs.qpos[:, 3:7])
         pos, _ = fk_numpy(root, local_quat_from_hinges(obs.qpos[:, 3:7], obs.qpos[:, 7:]))
         r_ref = to_scipy(goal.root_quat)
-        yaw_diff = _yaw(r_pelvis) - _yaw(r_ref)
+        yaw_diff = yaw_of(obs.qpos[:, 3:7]) - yaw_of(goal.root_quat)
         r_virtual = _towards(r_pelvis, r_ref, self.g.max_tilt)
         ground_ref = ground_at(goal, goal.root_pos[None, :2])[0]
         lift = (goal.root_pos[2] - ground_ref) - (root[:, 2] - obs.ground_z)
@@ -99,7 +99,7 @@ def ground_at(goal: Goal, xy: np.ndarray) -> np.ndarray:
         return np.zeros(xy.shape[0])
     n = hm.shape[0]
     cell = goal.map_cell
-    yaw = float(_yaw(to_scipy(goal.root_quat))[0])
+    yaw = float(yaw_of(goal.root_quat))
     d = xy - goal.root_pos[None, :2]
     c, s = np.cos(yaw), np.sin(yaw)
     gx = (c * d[:, 0] + s * d[:, 1]) / cell + (n - 1) / 2
@@ -108,11 +108,6 @@ def ground_at(goal: Goal, xy: np.ndarray) -> np.ndarray:
     ix, iy = gx.astype(int), gy.astype(int)
     tx, ty = gx - ix, gy - iy
     return ((1 - ty) * ((1 - tx) * hm[iy, ix] + tx * hm[iy, ix + 1]) + ty * ((1 - tx) * hm[iy + 1, ix] + tx * hm[iy + 1, ix + 1]))
-
-
-def _yaw(r: Rotation) -> np.ndarray:
-    fwd = r.apply([1.0, 0.0, 0.0])
-    return np.arctan2(fwd[..., 1], fwd[..., 0])
 
 
 def _towards(a: Rotation, b: Rotation, max_angle: float) -> Rotation:
