@@ -112,6 +112,8 @@ def main() -> None:
     ap.add_argument("--leg-armature", type=float, default=None, help="hinge armature of the legs (kg m^2), e.g. 0.3")
     ap.add_argument("--sigma", type=float, default=None, help="std of the sampled PD-target offsets (rad)")
     ap.add_argument("--no-feedforward", action="store_true", help="PD around rest velocity (no reference-rate feedforward)")
+    ap.add_argument("--no-fallback", action="store_true", help="no fallback settings (simulate.fallback: [])")
+    ap.add_argument("--config", default=None, help="a user config YAML merged over the default (e.g. other simulate settings)")
     ap.add_argument("--threads", type=int, default=1)
     ap.add_argument("--seed", type=int, default=0)
     args = ap.parse_args()
@@ -125,11 +127,14 @@ def main() -> None:
         over["simulate"]["leg_armature"] = args.leg_armature
     if args.no_feedforward:
         over["simulate"]["velocity_feedforward"] = False
-    section = load_config(overrides=over)["simulate"]
+    if args.no_fallback:
+        over["simulate"]["fallback"] = []
+    section = load_config(args.config, overrides=over)["simulate"]
     s = section["search"]
     print(f"# bench_physics: {duration:.0f} s clips, controller={section['controller']}, beam={s['beam']} x samples={s['samples']}, "
           f"segment={s['segment_steps']} + lookahead={s['lookahead_steps']} steps @30 Hz, sigma={s['sigma']}, physics dt={section['timestep']:.5f} s, "
           f"velocity feedforward={section['velocity_feedforward']}, leg armature={section['leg_armature']}, armature={section['armature']}, "
+          f"fallback={section.get('fallback') or []}, "
           f"threads={args.threads}, seed={args.seed}")
     print("# metrics vs the procedural ground truth at 30 Hz; tr = tracked joints (mask 1), inf = infilled (mask 0); "
           "lin = linear interpolation baseline for the infilled joints")

@@ -95,7 +95,11 @@ simulate:
   timestep: 0.008333333333333333  # physics step (s): 1/120 (1/60 gives soft contacts, PHYSICS_NOTES.md)
   gain_scale: 2.0            # multiplies the skeleton yaml's PD gains (kp, kd) of every hinge (2 = stiffer tracking, fewer falls)
   armature: 0.01             # hinge armature (kg m^2) of the upper body: the humanoid's default
-  leg_armature: 0.01         # hinge armature (kg m^2) of hips, knees, ankles, toes: 0.3 cuts foot sliding ~3x on clean references (benchmark: 21 -> 7 mm/frame) but fell more on the demo's perceived references (docs/stages/physics.md)
+  leg_armature: 0.3          # hinge armature (kg m^2) of hips, knees, ankles, toes: 0.3 stops the heel-strike bounce (benchmark FS 21 -> 7 mm/frame vs 0.01); where it falls, the fallback below takes over
+  fallback:                  # settings tried in order where the main one falls (partial simulate sections merged over this one); [] = none
+    - {leg_armature: 0.01, search: {sigma: 0.15}}   # light legs, wide sampling: fewer falls on noisy references, ~3x the foot sliding
+  fallback_lead: 2.0         # a fallback starts this many s before the main setting's fall (never before the last reset; null = there)
+  fallback_hold: 2.0         # ... and runs this many s past it before the main setting takes over again (null = to the clip end)
   contact:                   # MuJoCo contact solver (physics only, no added force)
     cone: pyramidal          # friction cone: pyramidal | elliptic
     impratio: 1.0            # frictional / normal impedance ratio (>1 = harder friction, use with elliptic)
@@ -108,7 +112,7 @@ simulate:
     samples: 8               # N offset samples per beam state (fast demo setting; 16-20 for quality)
     segment_steps: 3         # 30 Hz control steps per segment (3 = 0.1 s)
     lookahead_steps: 9       # control steps simulated past the segment in each sample's score (9 = 0.3 s)
-    sigma: 0.15              # std of the sampled leg/torso PD-target offsets (rad)
+    sigma: 0.05              # std of the sampled leg/torso PD-target offsets (rad): 0.05 with heavy legs (clean clips: MPJPE 27 vs 49 mm at 0.15)
     mean_carry: 0.6          # share of the previous segment's elite mean offset used as the next sampling mean
     ramp_offsets: false      # ramp each sample's offset linearly from its parent's over the segment (no 0.1 s torque steps)
     backtrack_cost: 2.0      # mean per-step cost above which the search goes back and retries with 2x samples

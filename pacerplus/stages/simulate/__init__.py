@@ -18,7 +18,7 @@ from typing import Any
 import numpy as np
 
 from pacerplus.pipeline.artefacts import provenance, read_npz, write_npz
-from pacerplus.pipeline.config import validate
+from pacerplus.pipeline.config import deep_merge, validate
 from pacerplus.pipeline.errors import InputError
 from pacerplus.pipeline.heightgrid import HeightGrid
 from pacerplus.pipeline.motion.clip import MotionClip
@@ -28,7 +28,7 @@ from pacerplus.stages.simulate.controllers import CONTROLLERS
 from pacerplus.stages.simulate.model import ContactOptions, build_sim_model
 from pacerplus.stages.simulate.prior import infill
 from pacerplus.stages.simulate.recorder import record
-from pacerplus.stages.simulate.runner import SimResult, simulate
+from pacerplus.stages.simulate.runner import Setting, SimResult, simulate
 from pacerplus.stages.simulate.search import CostWeights, SearchConfig
 from pacerplus.stages.simulate.target import build_target
 
@@ -48,6 +48,22 @@ def search_config(section: dict[str, Any], threads: int) -> SearchConfig:
         ramp_offsets=bool(s.get("ramp_offsets", False)), velocity_feedforward=bool(section.get("velocity_feedforward", False)), fall_height=float(section["fall_height"]), threads=int(threads),
         weights=CostWeights(**{k: float(v) for k, v in section["weights"].items()}),
     )
+
+
+def setting(section: dict[str, Any], terrain: HeightGrid | None, threads: int) -> Setting:
+    """The body model and search config a `simulate` config section describes."""
+    sim = build_sim_model(terrain, float(section["timestep"]), float(section["gain_scale"]), contact=ContactOptions(**section["contact"]),
+                          armature=section.get("armature"), leg_armature=section.get("leg_armature"))
+    return Setting(sim, search_config(section, threads))
+
+
+def fallback_sections(section: dict[str, Any]) -> list[dict[str, Any]]:
+    """Each `simulate.fallback` entry merged over the section, validated like the section itself."""
+    base = {k: v for k, v in section.items() if not k.startswith("fallback")}
+    merged = [deep_merge(base, over) for over in section.get("fallback") or []]
+    for i, m in enumerate(merged):
+        validate(m, "config/simulate.schema.json", f"simulate.fallback[{i}]")
+    return merged
 
 
 def read_reference(path: Path) -> MotionClip:
@@ -88,11 +104,12 @@ def run_variant(reference: MotionClip, mask: np.ndarray, variant: str, section: 
     used_mask = mask if variant == "masked" else np.ones_like(mask)
     nominal = infill(reference, used_mask) if variant == "masked" else reference
     target = build_target(nominal, used_mask, terrain)
-    sim = build_sim_model(terrain, float(section["timestep"]), float(section["gain_scale"]), contact=ContactOptions(**section["contact"]),
-                          armature=section.get("armature"), leg_armature=section.get("leg_armature"))
-    cfg = search_config(section, threads)
+    main = setting(section, terrain, threads)
+    sim, cfg = main.sim, main.cfg
+    fallbacks = [setting(fb, terrain, threads) for fb in fallback_sections(section)]
     controller = CONTROLLERS[section["controller"]]()
-    res = simulate(sim, target, controller, cfg, terrain, seed, start_frame=k0, reset_delay=float(section["reset_delay"]))
+    res = simulate(sim, target, controller, cfg, terrain, seed, start_frame=k0, reset_delay=float(section["reset_delay"]),
+                   fallbacks=fallbacks, fallback_lead=section.get("fallback_lead", 1.0), fallback_hold=section.get("fallback_hold", 2.0))
     rec = record(sim, res.states, res.ctrl)
     if rec.xfrc_norm != 0.0:
         raise RuntimeError("xfrc_applied was non-zero: external forces are not allowed")
@@ -103,6 +120,8 @@ def run_variant(reference: MotionClip, mask: np.ndarray, variant: str, section: 
     settings = {
         "variant": variant, "controller": section["controller"], "physics_timestep": sim.timestep, "gain_scale": float(section["gain_scale"]), "armature": float(sim.model.dof_armature[-1]), "leg_armature": float(sim.model.dof_armature[6]), "contact": dict(section["contact"]),
         "control_rate": 30.0, "integrator": "implicitfast", "search": asdict(cfg), "start_frame": k0,
+        "fallback": list(section.get("fallback") or []),
+        "fallback_lead": section.get("fallback_lead", 1.0), "fallback_hold": section.get("fallback_hold", 2.0), "windows": res.windows, "fallback_searches": int(res.attempts),
         "falls": res.falls, "n_falls": len(res.falls), "env_steps": int(res.env_steps), "backtracks": int(res.backtracks),
         "external_force": 0.0, "root_actuators": 0,
     }

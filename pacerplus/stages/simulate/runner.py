@@ -4,11 +4,16 @@ A fall (pelvis below `fall_height` above the ground, or a non-foot body pressing
 once backtracking is spent) is recorded; the humanoid goes on under the plain controller for
 `reset_delay` seconds (frames flagged `fall`), is then reset to the reference pose and velocity
 of that frame, and the search continues from there.
+
+Fallback settings: where the main setting falls, the stretch around the fall is searched again
+with each fallback (another body model and search config, e.g. lighter legs and wider sampling)
+before a fall is recorded; see `simulate`.
 """
 
 from __future__ import annotations
 
 import time
+from collections.abc import Sequence
 from dataclasses import dataclass, field
 
 import mujoco
@@ -31,6 +36,16 @@ class SimResult:
     cpu_seconds: float = 0.0
     env_steps: int = 0
     backtracks: int = 0
+    windows: list[dict] = field(default_factory=list)  # pieces {start, end, setting}: 0 = the main setting, i = fallback i
+    attempts: int = 0  # fallback searches run
+
+
+@dataclass(frozen=True)
+class Setting:
+    """One way to simulate a window: the body model and the search config."""
+
+    sim: SimModel
+    cfg: SearchConfig
 
 
 def reference_state(sim: SimModel, target: TrackingTarget, k: int, terrain: HeightGrid | None) -> np.ndarray:
@@ -57,34 +72,79 @@ def reference_state(sim: SimModel, target: TrackingTarget, k: int, terrain: Heig
 
 
 def simulate(sim: SimModel, target: TrackingTarget, controller: Controller, cfg: SearchConfig,
-             terrain: HeightGrid | None, seed: int, start_frame: int = 0, reset_delay: float = 0.5) -> SimResult:
-    """Simulate frames start_frame..T-1; frames before start_frame hold the start state."""
+             terrain: HeightGrid | None, seed: int, start_frame: int = 0, reset_delay: float = 0.5,
+             fallbacks: Sequence[Setting] = (), fallback_lead: float | None = 1.0,
+             fallback_hold: float | None = 2.0) -> SimResult:
+    """Simulate frames start_frame..T-1; frames before start_frame hold the start state.
+
+    When the main setting falls at frame f, each of `fallbacks` in turn searches from the state
+    `fallback_lead` s before f (not before the last reset) to `fallback_hold` s after it (None:
+    the window's start / the clip's end); the first to get through (else the one that got
+    furthest, if further than the main) is kept, and the main setting takes over again where it
+    ended. Fallbacks must share the main model's structure (same state): they may differ in
+    physical parameters such as armature; positions and velocities carry over at a switch.
+    """
     t_cpu = time.process_time()
-    rng = np.random.default_rng(seed)
     T = target.num_frames
-    search = BeamSearch(sim, target, controller, cfg, terrain, rng)
+    settings = [Setting(sim, cfg), *fallbacks]
+    for s in settings[1:]:
+        if s.sim.nstate != sim.nstate or s.sim.model.nu != sim.model.nu:
+            raise ValueError("a fallback setting must use a model with the same structure as the main one")
+    searches = [BeamSearch(s.sim, target, controller, s.cfg, terrain, np.random.default_rng([seed, i]) if i else np.random.default_rng(seed))
+                for i, s in enumerate(settings)]
+    lead = T if fallback_lead is None else max(0, int(round(fallback_lead * target.fps)))
+    hold = T if fallback_hold is None else max(1, int(round(fallback_hold * target.fps)))
     states = np.empty((T, sim.nstate))
     ctrl = np.zeros((T, sim.model.nu))
     fall = np.zeros(T, bool)
     falls: list[dict] = []
-    k = start_frame
+    pieces: list[dict] = []
+    attempts = 0
+
+    def keep(start: int, end: int, setting: int, path: np.ndarray, path_ctrl: np.ndarray) -> None:
+        """Write a searched path over frames start+1..end and record which setting made it."""
+        n = end - start
+        if n > 0:
+            states[start + 1:end + 1] = path[:n]
+            ctrl[start:end] = path_ctrl[:n]
+        while pieces and pieces[-1]["start"] >= start:
+            pieces.pop()
+        if pieces and pieces[-1]["end"] > start:
+            pieces[-1]["end"] = start
+        if n > 0:
+            pieces.append({"start": int(start), "end": int(end), "setting": int(setting)})
+
+    k = window_start = start_frame
     states[: k + 1] = reference_state(sim, target, k, terrain)
     ctrl[: k + 1] = target.hinge[k]
     n_delay = max(1, int(round(reset_delay * target.fps)))
     d = mujoco.MjData(sim.model)
     try:
         while k < T - 1:
-            path, path_ctrl, done = search.run(states[k], k, T - 1)
-            if done:
-                states[k + 1:k + 1 + done] = path
-                ctrl[k:k + done] = path_ctrl
-                k += done
-            if k >= T - 1:
-                break
+            path, path_ctrl, done = searches[0].run(states[k], k, T - 1)
+            keep(k, k + done, 0, path, path_ctrl)
+            end, used, through = k + done, 0, False
+            if end < T - 1 and len(searches) > 1:
+                ks, ke = max(window_start, end - lead), min(end + hold, T - 1)
+                best = None
+                for i, alt in enumerate(searches[1:], start=1):
+                    attempts += 1
+                    alt_path, alt_ctrl, alt_done = alt.run(states[ks], ks, ke)
+                    if ks + alt_done > end and (best is None or alt_done > best[3]):
+                        best = (i, alt_path, alt_ctrl, alt_done)
+                    if ks + alt_done >= ke:
+                        break
+                if best is not None:
+                    keep(ks, ks + best[3], best[0], best[1], best[2])
+                    end, used, through = ks + best[3], best[0], ks + best[3] >= ke
+            k = end
+            if k >= T - 1 or through:
+                continue  # done, or the fallback got past the fall: the main setting takes over again
             # a fall: record it, go on under the plain controller for a while, then reset
-            mujoco.mj_setState(sim.model, d, states[k], mujoco.mjtState.mjSTATE_FULLPHYSICS)
-            mujoco.mj_forward(sim.model, d)
-            reason = fall_reason(sim, d, search.ground_z(d.qpos[None, :2])[0], cfg.fall_height) or "cost"
+            search = searches[used]
+            mujoco.mj_setState(search.sim.model, d, states[k], mujoco.mjtState.mjSTATE_FULLPHYSICS)
+            mujoco.mj_forward(search.sim.model, d)
+            reason = fall_reason(search.sim, d, search.ground_z(d.qpos[None, :2])[0], search.cfg.fall_height) or "cost"
             falls.append({"frame": int(k), "t": float(target.t[k]), "reason": reason})
             x = states[k][None]
             for _ in range(min(n_delay, T - 1 - k)):
@@ -97,8 +157,10 @@ def simulate(sim: SimModel, target: TrackingTarget, controller: Controller, cfg:
             fall[k] = True
             if k < T - 1:
                 states[k] = reference_state(sim, target, k, terrain)
+            window_start = k
     finally:
-        search.close()
+        for search in searches:
+            search.close()
     ctrl[T - 1] = ctrl[T - 2] if T > 1 else ctrl[T - 1]
     return SimResult(states, ctrl, fall, start_frame, falls, time.process_time() - t_cpu,
-                     search.stats.rollouts, search.stats.backtracks)
+                     sum(s.stats.rollouts for s in searches), sum(s.stats.backtracks for s in searches), pieces, attempts)
