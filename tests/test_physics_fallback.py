@@ -9,9 +9,10 @@ from pacerplus.pipeline.config import load_config
 from pacerplus.pipeline.errors import ConfigError
 from pacerplus.pipeline.motion.clip import MotionClip
 from pacerplus.pipeline.skeleton import a_pose_local_quat, standing_root_height
-from pacerplus.stages.simulate import fallback_sections
+from pacerplus.stages.simulate import fallback_sections, run_variant
 from pacerplus.stages.simulate.controllers import ReferencePD
 from pacerplus.stages.simulate.model import build_sim_model
+from pacerplus.stages.simulate.recorder import record
 from pacerplus.stages.simulate.runner import Setting, simulate
 from pacerplus.stages.simulate.search import SearchConfig
 from pacerplus.stages.simulate.target import build_target
@@ -70,3 +71,16 @@ def test_fallback_entries_merge_over_the_section_and_bad_keys_are_named() -> Non
         fallback_sections({**section, "fallback": [{"search": {"sigmaa": 0.2}}]})
     with pytest.raises(ConfigError):
         load_config(overrides={"simulate": {"fallback": [{"timestep": 0.01}]}})
+
+
+def test_stage_records_fallback_frames_with_the_fallback_gains() -> None:
+    lq = a_pose_local_quat()
+    clip = MotionClip.static(lq, np.array([0.0, 0.0, standing_root_height(lq) + 0.005]), 30)
+    tiny = {"beam": 1, "samples": 2, "lookahead_steps": 2, "max_retries": 0}
+    section = load_config(overrides={"simulate": {"gain_scale": 0.02, "search": tiny, "fallback": [{"gain_scale": 2.0}]}})["simulate"]
+    res, arrays, meta = run_variant(clip, np.ones((30, 24), bool), "full", section, None, 0, 1, 0)
+    assert meta["windows"] == [{"start": 0, "end": 29, "setting": 1}] and meta["n_falls"] == 0
+    strong = build_sim_model(None, section["timestep"], gain_scale=2.0)
+    weak = build_sim_model(None, section["timestep"], gain_scale=0.02)
+    np.testing.assert_allclose(arrays["torque"][:29], record(strong, res.states[:29], res.ctrl[:29]).torque)
+    assert not np.allclose(arrays["torque"][:29], record(weak, res.states[:29], res.ctrl[:29]).torque)

@@ -108,20 +108,26 @@ def run_variant(reference: MotionClip, mask: np.ndarray, variant: str, section: 
     sim, cfg = main.sim, main.cfg
     fallbacks = [setting(fb, terrain, threads) for fb in fallback_sections(section)]
     controller = CONTROLLERS[section["controller"]]()
+    lead, hold = section.get("fallback_lead", 2.0), section.get("fallback_hold", 2.0)
     res = simulate(sim, target, controller, cfg, terrain, seed, start_frame=k0, reset_delay=float(section["reset_delay"]),
-                   fallbacks=fallbacks, fallback_lead=section.get("fallback_lead", 1.0), fallback_hold=section.get("fallback_hold", 2.0))
+                   fallbacks=fallbacks, fallback_lead=lead, fallback_hold=hold)
     rec = record(sim, res.states, res.ctrl)
+    torque = rec.torque.copy()
+    for piece in res.windows:  # frames a fallback simulated: its own gains give the torques
+        if piece["setting"]:
+            rows = slice(piece["start"], piece["end"])
+            torque[rows] = record(fallbacks[piece["setting"] - 1].sim, res.states[rows], res.ctrl[rows]).torque
     if rec.xfrc_norm != 0.0:
         raise RuntimeError("xfrc_applied was non-zero: external forces are not allowed")
     arrays = {
-        "qpos": rec.qpos, "joint_pos": rec.joint_pos, "foot_contact": rec.foot_contact, "torque": rec.torque,
+        "qpos": rec.qpos, "joint_pos": rec.joint_pos, "foot_contact": rec.foot_contact, "torque": torque,
         "mask": used_mask.astype(bool), "fall": res.fall, "t": reference.times, "ctrl": res.ctrl,
     }
     settings = {
         "variant": variant, "controller": section["controller"], "physics_timestep": sim.timestep, "gain_scale": float(section["gain_scale"]), "armature": float(sim.model.dof_armature[-1]), "leg_armature": float(sim.model.dof_armature[6]), "contact": dict(section["contact"]),
         "control_rate": 30.0, "integrator": "implicitfast", "search": asdict(cfg), "start_frame": k0,
         "fallback": list(section.get("fallback") or []),
-        "fallback_lead": section.get("fallback_lead", 1.0), "fallback_hold": section.get("fallback_hold", 2.0), "windows": res.windows, "fallback_searches": int(res.attempts),
+        "fallback_lead": lead, "fallback_hold": hold, "windows": res.windows, "fallback_searches": int(res.attempts),
         "falls": res.falls, "n_falls": len(res.falls), "env_steps": int(res.env_steps), "backtracks": int(res.backtracks),
         "external_force": 0.0, "root_actuators": 0,
     }

@@ -73,7 +73,7 @@ def reference_state(sim: SimModel, target: TrackingTarget, k: int, terrain: Heig
 
 def simulate(sim: SimModel, target: TrackingTarget, controller: Controller, cfg: SearchConfig,
              terrain: HeightGrid | None, seed: int, start_frame: int = 0, reset_delay: float = 0.5,
-             fallbacks: Sequence[Setting] = (), fallback_lead: float | None = 1.0,
+             fallbacks: Sequence[Setting] = (), fallback_lead: float | None = 2.0,
              fallback_hold: float | None = 2.0) -> SimResult:
     """Simulate frames start_frame..T-1; frames before start_frame hold the start state.
 
