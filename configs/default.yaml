@@ -98,7 +98,7 @@ simulate:
   leg_armature: 0.3          # hinge armature (kg m^2) of hips, knees, ankles, toes: 0.3 stops the heel-strike bounce (benchmark FS 21 -> 7 mm/frame vs 0.01); where it falls, the fallback below takes over
   fallback:                  # settings tried in order where the main one falls (partial simulate sections merged over this one); [] = none
     - {leg_armature: 0.01, search: {sigma: 0.15}}   # light legs, wide sampling: fewer falls on noisy references, ~3x the foot sliding
-  fallback_lead: 2.0         # a fallback starts this many s before the main setting's fall (never before the last reset; null = there)
+  fallback_lead: 2.0         # a fallback starts this many s before the main setting's fall (never before the last reset; null = from the last reset)
   fallback_hold: 2.0         # ... and runs this many s past it before the main setting takes over again (null = to the clip end)
   contact:                   # MuJoCo contact solver (physics only, no added force)
     cone: pyramidal          # friction cone: pyramidal | elliptic
