@@ -91,6 +91,7 @@ masks:
 simulate:
   controller: pd             # feedback controller inside the beam search: pd (reference PD) | balance (PD + tuned balance feedback; experimental)
   velocity_feedforward: true  # PD around the reference hinge rate (target += kd/kp * rate): removes the actuators' 0.1 s lag (kinematic-root test: MPJPE 44 -> 6 mm)
+  target_ramp: false         # move the targets on toward the next frame's reference across the physics steps of a frame (first-order hold; off = held for the 30 Hz frame). Straight walk FS 7.4 -> 7.5 at 1/120 s, 5.5 -> 5.1 at 1/240 s
   variants: [masked, full]   # masked = track mask-1 joints + trajectory, infill the rest; full = track the whole reference
   timestep: 0.008333333333333333  # physics step (s): 1/120 (1/60 gives soft contacts, PHYSICS_NOTES.md)
   gain_scale: 2.0            # multiplies the skeleton yaml's PD gains (kp, kd) of every hinge (2 = stiffer tracking, fewer falls)
@@ -116,7 +117,8 @@ simulate:
     mean_carry: 0.6          # share of the previous segment's elite mean offset used as the next sampling mean
     ramp_offsets: false      # ramp each sample's offset linearly from its parent's over the segment (no 0.1 s torque steps)
     backtrack_cost: 2.0      # mean per-step cost above which the search goes back and retries with 2x samples
-    backtrack_segments: 10   # segments to go back (10 = 1 s: the drift before a fall starts ~1 s earlier)
+    backtrack_segments: 10   # segments to go back when the best state has fallen (10 = 1 s: the drift before a fall starts ~1 s earlier)
+    cost_backtrack_segments: null  # ... when only the cost is above backtrack_cost (null = backtrack_segments). 3 on the demo: ped_wave 21.5 -> 13.4 CPU s/s, 0 falls; ped_curb 33 -> 16 but 0 -> 6 falls
     max_retries: 2           # retries from one place before the result is accepted (or a fall is recorded)
     max_backtracks_per_s: 2.0  # overall cap on backtracks per simulated second (bounds the cost)
   weights:                   # cost weights of the search score (per step)

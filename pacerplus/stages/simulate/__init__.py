@@ -44,8 +44,10 @@ def search_config(section: dict[str, Any], threads: int) -> SearchConfig:
         beam=int(s["beam"]), samples=int(s["samples"]), segment_steps=int(s["segment_steps"]),
         lookahead_steps=int(s["lookahead_steps"]), sigma=float(s["sigma"]), mean_carry=float(s["mean_carry"]),
         backtrack_cost=float(s["backtrack_cost"]), backtrack_segments=int(s["backtrack_segments"]),
+        cost_backtrack_segments=None if s.get("cost_backtrack_segments") is None else int(s["cost_backtrack_segments"]),
         max_retries=int(s["max_retries"]), max_backtracks_per_s=float(s["max_backtracks_per_s"]),
-        ramp_offsets=bool(s.get("ramp_offsets", False)), velocity_feedforward=bool(section.get("velocity_feedforward", False)), fall_height=float(section["fall_height"]), threads=int(threads),
+        ramp_offsets=bool(s.get("ramp_offsets", False)), velocity_feedforward=bool(section.get("velocity_feedforward", False)),
+        target_ramp=bool(section.get("target_ramp", False)), fall_height=float(section["fall_height"]), threads=int(threads),
         weights=CostWeights(**{k: float(v) for k, v in section["weights"].items()}),
     )
 

@@ -150,7 +150,7 @@ def simulate(sim: SimModel, target: TrackingTarget, controller: Controller, cfg:
             for _ in range(min(n_delay, T - 1 - k)):
                 fall[k] = True
                 u = search.targets(x, k, np.zeros(len(search.hinges)))
-                x, _ = search.step(x, u)
+                x, _ = search.step(x, u, k)
                 ctrl[k] = u[0]
                 k += 1
                 states[k] = x[0]

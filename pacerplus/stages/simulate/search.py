@@ -66,13 +66,15 @@ class SearchConfig:
     sigma: float = 0.08  # std of the sampled hinge-target offsets (rad)
     mean_carry: float = 0.6  # share of the previous segment's elite mean used as the next mean
     backtrack_cost: float = 2.5  # mean per-step cost above which the search backtracks
-    backtrack_segments: int = 5  # how many segments to go back
+    backtrack_segments: int = 5  # how many segments to go back when the best state has fallen
+    cost_backtrack_segments: int | None = None  # ... and when the best cost is above backtrack_cost (None: backtrack_segments)
     max_retries: int = 2  # backtracks from one place before accepting
     max_backtracks_per_s: float = 1.0  # overall cap on backtracks per simulated second
     fall_height: float = 0.5  # pelvis height above the ground counted as a fall (m)
     ankle_sigma_scale: float | None = None  # sigma multiplier of the ankle hinges (None: SIGMA_SCALE)
     velocity_feedforward: bool = False  # PD around (q_ref, qdot_ref): target += (kd / kp) * reference hinge rate
     ramp_offsets: bool = False  # ramp each sample's offset linearly from its parent's over the segment (no torque steps)
+    target_ramp: bool = False  # within a 30 Hz frame the reference part of the targets moves on toward the next frame's
     threads: int = 1  # rollout threads
     weights: CostWeights = field(default_factory=CostWeights)
 
@@ -111,6 +113,19 @@ class BeamSearch:
         self._goal_cache: dict[int, Goal] = {}
         self._ref_ground_cache: dict[int, float] = {}
         self.lead = velocity_lead(sim.model) if cfg.velocity_feedforward else np.zeros(sim.model.nu)
+        self.ramp = (np.arange(self.substeps) + 0.5) / self.substeps  # share of a frame at each physics step's midpoint
+
+    def reference_step(self, k: int) -> np.ndarray:
+        """[69] change of the reference part of the targets (angle + lead x rate) from frame k to k + 1."""
+        t, last = self.target, self.target.num_frames - 1
+        a, b = min(k, last), min(k + 1, last)
+        angle = (t.hinge[b] - t.hinge[a] + np.pi) % (2 * np.pi) - np.pi
+        return angle + self.lead * (t.hinge_vel[b] - t.hinge_vel[a])
+
+    def clip(self, ctrl: np.ndarray) -> np.ndarray:
+        """Targets clipped to the actuators' control ranges (where limited)."""
+        lo, hi = self.sim.model.actuator_ctrlrange[:, 0], self.sim.model.actuator_ctrlrange[:, 1]
+        return np.where(self.sim.model.actuator_ctrllimited.astype(bool), np.clip(ctrl, lo, hi), ctrl)
 
     def close(self) -> None:
         self._pool.close()
@@ -137,9 +152,16 @@ class BeamSearch:
         qvel = states[:, 1 + self.nq:1 + self.nq + self.nv]
         return Observation(qpos=qpos, qvel=qvel, ground_z=self.ground_z(qpos[:, :2]))
 
-    def step(self, states: np.ndarray, ctrl: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-        """One 30 Hz control step for every state: (next states [B, nstate], sensors [B, nsens])."""
+    def step(self, states: np.ndarray, ctrl: np.ndarray, k: int | None = None) -> tuple[np.ndarray, np.ndarray]:
+        """One 30 Hz control step from frame k for every state: (next states [B, nstate], sensors [B, nsens]).
+
+        With `target_ramp` (and k given) the targets move on by the reference's change from frame k
+        to k + 1 across the physics steps (at each step's midpoint); else they hold for the frame.
+        """
         control = np.repeat(ctrl[:, None, :], self.substeps, axis=1)
+        if self.cfg.target_ramp and k is not None:
+            control += self.ramp[:, None] * self.reference_step(k)[None, None, :]
+            control = self.clip(control)
         st, sens = self._pool.rollout(self.sim.model, self._datas, states, control, nstep=self.substeps)
         self.stats.rollouts += states.shape[0] * self.substeps
         return st[:, -1].copy(), sens[:, -1].copy()
@@ -183,9 +205,7 @@ class BeamSearch:
         ctrl = self.controller.act(self.observe(states), goal)
         ctrl += self.lead * goal.hinge_vel
         ctrl[:, self.hinges] += offsets
-        lo, hi = self.sim.model.actuator_ctrlrange[:, 0], self.sim.model.actuator_ctrlrange[:, 1]
-        limited = self.sim.model.actuator_ctrllimited.astype(bool)
-        return np.where(limited, np.clip(ctrl, lo, hi), ctrl)
+        return self.clip(ctrl)
 
     # -- the search --------------------------------------------------------------------------
     def run(self, start_state: np.ndarray, k0: int, k1: int) -> tuple[np.ndarray, np.ndarray, int]:
@@ -212,7 +232,8 @@ class BeamSearch:
             rec, best_cost, mean, fell = self._segment(beams[s], beam_offsets[s], means[s], ka, steps, cfg.samples * mult)
             self.stats.segments += 1
             if (best_cost > cfg.backtrack_cost or fell) and s > 0:
-                back = max(0, s - cfg.backtrack_segments)
+                depth = cfg.backtrack_segments if fell or cfg.cost_backtrack_segments is None else cfg.cost_backtrack_segments
+                back = max(0, s - depth)
                 if retries.get(back, 0) < cfg.max_retries and budget > 0:
                     retries[back] = retries.get(back, 0) + 1
                     budget -= 1
@@ -254,7 +275,7 @@ class BeamSearch:
         for i in range(steps):
             k = ka + i
             ctrl = self.targets(x, k, start_off + (offsets - start_off) * ((i + 1) / steps))
-            x, sens = self.step(x, ctrl)
+            x, sens = self.step(x, ctrl, k)
             seg_states[:, i], seg_ctrl[:, i] = x, ctrl
             cost += self.step_cost(self.observe(x), sens, k + 1, prev)
             prev = sens
@@ -264,7 +285,7 @@ class BeamSearch:
         for i in range(n_look):
             k = min(ka + steps + i, last)
             ctrl = self.targets(y, k, offsets)
-            y, sens = self.step(y, ctrl)
+            y, sens = self.step(y, ctrl, k)
             cost += self.step_cost(self.observe(y), sens, min(k + 1, last), prev)
             prev = sens
         cost /= steps + n_look

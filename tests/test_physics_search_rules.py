@@ -1,0 +1,82 @@
+"""Search rules: how far the beam search backtracks, and targets that move on within a 30 Hz frame."""
+
+from __future__ import annotations
+
+import mujoco
+import numpy as np
+
+from pacerplus.pipeline.motion.clip import MotionClip
+from pacerplus.pipeline.motion.procedural import PedestrianSpec, generate
+from pacerplus.pipeline.skeleton import a_pose_local_quat, standing_root_height
+from pacerplus.stages.simulate.controllers import ReferencePD
+from pacerplus.stages.simulate.model import build_sim_model
+from pacerplus.stages.simulate.runner import reference_state, simulate
+from pacerplus.stages.simulate.search import BeamSearch, SearchConfig
+from pacerplus.stages.simulate.target import build_target
+
+
+def _segments_scored(cfg: SearchConfig) -> int:
+    lq = a_pose_local_quat()
+    clip = MotionClip.static(lq, np.array([0.0, 0.0, standing_root_height(lq) + 0.005]), 31)
+    target = build_target(clip, np.ones((31, 24), bool))
+    sim = build_sim_model(None, 1 / 120, gain_scale=2.0)
+    search = BeamSearch(sim, target, ReferencePD(), cfg, None, np.random.default_rng(0))
+    try:
+        search.run(reference_state(sim, target, 0, None), 0, 30)
+        return search.stats.segments
+    finally:
+        search.close()
+
+
+def test_cost_backtracks_go_back_their_own_depth_and_falls_keep_theirs() -> None:
+    base = dict(beam=1, samples=2, lookahead_steps=2, backtrack_segments=5, max_retries=1, max_backtracks_per_s=100.0)
+    always = dict(base, backtrack_cost=0.0)  # every segment's cost is "too high"
+    deep = _segments_scored(SearchConfig(**always))
+    shallow = _segments_scored(SearchConfig(**always, cost_backtrack_segments=1))
+    assert 10 < shallow < deep  # 10 segments without any backtrack
+    never = dict(base, backtrack_cost=1e9)  # standing still: no fall, no cost backtrack
+    assert _segments_scored(SearchConfig(**never)) == _segments_scored(SearchConfig(**never, cost_backtrack_segments=1)) == 10
+
+
+def _walk_search(ramp: bool):
+    clip = generate(PedestrianSpec(path=[(0, 0), (20, 0)], speed=1.3, duration=1.0), None)
+    target = build_target(clip, np.ones((clip.num_frames, 24), bool), None)
+    sim = build_sim_model(None, 1 / 120, gain_scale=2.0, leg_armature=0.3)
+    cfg = SearchConfig(beam=2, samples=3, lookahead_steps=3, velocity_feedforward=True, target_ramp=ramp)
+    return sim, target, cfg, BeamSearch(sim, target, ReferencePD(), cfg, None, np.random.default_rng(0))
+
+
+def test_target_ramp_moves_the_targets_on_to_the_next_frame_within_a_frame() -> None:
+    sim, target, cfg, search = _walk_search(ramp=True)
+    try:
+        k = 10
+        x = reference_state(sim, target, k, None)[None]
+        u = search.targets(x, k, np.zeros(len(search.hinges)))
+        got, _ = search.step(x, u, k)
+        step = search.reference_step(k)
+        lead = search.lead
+        np.testing.assert_allclose(step, (target.hinge[k + 1] - target.hinge[k]) + lead * (target.hinge_vel[k + 1] - target.hinge_vel[k]), atol=1e-12)
+        assert np.abs(step).max() > 0.01  # the walk moves: the check below is not trivial
+        m, d = sim.model, mujoco.MjData(sim.model)
+        mujoco.mj_setState(m, d, x[0], mujoco.mjtState.mjSTATE_FULLPHYSICS)
+        lo, hi = m.actuator_ctrlrange.T
+        for j in range(search.substeps):  # by hand: each physics step at its midpoint share of the frame
+            d.ctrl[:] = np.clip(u[0] + (j + 0.5) / search.substeps * step, lo, hi)
+            mujoco.mj_step(m, d)
+        want = np.empty(mujoco.mj_stateSize(m, mujoco.mjtState.mjSTATE_FULLPHYSICS))
+        mujoco.mj_getState(m, d, want, mujoco.mjtState.mjSTATE_FULLPHYSICS)
+        np.testing.assert_allclose(got[0], want, atol=1e-9)
+        held, _ = search.step(x, u)  # no frame given: the targets hold
+        assert np.abs(held[0] - got[0]).max() > 1e-6
+    finally:
+        search.close()
+
+
+def test_target_ramp_search_is_deterministic_and_differs_from_held_targets() -> None:
+    runs = []
+    for ramp in (True, True, False):
+        sim, target, cfg, search = _walk_search(ramp)
+        search.close()
+        runs.append(simulate(sim, target, ReferencePD(), cfg, None, seed=3).states)
+    np.testing.assert_array_equal(runs[0], runs[1])
+    assert not np.array_equal(runs[0], runs[2])
