@@ -104,7 +104,7 @@ def run_variant(reference: MotionClip, mask: np.ndarray, variant: str, section: 
                 seed: int, threads: int, k0: int) -> tuple[SimResult, dict[str, np.ndarray], dict[str, Any]]:
     """Simulate one variant; returns the result, the sim.npz arrays and the settings metadata."""
     used_mask = mask if variant == "masked" else np.ones_like(mask)
-    nominal = infill(reference, used_mask) if variant == "masked" else reference
+    nominal = infill(reference, used_mask, terrain) if variant == "masked" else reference
     target = build_target(nominal, used_mask, terrain)
     main = setting(section, terrain, threads)
     sim, cfg = main.sim, main.cfg

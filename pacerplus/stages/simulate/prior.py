@@ -10,22 +10,32 @@ Rule (per joint, in local rotations, on the 30 Hz time base):
   (`pacerplus.pipeline.motion.procedural`) walked along the reference root's path at its mean
   speed, time-shifted (within one stride) so its leg pose best matches the last confident leg
   frame, slerp-blended in and out over BLEND frames; only the untrusted leg joints take it.
-The root (position and Pelvis orientation) always stays the reference trajectory.
+The root's xy always stays the reference trajectory. The Pelvis orientation does too where the
+Pelvis is trusted and within MAX_TILT of upright; elsewhere it keeps only the reference's heading
+(yaw about world z: the box track's, reliable) and stands upright, blended in and out over BLEND
+frames (a perceived pelvis tilted 40-80 degrees is what an occluded body gives; no pedestrian
+walks like that, and the search's upright term would ask the humanoid to copy it). The root
+height stays the reference's where every leg joint is trusted and the Pelvis is kept; on frames with an infilled leg joint it is set so that the
+nominal pose's lowest foot point touches the terrain (the perceived height came from the
+perceived legs, which the infill replaced: a pedestrian whose hidden legs were estimated bent has
+a perceived pelvis far too low to stand on), blended in and out over BLEND frames.
 """
 
 from __future__ import annotations
 
 import numpy as np
 
+from pacerplus.pipeline.heightgrid import HeightGrid
 from pacerplus.pipeline.motion.clip import MotionClip
-from pacerplus.pipeline.rotations import quat_inv, quat_mul, slerp, to_rotvec
-from pacerplus.pipeline.skeleton import SKELETON, a_pose_local_quat
+from pacerplus.pipeline.rotations import quat_apply, quat_inv, quat_mul, slerp, to_rotvec, yaw_of, yaw_quat
+from pacerplus.pipeline.skeleton import SKELETON, a_pose_local_quat, fk_numpy, foot_lowest_points
 
 LEG_JOINTS = tuple(j for j in SKELETON.parts["lower"] if j != 0)
 GAIT_MIN_GAP = 10  # frames: shorter lower-body gaps are interpolated
 GAIT_MIN_SPEED = 0.3  # m/s: slower trajectories are interpolated
 PHASE_WINDOW = 45  # frames of reference before the gap used to align the gait's phase
 BLEND = 6  # frames of slerp from / to the reference at the gap's ends
+MAX_TILT = np.radians(40.0)  # a Pelvis tilted further from upright is replaced even where trusted (walking: ~5-10 degrees)
 
 
 def interpolate_joint(local_quat: np.ndarray, valid: np.ndarray, fallback: np.ndarray) -> np.ndarray:
@@ -99,8 +109,36 @@ def gait_legs(reference: MotionClip, a: int, b: int) -> np.ndarray | None:
     return gait[(a - lo) + shift:(b - lo) + shift]
 
 
-def infill(reference: MotionClip, mask: np.ndarray) -> MotionClip:
-    """The nominal clip: reference where mask = 1, the prior where mask = 0 (root kept). See the module rule."""
+def grounded_height(root_pos: np.ndarray, local_quat: np.ndarray, terrain: HeightGrid | None) -> np.ndarray:
+    """[T] root heights that put each frame's lowest foot point on the terrain (flat ground z = 0 without one)."""
+    pos, quat = fk_numpy(root_pos, local_quat)
+    low = foot_lowest_points(pos, quat)  # [T, 4, 3]
+    lowest = low[np.arange(len(low)), low[..., 2].argmin(axis=1)]  # [T, 3]
+    ground = np.zeros(len(low)) if terrain is None else terrain.height_at(lowest[:, :2])
+    return root_pos[:, 2] + ground - lowest[:, 2]
+
+
+def tilt(quat: np.ndarray) -> np.ndarray:
+    """[T] angle (rad) between each rotation's z axis and world up."""
+    up = quat_apply(quat, np.array([0.0, 0.0, 1.0]))
+    return np.arccos(np.clip(up[..., 2], -1.0, 1.0))
+
+
+def edge_weights(frames: np.ndarray) -> np.ndarray:
+    """[T] 1 on the flagged frames, ramping down to 0 over BLEND frames on either side of each run."""
+    flagged = np.asarray(frames, bool)
+    w = flagged.astype(float)
+    idx = np.flatnonzero(flagged)
+    if idx.size == 0:
+        return w
+    dist = np.abs(np.arange(len(w))[:, None] - idx[None]).min(axis=1)  # frames to the nearest flagged frame
+    return np.clip(1.0 - dist / (BLEND + 1), 0.0, 1.0)
+
+
+def infill(reference: MotionClip, mask: np.ndarray, terrain: HeightGrid | None = None) -> MotionClip:
+    """The nominal clip: reference where mask = 1, the prior where mask = 0 (an untrusted or implausibly
+    tilted Pelvis stands upright on the reference heading), the root height grounded on frames with
+    an infilled leg joint or a replaced Pelvis (`terrain`: None = flat ground at z = 0). See the module rule."""
     mask = np.asarray(mask, bool)
     nominal = interpolate(reference, mask)
     lq = nominal.local_quat
@@ -119,7 +157,15 @@ def infill(reference: MotionClip, mask: np.ndarray) -> MotionClip:
         hidden = ~mask[a:b][:, legs]  # only the untrusted leg joint-frames take the gait
         blended = slerp(lq[a:b][:, legs], g, w[:, None])
         lq[a:b, legs] = np.where(hidden[..., None], blended, lq[a:b][:, legs])
-    return MotionClip(reference.root_pos.copy(), lq, fps=reference.fps, t0=reference.t0, meta=dict(reference.meta))
+    w_root = edge_weights(~mask[:, 0] | (tilt(lq[:, 0]) > MAX_TILT))
+    near = w_root > 0  # frames near a replaced Pelvis: the others keep the reference's rotation exactly
+    if near.any():
+        lq[near, 0] = slerp(lq[near, 0], yaw_quat(yaw_of(lq[near, 0])), w_root[near])
+    root = reference.root_pos.copy()
+    w = np.maximum(edge_weights(~mask[:, legs].all(axis=1)), w_root)
+    if w.any():
+        root[:, 2] += w * (grounded_height(root, lq, terrain) - root[:, 2])
+    return MotionClip(root, lq, fps=reference.fps, t0=reference.t0, meta=dict(reference.meta))
 
 
 def linear_interpolation_baseline(reference: MotionClip, mask: np.ndarray) -> MotionClip:
