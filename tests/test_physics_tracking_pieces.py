@@ -6,8 +6,10 @@ import mujoco
 import numpy as np
 
 from pacerplus.pipeline.heightgrid import HeightGrid
+from pacerplus.pipeline.motion.clip import MotionClip
 from pacerplus.pipeline.motion.procedural import PedestrianSpec, generate
 from pacerplus.pipeline.skeleton import SKELETON, fk_numpy
+from pacerplus.stages.simulate import smooth_trajectory
 from pacerplus.stages.simulate.controllers import CONTROLLERS, ReferencePD
 from pacerplus.stages.simulate.controllers.stance import ANKLE, StanceIK, ground_at
 from pacerplus.stages.simulate.interface import Observation
@@ -121,3 +123,22 @@ def test_ramped_offsets_search_is_deterministic_and_differs_from_stepped() -> No
         runs.append(simulate(sim, target, ReferencePD(), cfg, None, seed=3).states)
     np.testing.assert_array_equal(runs[0], runs[1])
     assert not np.array_equal(runs[0], runs[2])
+
+
+def _speed(clip: MotionClip) -> np.ndarray:
+    return np.linalg.norm(np.diff(clip.root_pos[:, :2], axis=0), axis=1) * clip.fps
+
+
+def test_trajectory_smoothing_removes_the_box_track_jitter_and_keeps_the_path() -> None:
+    clip = generate(PedestrianSpec(path=[(0, 0), (20, 0)], speed=1.3, duration=4.0), None)
+    rng = np.random.default_rng(0)
+    root = clip.root_pos.copy()
+    root[:, :2] += rng.normal(0.0, 0.03, (clip.num_frames, 2))  # 3 cm of 30 Hz jitter
+    jittery = MotionClip(root, clip.local_quat, fps=clip.fps, t0=clip.t0)
+    smooth = smooth_trajectory(jittery, 0.2)
+    assert _speed(smooth).std() < 0.25 * _speed(jittery).std()
+    inner = slice(15, -15)  # away from the clip ends, the smoothed path stays on the true one
+    assert np.abs(smooth.root_pos[inner, :2] - clip.root_pos[inner, :2]).max() < 0.03
+    np.testing.assert_array_equal(smooth.root_pos[:, 2], jittery.root_pos[:, 2])  # height untouched
+    np.testing.assert_allclose(smooth.local_quat, jittery.local_quat, atol=1e-12)
+    assert smooth_trajectory(jittery, 0.0) is jittery

@@ -16,6 +16,7 @@ from pathlib import Path
 from typing import Any
 
 import numpy as np
+from scipy.ndimage import gaussian_filter1d
 
 from pacerplus.pipeline.artefacts import provenance, read_npz, write_npz
 from pacerplus.pipeline.config import deep_merge, validate
@@ -100,11 +101,22 @@ def start_frame(mask: np.ndarray) -> int:
     return 0
 
 
+def smooth_trajectory(clip: MotionClip, sigma_s: float) -> MotionClip:
+    """The clip with its root xy low-passed by a Gaussian of `sigma_s` seconds (0 = unchanged): the goal
+    trajectory without the box track's 10 Hz jitter (a perceived root can jump 2 m/s between frames)."""
+    if sigma_s <= 0 or clip.num_frames < 3:
+        return clip
+    root = clip.root_pos.copy()
+    root[:, :2] = gaussian_filter1d(root[:, :2], sigma_s * clip.fps, axis=0, mode="nearest")
+    return MotionClip(root, clip.local_quat, fps=clip.fps, t0=clip.t0, meta=dict(clip.meta))
+
+
 def run_variant(reference: MotionClip, mask: np.ndarray, variant: str, section: dict[str, Any], terrain: HeightGrid | None,
                 seed: int, threads: int, k0: int) -> tuple[SimResult, dict[str, np.ndarray], dict[str, Any]]:
     """Simulate one variant; returns the result, the sim.npz arrays and the settings metadata."""
     used_mask = mask if variant == "masked" else np.ones_like(mask)
     nominal = infill(reference, used_mask, terrain) if variant == "masked" else reference
+    nominal = smooth_trajectory(nominal, float(section.get("trajectory_smoothing", 0.0)))
     target = build_target(nominal, used_mask, terrain)
     main = setting(section, terrain, threads)
     sim, cfg = main.sim, main.cfg
