@@ -114,6 +114,8 @@ def main() -> None:
     ap.add_argument("--no-feedforward", action="store_true", help="PD around rest velocity (no reference-rate feedforward)")
     ap.add_argument("--no-fallback", action="store_true", help="no fallback settings (simulate.fallback: [])")
     ap.add_argument("--config", default=None, help="a user config YAML merged over the default (e.g. other simulate settings)")
+    ap.add_argument("--trajectory-smoothing", type=float, default=0.0,
+                    help="goal root xy low-pass (s); the stage default (0.2) filters perceived box-track jitter, these references are clean")
     ap.add_argument("--threads", type=int, default=1)
     ap.add_argument("--seed", type=int, default=0)
     args = ap.parse_args()
@@ -129,12 +131,13 @@ def main() -> None:
         over["simulate"]["velocity_feedforward"] = False
     if args.no_fallback:
         over["simulate"]["fallback"] = []
+    over["simulate"]["trajectory_smoothing"] = args.trajectory_smoothing
     section = load_config(args.config, overrides=over)["simulate"]
     s = section["search"]
     print(f"# bench_physics: {duration:.0f} s clips, controller={section['controller']}, beam={s['beam']} x samples={s['samples']}, "
           f"segment={s['segment_steps']} + lookahead={s['lookahead_steps']} steps @30 Hz, sigma={s['sigma']}, physics dt={section['timestep']:.5f} s, "
           f"velocity feedforward={section['velocity_feedforward']}, leg armature={section['leg_armature']}, armature={section['armature']}, "
-          f"fallback={section.get('fallback') or []}, "
+          f"fallback={section.get('fallback') or []}, trajectory smoothing={section['trajectory_smoothing']} s, "
           f"threads={args.threads}, seed={args.seed}")
     print("# metrics vs the procedural ground truth at 30 Hz; tr = tracked joints (mask 1), inf = infilled (mask 0); "
           "lin = linear interpolation baseline for the infilled joints")

@@ -142,3 +142,8 @@ def test_trajectory_smoothing_removes_the_box_track_jitter_and_keeps_the_path() 
     np.testing.assert_array_equal(smooth.root_pos[:, 2], jittery.root_pos[:, 2])  # height untouched
     np.testing.assert_allclose(smooth.local_quat, jittery.local_quat, atol=1e-12)
     assert smooth_trajectory(jittery, 0.0) is jittery
+    line = clip.root_pos.copy()
+    line[:, 0] = 1.3 * np.arange(clip.num_frames) / clip.fps  # constant velocity: passes unchanged, ends included
+    line[:, 1] = 0.0
+    straight = MotionClip(line, clip.local_quat, fps=clip.fps, t0=clip.t0)
+    np.testing.assert_allclose(smooth_trajectory(straight, 0.2).root_pos, line, atol=1e-9)

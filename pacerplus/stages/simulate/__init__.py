@@ -107,7 +107,13 @@ def smooth_trajectory(clip: MotionClip, sigma_s: float) -> MotionClip:
     if sigma_s <= 0 or clip.num_frames < 3:
         return clip
     root = clip.root_pos.copy()
-    root[:, :2] = gaussian_filter1d(root[:, :2], sigma_s * clip.fps, axis=0, mode="nearest")
+    sigma = sigma_s * clip.fps
+    n = min(int(np.ceil(4 * sigma)), clip.num_frames - 1)
+    xy = root[:, :2]
+    # point-reflected padding (x(-i) = 2 x(0) - x(i)): a path moving at constant velocity passes
+    # unchanged, so the start and end keep their speed (a padding that holds the end value slows them)
+    padded = np.concatenate([2 * xy[:1] - xy[n:0:-1], xy, 2 * xy[-1:] - xy[-2:-n - 2:-1]])
+    root[:, :2] = gaussian_filter1d(padded, sigma, axis=0, mode="nearest")[n:n + clip.num_frames]
     return MotionClip(root, clip.local_quat, fps=clip.fps, t0=clip.t0, meta=dict(clip.meta))
 
 
