@@ -15,10 +15,11 @@ Pelvis is trusted and within MAX_TILT of upright; elsewhere it keeps only the re
 (yaw about world z: the box track's, reliable) and stands upright, blended in and out over BLEND
 frames (a perceived pelvis tilted 40-80 degrees is what an occluded body gives; no pedestrian
 walks like that, and the search's upright term would ask the humanoid to copy it). The root
-height stays the reference's where every leg joint is trusted and the Pelvis is kept; on frames with an infilled leg joint it is set so that the
-nominal pose's lowest foot point touches the terrain (the perceived height came from the
-perceived legs, which the infill replaced: a pedestrian whose hidden legs were estimated bent has
-a perceived pelvis far too low to stand on), blended in and out over BLEND frames.
+height stays the reference's where every leg joint is trusted and the Pelvis is kept; on frames
+with an infilled leg joint or a replaced Pelvis it is set so that the nominal pose's lowest foot
+point touches the terrain (the perceived height came from the perceived legs and pelvis, which
+the infill replaced: a pedestrian whose hidden legs were estimated bent has a perceived pelvis far
+too low to stand on), blended in and out over BLEND frames.
 """
 
 from __future__ import annotations
