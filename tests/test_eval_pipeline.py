@@ -1,4 +1,9 @@
-"""Evaluate and report on the real upstream stages' artefacts (io test log -> ingest ... simulate).
+"""Evaluate and report on the real upstream stages' artefacts (synthetic `tiny` log -> ingest ... simulate).
+
+The log is the `tiny` synthetic preset (2 s, rendered people): the io test log's pedestrians are
+flat boxes that the keypoint model gives zero confidence, which pose3d refuses (no reference can
+be fitted). The lidar keypoint labels are forced as the reference, as for a Waymo log without
+ground truth.
 
 Slow (the simulate stage searches): `make test-slow` or `pytest -m slow tests/test_eval_pipeline.py`.
 """
@@ -9,7 +14,7 @@ import pytest
 from pacerplus.pipeline.artefacts import read_json, read_parquet
 from pacerplus.pipeline.config import load_config
 from pacerplus.pipeline.stage import StageContext, run_stage
-from pacerplus.pipeline.waymo.testing import write_test_log
+from pacerplus.synth.generate import generate_preset
 
 SEGMENT_STAGES = ("ingest", "terrain")
 PEDESTRIAN_STAGES = ("keypoints", "pose3d", "masks", "simulate")
@@ -18,9 +23,9 @@ PEDESTRIAN_STAGES = ("keypoints", "pose3d", "masks", "simulate")
 @pytest.mark.slow
 def test_evaluate_and_report_on_upstream_artefacts(tmp_path):
     log, run = tmp_path / "log", tmp_path / "run"
-    test_log = write_test_log(log, n_frames=10, n_pedestrians=1, image_size=(320, 240), seed=0)
-    config = load_config(None, {"report": {"max_video_seconds": 0.5, "panel_width": 96, "panel_height": 128}})
-    seg = test_log.segment
+    ((seg, _),) = generate_preset("tiny", 0, log)
+    config = load_config(None, {"report": {"max_video_seconds": 0.5, "panel_width": 96, "panel_height": 128},
+                                "evaluate": {"reference": "lidar_hkp"}})
     for stage in SEGMENT_STAGES:
         run_stage(StageContext(stage, config, log, run, seg))
     peds = read_json(run / seg / "ingest" / "segment.json")["pedestrians"]
@@ -33,7 +38,7 @@ def test_evaluate_and_report_on_upstream_artefacts(tmp_path):
     assert {r["row"] for r in rows} == {"kinematic", "interpolated", "physics_full", "physics_masked"}
     assert {r["pedestrian"] for r in rows} == set(peds)
     kin = next(r for r in rows if r["row"] == "kinematic" and r["joints"] == "all")
-    assert kin["reference"] == "lidar_hkp"  # the io test log has lidar keypoint labels, no ground truth
+    assert kin["reference"] == "lidar_hkp"  # forced: what a Waymo log without ground truth gets
     assert np.isfinite(kin["g_mpjpe_mm"]) and kin["g_mpjpe_mm"] > 0
     html = (run / seg / "report" / "index.html").read_text()
     assert html.count('<table class="metrics"') == 2 + len(peds)
