@@ -19,6 +19,7 @@ import os
 import time
 
 import numpy as np
+import yaml
 
 os.environ.setdefault("OMP_NUM_THREADS", "1")
 
@@ -100,6 +101,14 @@ def evaluate(qpos: np.ndarray, gt: MotionClip, mask: np.ndarray, terrain: Height
     }
 
 
+def user_simulate(path: str | None) -> dict:
+    """The `simulate` section of a user config file as written (empty without one)."""
+    if path is None:
+        return {}
+    with open(path) as f:
+        return (yaml.safe_load(f) or {}).get("simulate") or {}
+
+
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.split("\n")[0])
     ap.add_argument("--quick", action="store_true", help="4 s clips instead of 10 s")
@@ -114,8 +123,9 @@ def main() -> None:
     ap.add_argument("--no-feedforward", action="store_true", help="PD around rest velocity (no reference-rate feedforward)")
     ap.add_argument("--no-fallback", action="store_true", help="no fallback settings (simulate.fallback: [])")
     ap.add_argument("--config", default=None, help="a user config YAML merged over the default (e.g. other simulate settings)")
-    ap.add_argument("--trajectory-smoothing", type=float, default=0.0,
-                    help="goal root xy low-pass (s); the stage default (0.2) filters perceived box-track jitter, these references are clean")
+    ap.add_argument("--trajectory-smoothing", type=float, default=None,
+                    help="goal root xy low-pass (s; default 0 unless --config sets it): the stage default (0.2) filters "
+                         "perceived box-track jitter, these references are clean")
     ap.add_argument("--threads", type=int, default=1)
     ap.add_argument("--seed", type=int, default=0)
     args = ap.parse_args()
@@ -131,7 +141,8 @@ def main() -> None:
         over["simulate"]["velocity_feedforward"] = False
     if args.no_fallback:
         over["simulate"]["fallback"] = []
-    over["simulate"]["trajectory_smoothing"] = args.trajectory_smoothing
+    if args.trajectory_smoothing is not None or "trajectory_smoothing" not in user_simulate(args.config):
+        over["simulate"]["trajectory_smoothing"] = args.trajectory_smoothing or 0.0
     section = load_config(args.config, overrides=over)["simulate"]
     s = section["search"]
     print(f"# bench_physics: {duration:.0f} s clips, controller={section['controller']}, beam={s['beam']} x samples={s['samples']}, "
