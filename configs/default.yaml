@@ -94,7 +94,8 @@ simulate:
   trajectory_smoothing: 0.2  # s: Gaussian low-pass of the goal root xy (the box track jitters at 10 Hz; demo masked MPJPE 228 -> 201 mm, G-MPJPE 516 -> 432, Traj 0.37 -> 0.30 m); 0 = off
   target_ramp: false         # move the targets on toward the next frame's reference across the physics steps of a frame (first-order hold; off = held for the 30 Hz frame). Straight walk FS 7.4 -> 7.5 at 1/120 s, 5.5 -> 5.1 at 1/240 s
   variants: [masked, full]   # masked = track mask-1 joints + trajectory, infill the rest; full = track the whole reference
-  timestep: 0.008333333333333333  # physics step (s): 1/120 (1/60 gives soft contacts, PHYSICS_NOTES.md)
+  timestep: 0.008333333333333333  # physics step (s): 1/120 (1/60 gives soft contacts with implicitfast, PHYSICS_NOTES.md)
+  integrator: implicitfast   # MuJoCo integrator: implicitfast | discrete (contact solve and implicit PD stiffness + damping in one step)
   gain_scale: 2.0            # multiplies the skeleton yaml's PD gains (kp, kd) of every hinge (2 = stiffer tracking, fewer falls)
   armature: 0.01             # hinge armature (kg m^2) of the upper body: the humanoid's default
   leg_armature: 0.3          # hinge armature (kg m^2) of hips, knees, ankles, toes: 0.3 stops the heel-strike bounce (benchmark FS 21 -> 7 mm/frame vs 0.01); where it falls, the fallback below takes over

@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import mujoco
 import numpy as np
+import pytest
 
 from pacerplus.pipeline.heightgrid import HeightGrid
 from pacerplus.pipeline.motion.clip import MotionClip
@@ -14,7 +15,7 @@ from pacerplus.stages.simulate.controllers import CONTROLLERS, ReferencePD
 from pacerplus.stages.simulate.controllers.stance import ANKLE, StanceIK, ground_at
 from pacerplus.stages.simulate.interface import Observation
 from pacerplus.stages.simulate.model import build_sim_model, leg_dofs, local_quat_from_hinges, qpos_from_pose
-from pacerplus.stages.simulate.runner import simulate
+from pacerplus.stages.simulate.runner import reference_state, simulate
 from pacerplus.stages.simulate.search import SearchConfig, velocity_lead
 from pacerplus.stages.simulate.target import build_target
 
@@ -147,3 +148,38 @@ def test_trajectory_smoothing_removes_the_box_track_jitter_and_keeps_the_path() 
     line[:, 1] = 0.0
     straight = MotionClip(line, clip.local_quat, fps=clip.fps, t0=clip.t0)
     np.testing.assert_allclose(smooth_trajectory(straight, 0.2).root_pos, line, atol=1e-9)
+
+
+def _loaded_foot_slip(integrator: str) -> float:
+    """Median slip speed (m/s) of loaded (> 20 N) foot contacts over 0.5 s of plain reference PD from a walking frame."""
+    _, target = _walk(None)
+    sim = build_sim_model(None, 1 / 120, gain_scale=2.0, leg_armature=0.3, integrator=integrator)
+    m, d = sim.model, mujoco.MjData(sim.model)
+    mujoco.mj_setState(m, d, reference_state(sim, target, 20, None), mujoco.mjtState.mjSTATE_FULLPHYSICS)
+    lead = velocity_lead(m)
+    feet = set(sim.foot_geom_ids.tolist())
+    jac, force, slips = np.zeros((3, m.nv)), np.zeros(6), []
+    for k in range(20, 35):
+        g = target.goal(k, None)
+        d.ctrl[:] = g.hinge_ref + lead * g.hinge_vel
+        for _ in range(4):
+            mujoco.mj_step(m, d)
+            for i in range(d.ncon):
+                c = d.contact[i]
+                geom = c.geom1 if c.geom1 in feet else c.geom2 if c.geom2 in feet else None
+                mujoco.mj_contactForce(m, d, i, force)
+                if geom is None or force[0] < 20.0:
+                    continue
+                mujoco.mj_jac(m, d, jac, None, c.pos, int(m.geom_bodyid[geom]))
+                slips.append(np.linalg.norm((jac @ d.qvel)[:2]))
+    assert len(slips) > 50
+    return float(np.median(slips))
+
+
+def test_discrete_integrator_is_selected_and_lets_loaded_feet_slip_less() -> None:
+    assert build_sim_model(None, 1 / 60, integrator="discrete").model.opt.integrator == mujoco.mjtIntegrator.mjINT_DISCRETE
+    assert build_sim_model(None, 1 / 60).model.opt.integrator == mujoco.mjtIntegrator.mjINT_IMPLICITFAST
+    with pytest.raises(ValueError, match="unknown integrator"):
+        build_sim_model(None, 1 / 60, integrator="rk5")
+    fast, discrete = _loaded_foot_slip("implicitfast"), _loaded_foot_slip("discrete")
+    assert discrete < 0.5 * fast, (fast, discrete)

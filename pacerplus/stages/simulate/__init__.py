@@ -56,7 +56,8 @@ def search_config(section: dict[str, Any], threads: int) -> SearchConfig:
 def setting(section: dict[str, Any], terrain: HeightGrid | None, threads: int) -> Setting:
     """The body model and search config a `simulate` config section describes."""
     sim = build_sim_model(terrain, float(section["timestep"]), float(section["gain_scale"]), contact=ContactOptions(**section["contact"]),
-                          armature=section.get("armature"), leg_armature=section.get("leg_armature"))
+                          armature=section.get("armature"), leg_armature=section.get("leg_armature"),
+                          integrator=str(section.get("integrator", "implicitfast")))
     return Setting(sim, search_config(section, threads))
 
 

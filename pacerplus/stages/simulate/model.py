@@ -51,18 +51,25 @@ class ContactOptions:
     noslip_iterations: int = 0  # post-solver iterations that remove contact slip (0 = off)
 
 
+INTEGRATORS = {"implicitfast": mujoco.mjtIntegrator.mjINT_IMPLICITFAST, "discrete": mujoco.mjtIntegrator.mjINT_DISCRETE}
+
+
 def build_sim_model(terrain: HeightGrid | None, timestep: float, gain_scale: float = 1.0, humanoid_module=None,
                     contact: ContactOptions | None = None, armature: float | None = None,
-                    leg_armature: float | None = None) -> SimModel:
+                    leg_armature: float | None = None, integrator: str = "implicitfast") -> SimModel:
     """Compile the humanoid (on `terrain`, or flat ground; PD gains x `gain_scale`; hinge armature
     `armature` kg m^2, None = the body core's default; `leg_armature` for the hip, knee, ankle and
-    toe hinges, None = the same as the others) with the stage's sensors added."""
+    toe hinges, None = the same as the others; MuJoCo `integrator`, a key of INTEGRATORS) with the
+    stage's sensors added."""
     hm = humanoid_module or _humanoid_module()
     if gain_scale == 1.0 and armature is None:
         spec = hm.build_humanoid_spec(terrain=terrain, timestep=timestep)
     else:
         extra = {} if armature is None else {"armature": float(armature)}
         spec = hm.build_humanoid_spec(terrain=terrain, timestep=timestep, options=hm.HumanoidOptions(gain_scale=gain_scale, **extra))
+    if integrator not in INTEGRATORS:
+        raise ValueError(f"unknown integrator {integrator!r}: expected one of {sorted(INTEGRATORS)}")
+    spec.option.integrator = INTEGRATORS[integrator]
     contact = contact or ContactOptions()
     spec.option.cone = mujoco.mjtCone.mjCONE_ELLIPTIC if contact.cone == "elliptic" else mujoco.mjtCone.mjCONE_PYRAMIDAL
     spec.option.impratio = float(contact.impratio)
