@@ -14,7 +14,7 @@ from pacerplus.stages.simulate import smooth_trajectory
 from pacerplus.stages.simulate.controllers import CONTROLLERS, ReferencePD
 from pacerplus.stages.simulate.controllers.stance import ANKLE, StanceIK, ground_at
 from pacerplus.stages.simulate.interface import Observation
-from pacerplus.stages.simulate.model import build_sim_model, leg_dofs, local_quat_from_hinges, qpos_from_pose
+from pacerplus.stages.simulate.model import build_sim_model, integrator_name, leg_dofs, local_quat_from_hinges, qpos_from_pose
 from pacerplus.stages.simulate.runner import reference_state, simulate
 from pacerplus.stages.simulate.search import SearchConfig, velocity_lead
 from pacerplus.stages.simulate.target import build_target
@@ -177,7 +177,9 @@ def _loaded_foot_slip(integrator: str) -> float:
 
 
 def test_discrete_integrator_is_selected_and_lets_loaded_feet_slip_less() -> None:
-    assert build_sim_model(None, 1 / 60, integrator="discrete").model.opt.integrator == mujoco.mjtIntegrator.mjINT_DISCRETE
+    discrete_model = build_sim_model(None, 1 / 60, integrator="discrete").model
+    assert discrete_model.opt.integrator == mujoco.mjtIntegrator.mjINT_DISCRETE
+    assert integrator_name(discrete_model) == "discrete"  # what the stage records in sim.json
     assert build_sim_model(None, 1 / 60).model.opt.integrator == mujoco.mjtIntegrator.mjINT_IMPLICITFAST
     with pytest.raises(ValueError, match="unknown integrator"):
         build_sim_model(None, 1 / 60, integrator="rk5")

@@ -26,7 +26,7 @@ from pacerplus.pipeline.motion.clip import MotionClip
 from pacerplus.pipeline.skeleton import SKELETON
 from pacerplus.pipeline.stage import StageContext
 from pacerplus.stages.simulate.controllers import CONTROLLERS
-from pacerplus.stages.simulate.model import ContactOptions, build_sim_model
+from pacerplus.stages.simulate.model import ContactOptions, build_sim_model, integrator_name
 from pacerplus.stages.simulate.prior import infill
 from pacerplus.stages.simulate.recorder import record
 from pacerplus.stages.simulate.runner import Setting, SimResult, simulate
@@ -146,7 +146,7 @@ def run_variant(reference: MotionClip, mask: np.ndarray, variant: str, section: 
     }
     settings = {
         "variant": variant, "controller": section["controller"], "physics_timestep": sim.timestep, "gain_scale": float(section["gain_scale"]), "armature": float(sim.model.dof_armature[-1]), "leg_armature": float(sim.model.dof_armature[6]), "contact": dict(section["contact"]),
-        "control_rate": 30.0, "integrator": "implicitfast", "search": asdict(cfg), "start_frame": k0,
+        "control_rate": 30.0, "integrator": integrator_name(sim.model), "search": asdict(cfg), "start_frame": k0,
         "fallback": list(section.get("fallback") or []),
         "fallback_lead": lead, "fallback_hold": hold, "windows": res.windows, "fallback_searches": int(res.attempts),
         "falls": res.falls, "n_falls": len(res.falls), "env_steps": int(res.env_steps), "backtracks": int(res.backtracks),

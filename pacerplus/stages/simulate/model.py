@@ -96,6 +96,11 @@ def build_sim_model(terrain: HeightGrid | None, timestep: float, gain_scale: flo
                     slice(adr, adr + 72), slice(com_adr, com_adr + 3), nstate)
 
 
+def integrator_name(model: mujoco.MjModel) -> str:
+    """The INTEGRATORS key of the model's integrator."""
+    return next(k for k, v in INTEGRATORS.items() if int(v) == int(model.opt.integrator))
+
+
 def leg_dofs(model: mujoco.MjModel) -> np.ndarray:
     """Dof indices of the hinges of the hip, knee, ankle and toe joints (both legs)."""
     legs = {SKELETON.names[j] for j in SKELETON.parts["lower"]} - {SKELETON.names[0]}
