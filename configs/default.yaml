@@ -107,6 +107,7 @@ simulate:
     cone: pyramidal          # friction cone: pyramidal | elliptic
     impratio: 1.0            # frictional / normal impedance ratio (>1 = harder friction, use with elliptic)
     noslip_iterations: 0     # noslip post-solver iterations against contact slip (0 = off)
+    foot_friction: null      # sliding friction of the foot geoms (null = the body's 1.0; the larger of foot and ground is used)
   threads: 1                 # rollout threads for the search (0 = run.threads); results do not depend on it
   fall_height: 0.5           # pelvis height above the terrain below which the humanoid has fallen (m)
   reset_delay: 0.5           # after a fall, seconds under the plain controller before the reset to the reference pose

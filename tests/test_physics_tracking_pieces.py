@@ -14,7 +14,7 @@ from pacerplus.stages.simulate import smooth_trajectory
 from pacerplus.stages.simulate.controllers import CONTROLLERS, ReferencePD
 from pacerplus.stages.simulate.controllers.stance import ANKLE, StanceIK, ground_at
 from pacerplus.stages.simulate.interface import Observation
-from pacerplus.stages.simulate.model import build_sim_model, integrator_name, leg_dofs, local_quat_from_hinges, qpos_from_pose
+from pacerplus.stages.simulate.model import ContactOptions, build_sim_model, integrator_name, leg_dofs, local_quat_from_hinges, qpos_from_pose
 from pacerplus.stages.simulate.runner import reference_state, simulate
 from pacerplus.stages.simulate.search import SearchConfig, velocity_lead
 from pacerplus.stages.simulate.target import build_target
@@ -185,3 +185,14 @@ def test_discrete_integrator_is_selected_and_lets_loaded_feet_slip_less() -> Non
         build_sim_model(None, 1 / 60, integrator="rk5")
     fast, discrete = _loaded_foot_slip("implicitfast"), _loaded_foot_slip("discrete")
     assert discrete < 0.5 * fast, (fast, discrete)
+
+
+def test_foot_friction_sets_only_the_foot_geoms() -> None:
+    base = build_sim_model(None, 1 / 60)
+    sim = build_sim_model(None, 1 / 60, contact=ContactOptions(foot_friction=1.5))
+    feet = sim.foot_geom_ids
+    assert len(feet) >= 4
+    np.testing.assert_allclose(sim.model.geom_friction[feet, 0], 1.5)
+    others = np.setdiff1d(np.arange(sim.model.ngeom), feet)
+    np.testing.assert_array_equal(sim.model.geom_friction[others], base.model.geom_friction[others])
+    np.testing.assert_array_equal(sim.model.geom_friction[feet, 1:], base.model.geom_friction[feet, 1:])

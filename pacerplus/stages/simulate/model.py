@@ -49,6 +49,7 @@ class ContactOptions:
     cone: str = "pyramidal"  # friction cone: pyramidal | elliptic
     impratio: float = 1.0  # frictional-to-normal impedance ratio (> 1 makes friction harder, with elliptic cones)
     noslip_iterations: int = 0  # post-solver iterations that remove contact slip (0 = off)
+    foot_friction: float | None = None  # sliding friction of the foot geoms (None: the body's; MuJoCo takes the larger of a pair's)
 
 
 INTEGRATORS = {"implicitfast": mujoco.mjtIntegrator.mjINT_IMPLICITFAST, "discrete": mujoco.mjtIntegrator.mjINT_DISCRETE}
@@ -82,10 +83,12 @@ def build_sim_model(terrain: HeightGrid | None, timestep: float, gain_scale: flo
     model = spec.compile()
     if leg_armature is not None:
         model.dof_armature[leg_dofs(model)] = float(leg_armature)
+    if contact.foot_friction is not None:
+        model.geom_friction[np.isin(model.geom_bodyid, foot_ids_of(model)), 0] = float(contact.foot_friction)
     body_ids = np.array([mujoco.mj_name2id(model, mujoco.mjtObj.mjOBJ_BODY, n) for n in SKELETON.names])
     if (body_ids < 0).any():
         raise RuntimeError("humanoid model lacks a body named after a skeleton joint")
-    foot_ids = body_ids[[SKELETON.index(n) for n in FOOT_JOINTS]]
+    foot_ids = foot_ids_of(model)
     foot_geoms = np.flatnonzero(np.isin(model.geom_bodyid, foot_ids))
     ground = np.flatnonzero(model.geom_bodyid == 0)
     adr = model.sensor_adr[mujoco.mj_name2id(model, mujoco.mjtObj.mjOBJ_SENSOR, "pp_pos_Pelvis")]
@@ -94,6 +97,11 @@ def build_sim_model(terrain: HeightGrid | None, timestep: float, gain_scale: flo
     check_no_external_actuation(model)
     return SimModel(model, body_ids, foot_ids, foot_geoms, ground,
                     slice(adr, adr + 72), slice(com_adr, com_adr + 3), nstate)
+
+
+def foot_ids_of(model: mujoco.MjModel) -> np.ndarray:
+    """[4] body ids of the foot bodies (FOOT_JOINTS order)."""
+    return np.array([mujoco.mj_name2id(model, mujoco.mjtObj.mjOBJ_BODY, n) for n in FOOT_JOINTS])
 
 
 def integrator_name(model: mujoco.MjModel) -> str:
