@@ -94,8 +94,8 @@ simulate:
   trajectory_smoothing: 0.2  # s: Gaussian low-pass of the goal root xy (the box track jitters at 10 Hz; demo masked MPJPE 228 -> 201 mm, G-MPJPE 516 -> 432, Traj 0.37 -> 0.30 m); 0 = off
   target_ramp: false         # move the targets on toward the next frame's reference across the physics steps of a frame (first-order hold; off = held for the 30 Hz frame). Straight walk FS 7.4 -> 7.5 at 1/120 s, 5.5 -> 5.1 at 1/240 s
   variants: [masked, full]   # masked = track mask-1 joints + trajectory, infill the rest; full = track the whole reference
-  timestep: 0.008333333333333333  # physics step (s): 1/120 (1/60 gives soft contacts with implicitfast, PHYSICS_NOTES.md)
-  integrator: implicitfast   # MuJoCo integrator: implicitfast | discrete (contact solve and implicit PD stiffness + damping in one step)
+  timestep: 0.016666666666666666  # physics step (s): 1/60 with the discrete integrator (with implicitfast use 1/120: its contacts are soft at 1/60, PHYSICS_NOTES.md)
+  integrator: discrete       # MuJoCo integrator: discrete (contact solve and implicit PD stiffness + damping in one step: loaded feet slip 0.02 vs 0.11 m/s, benchmark FS 7-12 -> 3-5 mm/frame) | implicitfast
   gain_scale: 2.0            # multiplies the skeleton yaml's PD gains (kp, kd) of every hinge (2 = stiffer tracking, fewer falls)
   armature: 0.01             # hinge armature (kg m^2) of the upper body: the humanoid's default
   leg_armature: 0.3          # hinge armature (kg m^2) of hips, knees, ankles, toes: 0.3 stops the heel-strike bounce (benchmark FS 21 -> 7 mm/frame vs 0.01); where it falls, the fallback below takes over
@@ -107,7 +107,7 @@ simulate:
     cone: pyramidal          # friction cone: pyramidal | elliptic
     impratio: 1.0            # frictional / normal impedance ratio (>1 = harder friction, use with elliptic)
     noslip_iterations: 0     # noslip post-solver iterations against contact slip (0 = off)
-    foot_friction: null      # sliding friction of the foot geoms (null = the body's 1.0; the larger of foot and ground is used)
+    foot_friction: 1.5       # sliding friction of the foot geoms (null = the body's 1.0; the larger of foot and ground is used): straight walk FS 4.4 -> 3.3 mm/frame, 2.0 gives 2.4 but FL 5.3 mm
   threads: 1                 # rollout threads for the search (0 = run.threads); results do not depend on it
   fall_height: 0.5           # pelvis height above the terrain below which the humanoid has fallen (m)
   reset_delay: 0.5           # after a fall, seconds under the plain controller before the reset to the reference pose
@@ -115,7 +115,7 @@ simulate:
     beam: 8                  # K states kept per 0.1 s segment (demo setting; 10-20 for quality)
     samples: 8               # N offset samples per beam state (fast demo setting; 16-20 for quality)
     segment_steps: 3         # 30 Hz control steps per segment (3 = 0.1 s)
-    lookahead_steps: 9       # control steps simulated past the segment in each sample's score (9 = 0.3 s)
+    lookahead_steps: 15      # control steps simulated past the segment in each sample's score (15 = 0.5 s: stop-and-go's restart needs it, 1 fall at 9; fewer backtracks, so cheaper there)
     sigma: 0.05              # std of the sampled leg/torso PD-target offsets (rad): 0.05 with heavy legs (clean clips: MPJPE 27 vs 49 mm at 0.15)
     mean_carry: 0.6          # share of the previous segment's elite mean offset used as the next sampling mean
     ramp_offsets: false      # ramp each sample's offset linearly from its parent's over the segment (no 0.1 s torque steps)

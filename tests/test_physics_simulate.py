@@ -103,7 +103,8 @@ def test_stage_writes_both_variants_deterministically(tmp_path: Path) -> None:
     np.testing.assert_array_equal(arrays["mask"], mask)
     np.testing.assert_allclose(arrays["t"], 5.0 + np.arange(16) / 30)
     assert arrays["foot_contact"][-1].any()  # standing on the ground
-    assert meta["physics_timestep"] == pytest.approx(1 / 120) and meta["external_force"] == 0.0
+    assert meta["physics_timestep"] == pytest.approx(cfg["simulate"]["timestep"]) and meta["external_force"] == 0.0
+    assert meta["integrator"] == cfg["simulate"]["integrator"]
     full, _ = read_npz(out / "full" / "sim.npz")
     assert full["mask"].all()
     run_stage(ctx)
