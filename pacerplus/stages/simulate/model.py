@@ -62,14 +62,14 @@ def build_sim_model(terrain: HeightGrid | None, timestep: float, gain_scale: flo
     `armature` kg m^2, None = the body core's default; `leg_armature` for the hip, knee, ankle and
     toe hinges, None = the same as the others; MuJoCo `integrator`, a key of INTEGRATORS) with the
     stage's sensors added."""
+    if integrator not in INTEGRATORS:
+        raise ValueError(f"unknown integrator {integrator!r}: expected one of {sorted(INTEGRATORS)}")
     hm = humanoid_module or _humanoid_module()
     if gain_scale == 1.0 and armature is None:
         spec = hm.build_humanoid_spec(terrain=terrain, timestep=timestep)
     else:
         extra = {} if armature is None else {"armature": float(armature)}
         spec = hm.build_humanoid_spec(terrain=terrain, timestep=timestep, options=hm.HumanoidOptions(gain_scale=gain_scale, **extra))
-    if integrator not in INTEGRATORS:
-        raise ValueError(f"unknown integrator {integrator!r}: expected one of {sorted(INTEGRATORS)}")
     spec.option.integrator = INTEGRATORS[integrator]
     contact = contact or ContactOptions()
     spec.option.cone = mujoco.mjtCone.mjCONE_ELLIPTIC if contact.cone == "elliptic" else mujoco.mjtCone.mjCONE_PYRAMIDAL
@@ -83,13 +83,13 @@ def build_sim_model(terrain: HeightGrid | None, timestep: float, gain_scale: flo
     model = spec.compile()
     if leg_armature is not None:
         model.dof_armature[leg_dofs(model)] = float(leg_armature)
-    if contact.foot_friction is not None:
-        model.geom_friction[np.isin(model.geom_bodyid, foot_ids_of(model)), 0] = float(contact.foot_friction)
     body_ids = np.array([mujoco.mj_name2id(model, mujoco.mjtObj.mjOBJ_BODY, n) for n in SKELETON.names])
     if (body_ids < 0).any():
         raise RuntimeError("humanoid model lacks a body named after a skeleton joint")
-    foot_ids = foot_ids_of(model)
+    foot_ids = body_ids[[SKELETON.index(n) for n in FOOT_JOINTS]]
     foot_geoms = np.flatnonzero(np.isin(model.geom_bodyid, foot_ids))
+    if contact.foot_friction is not None:
+        model.geom_friction[foot_geoms, 0] = float(contact.foot_friction)
     ground = np.flatnonzero(model.geom_bodyid == 0)
     adr = model.sensor_adr[mujoco.mj_name2id(model, mujoco.mjtObj.mjOBJ_SENSOR, "pp_pos_Pelvis")]
     com_adr = model.sensor_adr[mujoco.mj_name2id(model, mujoco.mjtObj.mjOBJ_SENSOR, "pp_com")]
@@ -97,11 +97,6 @@ def build_sim_model(terrain: HeightGrid | None, timestep: float, gain_scale: flo
     check_no_external_actuation(model)
     return SimModel(model, body_ids, foot_ids, foot_geoms, ground,
                     slice(adr, adr + 72), slice(com_adr, com_adr + 3), nstate)
-
-
-def foot_ids_of(model: mujoco.MjModel) -> np.ndarray:
-    """[4] body ids of the foot bodies (FOOT_JOINTS order)."""
-    return np.array([mujoco.mj_name2id(model, mujoco.mjtObj.mjOBJ_BODY, n) for n in FOOT_JOINTS])
 
 
 def integrator_name(model: mujoco.MjModel) -> str:
