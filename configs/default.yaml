@@ -98,7 +98,7 @@ simulate:
   integrator: discrete       # MuJoCo integrator: discrete (contact solve and implicit PD stiffness + damping in one step: loaded feet slip 0.02 vs 0.11 m/s, benchmark FS 7-12 -> 3-5 mm/frame) | implicitfast
   gain_scale: 2.0            # multiplies the skeleton yaml's PD gains (kp, kd) of every hinge (2 = stiffer tracking, fewer falls)
   armature: 0.01             # hinge armature (kg m^2) of the upper body: the humanoid's default
-  leg_armature: 0.3          # hinge armature (kg m^2) of hips, knees, ankles, toes: 0.3 stops the heel-strike bounce (benchmark FS 21 -> 7 mm/frame vs 0.01); where it falls, the fallback below takes over
+  leg_armature: 0.3          # hinge armature (kg m^2) of hips, knees, ankles, toes: under implicitfast 0.3 stopped the heel-strike bounce (FS 21 -> 7 vs 0.01); under discrete 0.01 slides ~20 % more (benchmark FS 3.3-4.2 vs 2.8-4.1); where it falls, the fallback below takes over
   fallback:                  # settings tried in order where the main one falls (partial simulate sections merged over this one); [] = none
     - {leg_armature: 0.01, search: {sigma: 0.15}}   # light legs, wide sampling: fewer falls on noisy references, ~3x the foot sliding
   fallback_lead: 2.0         # a fallback starts this many s before the main setting's fall (never before the last reset; null = from the last reset)
