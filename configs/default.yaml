@@ -92,7 +92,7 @@ simulate:
   controller: pd             # feedback controller inside the beam search: pd (reference PD) | balance (PD + tuned balance feedback; experimental)
   velocity_feedforward: true  # PD around the reference hinge rate (target += kd/kp * rate): removes the actuators' 0.1 s lag (kinematic-root test: MPJPE 44 -> 6 mm)
   trajectory_smoothing: 0.2  # s: Gaussian low-pass of the goal root xy (the box track jitters at 10 Hz; demo masked MPJPE 228 -> 201 mm, G-MPJPE 516 -> 432, Traj 0.37 -> 0.30 m); 0 = off
-  target_ramp: false         # move the targets on toward the next frame's reference across the physics steps of a frame (first-order hold; off = held for the 30 Hz frame). Straight walk FS 7.4 -> 7.5 at 1/120 s, 5.5 -> 5.1 at 1/240 s
+  target_ramp: false         # move the targets on toward the next frame's reference across the physics steps of a frame (first-order hold; off = held for the 30 Hz frame). Straight walk FS (implicitfast) 7.4 -> 7.5 at 1/120 s, 5.5 -> 5.1 at 1/240 s; (discrete, 1/60 s) 4.2 -> 4.5
   variants: [masked, full]   # masked = track mask-1 joints + trajectory, infill the rest; full = track the whole reference
   timestep: 0.016666666666666666  # physics step (s): 1/60 with the discrete integrator (with implicitfast use 1/120: its contacts are soft at 1/60, PHYSICS_NOTES.md)
   integrator: discrete       # MuJoCo integrator: discrete (contact solve and implicit PD stiffness + damping in one step: loaded feet slip 0.02 vs 0.11 m/s, benchmark FS 7-12 -> 3-5 mm/frame) | implicitfast
