@@ -57,7 +57,7 @@ def setting(section: dict[str, Any], terrain: HeightGrid | None, threads: int) -
     """The body model and search config a `simulate` config section describes."""
     sim = build_sim_model(terrain, float(section["timestep"]), float(section["gain_scale"]), contact=ContactOptions(**section["contact"]),
                           armature=section.get("armature"), leg_armature=section.get("leg_armature"),
-                          integrator=str(section.get("integrator", "implicitfast")))
+                          integrator=str(section["integrator"]))
     return Setting(sim, search_config(section, threads))
 
 
