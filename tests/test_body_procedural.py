@@ -8,7 +8,7 @@ from pacerplus.pipeline.heightgrid import HeightGrid
 from pacerplus.pipeline.motion.gestures import GESTURES, Gesture, gesture_mask
 from pacerplus.pipeline.motion.procedural import PedestrianSpec, Stop, generate
 from pacerplus.pipeline.rotations import to_scipy
-from pacerplus.pipeline.skeleton import SKELETON, foot_lowest_points
+from pacerplus.pipeline.skeleton import SKELETON, centre_of_mass, foot_lowest_points
 
 FOOT = ("L_Ankle", "L_Toe", "R_Ankle", "R_Toe")
 
@@ -87,6 +87,25 @@ def test_running_has_flight_and_stop_and_go_stands_still():
     jp = sg.joint_positions()
     assert np.abs(np.diff(jp[k0:k1, SKELETON.indices(FOOT)], axis=0)).max() < 1e-6
     assert sg.root_pos[-1, 0] > sg.root_pos[k1, 0] + 0.8  # walks on after the stop
+
+
+def test_running_reference_is_ballistic_in_flight():
+    """No force acts in a run's flight: the body's centre of mass falls at ~g and keeps its
+    horizontal velocity; in stance the legs carry more than the body weight (walking is left as it was)."""
+    run = generate(PedestrianSpec(path=[(0, 0), (30, 0)], speed=2.5, seed=0, duration=4.0))
+    pos, quat = run.fk()
+    com = centre_of_mass(pos, quat)
+    acc = (com[2:] - 2 * com[1:-1] + com[:-2]) * run.fps**2
+    pts = foot_points(run)[1:-1]
+    airborne = ~(pts[..., 2] <= 0.02).any(axis=1)
+    supported = (pts[..., 2] <= 0.0).any(axis=1)
+    assert airborne.sum() >= 10
+    assert -16.0 < acc[airborne, 2].mean() < -7.0  # ~ -9.81 m/s^2 (the 30 Hz difference blurs the edges)
+    assert np.abs(acc[airborne, :2]).max() < 1.0  # no horizontal push without a foot on the ground
+    assert acc[supported, 2].mean() > 1.0  # stance: ground force above the body weight
+    # the speed stays the plan's, and the feet stay planted
+    assert abs(np.linalg.norm(np.diff(com[:, :2], axis=0), axis=1).mean() * run.fps - 2.5) < 0.05
+    assert foot_sliding_mm(run)[0] < 5.0
 
 
 def test_standing_spec_stays_put():

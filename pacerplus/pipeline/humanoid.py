@@ -20,7 +20,7 @@ from scipy.spatial.transform import Rotation
 
 from pacerplus.pipeline.heightgrid import HeightGrid
 from pacerplus.pipeline.rotations import canonical, from_scipy, to_scipy
-from pacerplus.pipeline.skeleton import SKELETON, Skeleton, a_pose_local_quat, standing_root_height
+from pacerplus.pipeline.skeleton import SKELETON, Skeleton, a_pose_local_quat, geom_volume, standing_root_height
 
 NUM_HINGES = 3 * (SKELETON.num_joints - 1)  # 69
 QPOS_SIZE = 7 + NUM_HINGES  # 76
@@ -74,20 +74,6 @@ def _geom_kwargs(geom: dict, density: float) -> dict:
         return dict(type=mujoco.mjtGeom.mjGEOM_CAPSULE, fromto=list(geom["capsule"]), size=[geom["r"], 0, 0], density=density)
     if "box" in geom:
         return dict(type=mujoco.mjtGeom.mjGEOM_BOX, pos=list(geom["box"]["pos"]), size=list(geom["box"]["size"]), density=density)
-    raise ValueError(f"unknown geom {geom}")
-
-
-def geom_volume(geom: dict) -> float:
-    """Volume (m^3) of one yaml collision shape."""
-    if "sphere" in geom:
-        return 4.0 / 3.0 * np.pi * geom["sphere"] ** 3
-    if "capsule" in geom:
-        a = np.array(geom["capsule"][:3])
-        b = np.array(geom["capsule"][3:])
-        r = geom["r"]
-        return float(np.pi * r * r * np.linalg.norm(b - a) + 4.0 / 3.0 * np.pi * r**3)
-    if "box" in geom:
-        return float(8.0 * np.prod(geom["box"]["size"]))
     raise ValueError(f"unknown geom {geom}")
 
 

@@ -216,6 +216,39 @@ def joint_angular_velocity(world_quat: np.ndarray, fps: float) -> np.ndarray:
 # Poses
 
 
+def geom_volume(geom: dict) -> float:
+    """Volume (m^3) of one yaml collision shape."""
+    if "sphere" in geom:
+        return 4.0 / 3.0 * np.pi * geom["sphere"] ** 3
+    if "capsule" in geom:
+        a = np.array(geom["capsule"][:3])
+        b = np.array(geom["capsule"][3:])
+        r = geom["r"]
+        return float(np.pi * r * r * np.linalg.norm(b - a) + 4.0 / 3.0 * np.pi * r**3)
+    if "box" in geom:
+        return float(8.0 * np.prod(geom["box"]["size"]))
+    raise ValueError(f"unknown geom {geom}")
+
+
+def geom_centre(geom: dict) -> np.ndarray:
+    """[3] centroid of one yaml collision shape in its body's frame."""
+    if "capsule" in geom:
+        return 0.5 * (np.array(geom["capsule"][:3], float) + np.array(geom["capsule"][3:], float))
+    if "box" in geom:
+        return np.array(geom["box"]["pos"], float)
+    return np.zeros(3)
+
+
+def centre_of_mass(joint_pos: np.ndarray, joint_quat: np.ndarray, skeleton: Skeleton = SKELETON) -> np.ndarray:
+    """[T, 3] whole-body centre of mass from world joint positions [T, 24, 3] and orientations
+    [T, 24, 4] (wxyz), with one density for every collision shape (as the simulated humanoid)."""
+    vol = np.array([geom_volume(g) for g in skeleton.geoms])
+    centre = np.stack([geom_centre(g) for g in skeleton.geoms])
+    T = joint_pos.shape[0]
+    world = joint_pos + to_scipy(joint_quat.reshape(-1, 4)).apply(np.tile(centre, (T, 1))).reshape(T, -1, 3)
+    return np.einsum("j,tjk->tk", vol / vol.sum(), world)
+
+
 def rest_local_quat(skeleton: Skeleton = SKELETON) -> np.ndarray:
     """[24,4] identity rotations: the yaml's T-pose (arms straight out sideways)."""
     q = np.zeros((skeleton.num_joints, 4))

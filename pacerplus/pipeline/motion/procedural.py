@@ -32,7 +32,7 @@ from pacerplus.pipeline.motion.clip import MotionClip
 from pacerplus.pipeline.motion.gestures import Gesture, apply_gestures
 from pacerplus.pipeline.motion.ik import LEGS, solve_two_bone_batch
 from pacerplus.pipeline.rotations import from_scipy, slerp, to_scipy
-from pacerplus.pipeline.skeleton import SKELETON, a_pose_local_quat, fk_numpy, standing_root_height
+from pacerplus.pipeline.skeleton import SKELETON, a_pose_local_quat, centre_of_mass, fk_numpy, standing_root_height
 
 HeightFn = Callable[[np.ndarray], np.ndarray]
 GRAVITY = 9.81
@@ -163,6 +163,41 @@ def run_blend(v: float) -> float:
 def swing_steps(v: float) -> float:
     """Swing duration in steps (a foot swings 40 % of the cycle walking, 65 % running)."""
     return 0.86 + 0.44 * run_blend(v)
+
+
+def running_bounce(phases: np.ndarray, speed: np.ndarray, style: Style) -> np.ndarray:
+    """[T] vertical root offset of a running gait from its touchdown height (m), 0 when walking.
+
+    Physically consistent in the vertical: ballistic flight between stances (take-off speed
+    v0 = g t_flight / 2, rising g t_flight^2 / 8), and a half-sine compression in stance of depth
+    A = v0 t_stance / pi, so the height and its rate are continuous at touchdown and take-off and
+    the stance impulse carries the body weight over the whole cycle. A step starts at a strike
+    (integer phase); the striking foot stands for `2 - swing_steps` steps.
+    """
+    step = 1.0 / np.array([cadence(x, style) for x in speed])
+    duty = 2.0 - np.array([swing_steps(x) for x in speed])  # stance per step; >= 1: no flight
+    t_flight = np.maximum(1.0 - duty, 0.0) * step
+    v0 = 0.5 * GRAVITY * t_flight
+    depth = v0 * duty * step / np.pi
+    u = phases - np.floor(phases)
+    stance = u < duty
+    tau = (u - duty) * step
+    return np.where(stance, -depth * np.sin(np.pi * np.clip(u / np.maximum(duty, 1e-9), 0.0, 1.0)),
+                    v0 * tau - 0.5 * GRAVITY * tau * tau)
+
+
+def _running_height(z_nom: np.ndarray, cap: np.ndarray, bounce: np.ndarray, speed: np.ndarray, style: Style,
+                    fps: float) -> np.ndarray:
+    """[T] root height of a run: a touchdown height held over each step plus `bounce`.
+
+    The touchdown height is the nominal one, lowered where a planted foot would be out of reach
+    anywhere within a step of the frame (`cap`: highest root with the planted ankles reachable).
+    """
+    room = np.where(np.isfinite(cap), cap - bounce, np.inf)
+    window = max(3, int(round(fps / cadence(float(np.median(speed)), style))))
+    base = np.minimum(z_nom, minimum_filter1d(room, window, mode="nearest"))
+    base = gaussian_filter1d(base, 0.25 * window, mode="nearest")
+    return np.minimum(base + bounce, cap)
 
 
 def _smoothstep(u: np.ndarray | float) -> np.ndarray | float:
@@ -596,21 +631,22 @@ def generate(spec: PedestrianSpec, terrain: HeightGrid | HeightFn | None = None)
     ground_ref = gaussian_filter1d(ground_ref, 5.0, mode="nearest")
     stand_h = standing_root_height(a_pose_local_quat())
     bounce_walk = -style.bounce * act * np.cos(2 * np.pi * phases)
-    bounce_run = -0.035 * np.cos(2 * np.pi * (phases - 0.35))
     drop = style.knee_drop * act + 0.02 * run
-    z_nom = ground_ref + stand_h - drop + (1 - run) * bounce_walk + run * bounce_run
+    z_nom = ground_ref + stand_h - drop + (1 - run) * bounce_walk
     # reachability cap: every planted ankle within 99 % of the leg's length
-    cap = np.full(T, np.inf)
+    # (a run's flight is not capped by the swinging feet: their legs fold)
+    cap, stance_cap = np.full(T, np.inf), np.full(T, np.inf)
     for side in SIDES:
         chain = LEGS[side]
         ankle = np.array([p[side].ankle for p in poses])
-        limited = np.array([p[side].stance or p[side].reach_limited for p in poses])
+        stance = np.array([p[side].stance for p in poses])
+        limited = stance | np.array([p[side].reach_limited for p in poses])
         hip_rel = pelvis_rot.apply(SKELETON.offsets[chain.first])
         dxy = np.linalg.norm(root_xy + hip_rel[:, :2] - ankle[:, :2], axis=1)
         r = 0.985 * chain.max_reach
-        ok = limited & (dxy < r)
         side_cap = ankle[:, 2] + np.sqrt(np.maximum(r * r - dxy * dxy, 0.0)) - hip_rel[:, 2]
-        cap = np.where(ok, np.minimum(cap, side_cap), cap)
+        cap = np.where(limited & (dxy < r), np.minimum(cap, side_cap), cap)
+        stance_cap = np.where(stance & (dxy < r), np.minimum(stance_cap, side_cap), stance_cap)
     # never crouch more than 12 cm below the nominal height over the lower foot's ground, to keep
     # a foot reachable (beyond that the foot drags instead)
     ground_low = gaussian_filter1d(np.array([min(p["L"].ground, p["R"].ground) for p in poses]), 2.0, mode="nearest")
@@ -618,6 +654,8 @@ def generate(spec: PedestrianSpec, terrain: HeightGrid | HeightFn | None = None)
     z = np.maximum(np.minimum(z_nom, cap), floor)
     z = gaussian_filter1d(minimum_filter1d(z, 5, mode="nearest"), 1.5, mode="nearest")
     z = np.maximum(np.minimum(z, cap), floor)
+    if run.any():
+        z = (1 - run) * z + run * _running_height(z_nom, stance_cap, running_bounce(phases, v, style), v, style, spec.fps)
     root_pos = np.concatenate([root_xy, z[:, None]], axis=1)
 
     # -- joints ------------------------------------------------------------------------------
@@ -640,21 +678,9 @@ def generate(spec: PedestrianSpec, terrain: HeightGrid | HeightFn | None = None)
         lq[:, idx(f"{side}_Shoulder")] = from_scipy(Rotation.from_euler("y", -swing[:, None]) * down, (T,))
         bend = style.elbow_bend + 0.4 * np.maximum(swing, 0.0) + 1.1 * run
         lq[:, idx(f"{side}_Elbow")] = from_scipy(Rotation.from_euler("z", (-sgn * bend)[:, None]), (T,))
-    # legs: IK onto the planned ankle poses
-    for side in SIDES:
-        chain = LEGS[side]
-        ankle = np.array([p[side].ankle for p in poses])
-        foot_rot = Rotation.concatenate([p[side].rot for p in poses])
-        toe = np.array([p[side].toe_angle for p in poses])
-        hip_pos = root_pos + pelvis_rot.apply(SKELETON.offsets[chain.first])
-        foot_fwd = foot_rot.apply([1.0, 0.0, 0.0])
-        pole = np.stack([foot_fwd[:, 0], foot_fwd[:, 1], np.zeros(T)], axis=1) + 0.5 * pelvis_rot.apply([1.0, 0.0, 0.0])
-        hip_l, knee_l, _ = solve_two_bone_batch(chain, hip_pos, pelvis_rot, ankle, pole)
-        shin_w = pelvis_rot * hip_l * knee_l
-        lq[:, chain.first] = from_scipy(hip_l, (T,))
-        lq[:, chain.mid] = from_scipy(knee_l, (T,))
-        lq[:, chain.end] = from_scipy(shin_w.inv() * foot_rot, (T,))
-        lq[:, idx(f"{side}_Toe")] = from_scipy(Rotation.from_euler("y", toe[:, None]), (T,))
+    _pose_legs(lq, root_pos, pelvis_rot, poses)
+    if run.any():
+        _steady_running_momentum(lq, root_pos, pelvis_rot, poses, run, v, style, spec.fps)
 
     times = plan.times[n_warm:]
     lq = lq[n_warm:]
@@ -669,6 +695,46 @@ def generate(spec: PedestrianSpec, terrain: HeightGrid | HeightFn | None = None)
         "gestures": [g.name for g in spec.gestures],
     }
     return MotionClip(root_pos, lq, fps=spec.fps, t0=spec.t0, meta=meta)
+
+
+def _pose_legs(lq: np.ndarray, root_pos: np.ndarray, pelvis_rot: Rotation, poses: list[dict[str, FootPose]]) -> None:
+    """Fill the hip, knee, ankle and toe rotations of `lq [T, 24, 4]` in place: two-bone IK from the
+    hips onto the planned ankle poses."""
+    T = len(poses)
+    for side in SIDES:
+        chain = LEGS[side]
+        ankle = np.array([p[side].ankle for p in poses])
+        foot_rot = Rotation.concatenate([p[side].rot for p in poses])
+        toe = np.array([p[side].toe_angle for p in poses])
+        hip_pos = root_pos + pelvis_rot.apply(SKELETON.offsets[chain.first])
+        foot_fwd = foot_rot.apply([1.0, 0.0, 0.0])
+        pole = np.stack([foot_fwd[:, 0], foot_fwd[:, 1], np.zeros(T)], axis=1) + 0.5 * pelvis_rot.apply([1.0, 0.0, 0.0])
+        hip_l, knee_l, _ = solve_two_bone_batch(chain, hip_pos, pelvis_rot, ankle, pole)
+        shin_w = pelvis_rot * hip_l * knee_l
+        lq[:, chain.first] = from_scipy(hip_l, (T,))
+        lq[:, chain.mid] = from_scipy(knee_l, (T,))
+        lq[:, chain.end] = from_scipy(shin_w.inv() * foot_rot, (T,))
+        lq[:, SKELETON.index(f"{side}_Toe")] = from_scipy(Rotation.from_euler("y", toe[:, None]), (T,))
+
+
+def _steady_running_momentum(lq: np.ndarray, root_pos: np.ndarray, pelvis_rot: Rotation, poses: list[dict[str, FootPose]],
+                             run: np.ndarray, speed: np.ndarray, style: Style, fps: float, iterations: int = 3) -> None:
+    """Shift the pelvis (in place, with the legs re-solved) against the swinging limbs, so the whole
+    body's centre of mass moves on with the plan instead of wobbling with them.
+
+    A pelvis at constant speed puts the limbs' swing into the centre of mass (a run's reference then
+    asks for +-8 m/s^2 horizontally, in flight too, where no force can act). The part of the
+    centre of mass's path that changes within a stride is taken out of the pelvis path, weighted
+    by `run`; walking clips are unchanged.
+    """
+    stride = fps * 2.0 / cadence(float(np.median(speed)), style)
+    path = root_pos[:, :2].copy()
+    for _ in range(iterations):  # the feet stay planted, so a pelvis shift moves the centre of mass less: iterate
+        pos, quat = fk_numpy(root_pos, lq)
+        ahead = centre_of_mass(pos, quat)[:, :2] - path  # bounded, so the filter's ends stay put
+        wobble = ahead - gaussian_filter1d(ahead, 0.5 * stride, axis=0, mode="nearest")
+        root_pos[:, :2] -= run[:, None] * wobble
+        _pose_legs(lq, root_pos, pelvis_rot, poses)
 
 
 def foot_contact_plan(clip: MotionClip, terrain: HeightGrid | HeightFn | None = None, threshold: float = 0.02) -> np.ndarray:
