@@ -21,7 +21,7 @@ from pacerplus.pipeline.humanoid import (
 )
 from pacerplus.pipeline.motion.clip import MotionClip
 from pacerplus.pipeline.rotations import from_scipy
-from pacerplus.pipeline.skeleton import SKELETON, fk_numpy
+from pacerplus.pipeline.skeleton import SKELETON, centre_of_mass, fk_numpy
 
 
 def random_clip(T=4, seed=0) -> MotionClip:
@@ -56,6 +56,19 @@ def test_set_state_and_read_back_matches_fk_below_1mm():
         root, lq = frame_from_state(m, d)
         back, _ = fk_numpy(root[None], lq[None])
         assert np.abs(back[0] - ref[k]).max() < 1e-6
+
+
+def test_centre_of_mass_matches_mujoco():
+    clip = random_clip(T=3, seed=4)
+    m = build_humanoid()
+    d = mujoco.MjData(m)
+    pos, quat = fk_numpy(clip.root_pos, clip.local_quat)
+    com = centre_of_mass(pos, quat)
+    pelvis = humanoid_index(m).body_ids[0]
+    for k in range(clip.num_frames):
+        set_state_from_frame(m, d, clip, k)
+        mujoco.mj_forward(m, d)
+        assert np.abs(com[k] - d.subtree_com[pelvis]).max() < 1e-4
 
 
 def _stand(m, d, seconds, xy=(0.0, 0.0), ground_z=0.0):
