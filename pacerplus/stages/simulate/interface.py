@@ -48,6 +48,7 @@ class Goal:
     height_map: np.ndarray  # [H, W] terrain heights around the reference root, heading-aligned grid (m)
     foot_contact: np.ndarray  # [2] reference left / right foot in contact (0..1)
     map_cell: float = 0.1  # cell size of height_map (m)
+    com: np.ndarray | None = None  # [3] reference whole-body centre of mass (world; None: not known)
 
 
 class Controller(Protocol):

@@ -363,5 +363,6 @@ def _up_vectors(quat: np.ndarray) -> np.ndarray:
 
 
 def _ref_com_offset(g: Goal) -> np.ndarray:
-    """Approximate reference centre-of-mass xy offset from the root: mean of the joint positions."""
-    return g.joint_pos[:, :2].mean(axis=0) - g.joint_pos[0, :2]
+    """Reference centre-of-mass xy offset from the root (without a goal COM: the mean of the joints)."""
+    com = g.joint_pos[:, :2].mean(axis=0) if g.com is None else g.com[:2]
+    return com - g.joint_pos[0, :2]

@@ -9,7 +9,7 @@ import numpy as np
 from pacerplus.pipeline.heightgrid import HeightGrid
 from pacerplus.pipeline.motion.clip import MotionClip
 from pacerplus.pipeline.rotations import quat_apply, yaw_of
-from pacerplus.pipeline.skeleton import SKELETON, foot_lowest_points, joint_linear_velocity
+from pacerplus.pipeline.skeleton import SKELETON, centre_of_mass, foot_lowest_points, joint_linear_velocity
 from pacerplus.stages.simulate.interface import Goal
 from pacerplus.stages.simulate.model import hinge_angles
 
@@ -31,6 +31,7 @@ class TrackingTarget:
     hinge_vel: np.ndarray  # [T, 69]
     mask: np.ndarray  # [T, 24] bool
     foot_contact: np.ndarray  # [T, 2] left / right
+    com: np.ndarray  # [T, 3] whole-body centre of mass (world; the humanoid's uniform density)
 
     @property
     def num_frames(self) -> int:
@@ -46,7 +47,7 @@ class TrackingTarget:
             joint_rot=self.joint_rot[k], joint_vel=self.joint_vel[k], hinge_ref=self.hinge[k],
             hinge_vel=self.hinge_vel[k], mask=self.mask[k],
             height_map=local_height_map(terrain, self.root_pos[k], float(yaw_of(self.root_quat[k])), map_size, map_cell),
-            foot_contact=self.foot_contact[k], map_cell=map_cell,
+            foot_contact=self.foot_contact[k], map_cell=map_cell, com=self.com[k],
         )
 
 
@@ -78,7 +79,7 @@ def build_target(nominal: MotionClip, mask: np.ndarray, terrain: HeightGrid | No
     return TrackingTarget(
         fps=fps, t=nominal.times, root_pos=nominal.root_pos, root_quat=nominal.root_quat, root_vel=vel[:, 0],
         joint_pos=pos, joint_rot=rot, joint_vel=vel, local_quat=nominal.local_quat, hinge=hinge,
-        hinge_vel=hinge_vel, mask=mask, foot_contact=contact,
+        hinge_vel=hinge_vel, mask=mask, foot_contact=contact, com=centre_of_mass(pos, rot),
     )
 
 
