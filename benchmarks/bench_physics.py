@@ -117,7 +117,7 @@ def main() -> None:
     ap.add_argument("--beam", type=int, default=None)
     ap.add_argument("--samples", type=int, default=None)
     ap.add_argument("--lookahead", type=int, default=None, help="lookahead control steps")
-    ap.add_argument("--controller", default=None, choices=["pd", "balance", "stance"])
+    ap.add_argument("--controller", default=None, choices=["pd", "balance", "speed", "stance"])
     ap.add_argument("--leg-armature", type=float, default=None, help="hinge armature of the legs (kg m^2), e.g. 0.3")
     ap.add_argument("--sigma", type=float, default=None, help="std of the sampled PD-target offsets (rad)")
     ap.add_argument("--no-feedforward", action="store_true", help="PD around rest velocity (no reference-rate feedforward)")

@@ -117,6 +117,7 @@ simulate:
     segment_steps: 3         # 30 Hz control steps per segment (3 = 0.1 s)
     lookahead_steps: 15      # control steps simulated past the segment in each sample's score (15 = 0.5 s: stop-and-go's restart needs it, 1 fall at 9; fewer backtracks, so cheaper there)
     sigma: 0.05              # std of the sampled leg/torso PD-target offsets (rad): 0.05 with heavy legs (clean clips: MPJPE 27 vs 49 mm at 0.15)
+    ankle_sigma_scale: null  # sigma multiplier of the ankle hinges (null = 0.3: wide ankle offsets rock the planted foot)
     mean_carry: 0.6          # share of the previous segment's elite mean offset used as the next sampling mean
     ramp_offsets: false      # ramp each sample's offset linearly from its parent's over the segment (no 0.1 s torque steps)
     backtrack_cost: 2.0      # mean per-step cost above which the search goes back and retries with 2x samples

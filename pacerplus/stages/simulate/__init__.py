@@ -47,6 +47,7 @@ def search_config(section: dict[str, Any], threads: int) -> SearchConfig:
         backtrack_cost=float(s["backtrack_cost"]), backtrack_segments=int(s["backtrack_segments"]),
         cost_backtrack_segments=None if s.get("cost_backtrack_segments") is None else int(s["cost_backtrack_segments"]),
         max_retries=int(s["max_retries"]), max_backtracks_per_s=float(s["max_backtracks_per_s"]),
+        ankle_sigma_scale=None if s.get("ankle_sigma_scale") is None else float(s["ankle_sigma_scale"]),
         ramp_offsets=bool(s.get("ramp_offsets", False)), velocity_feedforward=bool(section.get("velocity_feedforward", False)),
         target_ramp=bool(section.get("target_ramp", False)), fall_height=float(section["fall_height"]), threads=int(threads),
         weights=CostWeights(**{k: float(v) for k, v in section["weights"].items()}),

@@ -2,10 +2,10 @@
 
 from __future__ import annotations
 
-from pacerplus.stages.simulate.controllers.balance import BalancePD
+from pacerplus.stages.simulate.controllers.balance import BalancePD, SpeedPD
 from pacerplus.stages.simulate.controllers.pd import ReferencePD
 from pacerplus.stages.simulate.controllers.stance import StanceIK
 
-CONTROLLERS = {"pd": ReferencePD, "balance": BalancePD, "stance": StanceIK}
+CONTROLLERS = {"pd": ReferencePD, "balance": BalancePD, "speed": SpeedPD, "stance": StanceIK}
 
-__all__ = ["CONTROLLERS", "BalancePD", "ReferencePD", "StanceIK"]
+__all__ = ["CONTROLLERS", "BalancePD", "ReferencePD", "SpeedPD", "StanceIK"]

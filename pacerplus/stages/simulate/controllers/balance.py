@@ -44,6 +44,13 @@ class BalanceGains:
     def vector(self) -> np.ndarray:
         return np.concatenate([np.ravel(self.sagittal), np.ravel(self.lateral)])
 
+    def only(self, signals: tuple[int, ...], scale: float = 1.0) -> "BalanceGains":
+        """These gains with every signal column but `signals` (0 tilt, 1 tilt rate, 2 position error,
+        3 velocity error) zeroed and the rest multiplied by `scale`."""
+        keep = np.isin(np.arange(4), signals) * scale
+        sag, lat = np.asarray(self.sagittal) * keep, np.asarray(self.lateral) * keep
+        return BalanceGains(tuple(map(tuple, sag)), tuple(map(tuple, lat)), self.limit)
+
 
 class BalancePD:
     """`act` as in the interface; `population(vectors)` gives one gain matrix per batch row (for tuning)."""
@@ -91,6 +98,21 @@ class BalancePD:
             out[:, ank_y] += stance * pitch[:, 2]
             out[:, ank_x] += stance * roll[:, 2]
         return out
+
+
+class SpeedPD(BalancePD):
+    """Reference PD with speed feedback only: the tuned gains' velocity-error column, x `scale`.
+
+    Corrects the stance hip, swing hip and stance ankle targets by the root velocity error (foot
+    placement and push-off, as in Raibert's and SIMBICON's speed control). On the 2.5 m/s run the
+    plain PD inside the search falls behind by ~0.4 m/s (late-stance braking); this holds it.
+    """
+
+    name = "speed"
+    VELOCITY = 3  # signal column of the velocity error
+
+    def __init__(self, scale: float = 2.0):
+        super().__init__(BalanceGains().only((self.VELOCITY,), scale))
 
 
 def _apply(gain: np.ndarray, signal: np.ndarray) -> np.ndarray:
