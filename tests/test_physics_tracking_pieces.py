@@ -115,24 +115,36 @@ def test_stance_controller_is_registered() -> None:
     assert CONTROLLERS["stance"] is StanceIK and CONTROLLERS["pd"] is ReferencePD
 
 
-def test_speed_controller_corrects_only_for_the_velocity_error() -> None:
-    clip, target = _walk(None)
+def _speed_act(speed: float) -> tuple[np.ndarray, object]:
+    """The speed controller at one frame of a clip at `speed`, for three states: at the reference
+    velocity but 0.3 m off the path, 0.5 m/s too slow, 0.5 m/s too fast."""
+    clip = generate(PedestrianSpec(path=[(0, 0), (30, 0)], speed=speed, duration=3.0))
+    target = build_target(clip, np.ones((clip.num_frames, 24), bool))
     k = 40
     goal = target.goal(k, None)
-    ctl = CONTROLLERS["speed"]()
-    q = qpos_from_pose(clip.root_pos[k] + [0.3, 0.2, 0.0], clip.local_quat[k])  # off the path, reference speed
+    q = qpos_from_pose(clip.root_pos[k] + [0.3, 0.2, 0.0], clip.local_quat[k])
     q[7:] = target.hinge[k]
     v = np.zeros((3, 75))
     v[:, :3] = target.root_vel[k]
-    v[1, 0] -= 0.5  # 0.5 m/s too slow
-    v[2, 0] += 0.5  # too fast
-    out = ctl.act(Observation(np.repeat(q[None], 3, axis=0), v, np.zeros(3)), goal)
+    v[1, 0] -= 0.5
+    v[2, 0] += 0.5
+    return CONTROLLERS["speed"]().act(Observation(np.repeat(q[None], 3, axis=0), v, np.zeros(3)), goal), goal
+
+
+def test_speed_controller_corrects_a_run_only_for_its_velocity_error() -> None:
+    out, goal = _speed_act(2.5)
     assert np.allclose(out[0], goal.hinge_ref)  # position error alone: nothing
     slow, fast = out[1] - goal.hinge_ref, out[2] - goal.hinge_ref
     changed = np.flatnonzero(np.abs(slow) > 1e-9)
     legs = {3 * (SKELETON.index(f"{s}_{j}") - 1) + a for s in "LR" for j in ("Hip", "Ankle") for a in (0, 1)}
     assert len(changed) >= 2 and set(changed.tolist()) <= legs  # hip / ankle pitch and roll only
+    assert np.abs(slow).max() > 0.1
     assert np.allclose(slow, -fast)  # linear in the error
+
+
+def test_speed_controller_is_the_plain_pd_at_walking_speed() -> None:
+    out, goal = _speed_act(1.3)
+    assert np.array_equal(out, np.repeat(goal.hinge_ref[None], 3, axis=0))
 
 
 def test_ramped_offsets_search_is_deterministic_and_differs_from_stepped() -> None:

@@ -101,18 +101,35 @@ class BalancePD:
 
 
 class SpeedPD(BalancePD):
-    """Reference PD with speed feedback only: the tuned gains' velocity-error column, x `scale`.
+    """Reference PD with speed feedback for running: the tuned gains' velocity-error column, x `scale`,
+    faded in with the reference's speed (0 up to `speeds[0]`, full from `speeds[1]`, m/s).
 
     Corrects the stance hip, swing hip and stance ankle targets by the root velocity error (foot
     placement and push-off, as in Raibert's and SIMBICON's speed control). On the 2.5 m/s run the
-    plain PD inside the search falls behind by ~0.4 m/s (late-stance braking); this holds it.
+    plain PD inside the search falls behind by ~0.3-0.7 m/s (late-stance braking); this holds the
+    pace. At walking speeds it is the plain PD, exactly: there the instantaneous pelvis velocity
+    swings within each stride and the feedback tripled the foot sliding.
     """
 
     name = "speed"
     VELOCITY = 3  # signal column of the velocity error
 
-    def __init__(self, scale: float = 2.0):
+    def __init__(self, scale: float = 2.0, speeds: tuple[float, float] = (1.8, 2.2)):
         super().__init__(BalanceGains().only((self.VELOCITY,), scale))
+        self.speeds = speeds
+
+    def weight(self, goal: Goal) -> float:
+        """0..1 share of the feedback at this goal's reference speed."""
+        v = float(np.linalg.norm(goal.root_vel[:2]))
+        lo, hi = self.speeds
+        return float(np.clip((v - lo) / max(hi - lo, 1e-9), 0.0, 1.0))
+
+    def act(self, obs: Observation, goal: Goal) -> np.ndarray:
+        w = self.weight(goal)
+        ref = np.repeat(goal.hinge_ref[None], obs.batch, axis=0).astype(float)
+        if w == 0.0:
+            return ref
+        return ref + w * (super().act(obs, goal) - ref)
 
 
 def _apply(gain: np.ndarray, signal: np.ndarray) -> np.ndarray:
