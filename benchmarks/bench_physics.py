@@ -145,7 +145,7 @@ def main() -> None:
         over["simulate"]["trajectory_smoothing"] = args.trajectory_smoothing or 0.0
     section = load_config(args.config, overrides=over)["simulate"]
     s = section["search"]
-    print(f"# bench_physics: {duration:.0f} s clips, controller={section['controller']}, beam={s['beam']} x samples={s['samples']}, "
+    print(f"# bench_physics: {duration:.0f} s clips, controller={section['controller']} (speed feedback {section.get('speed_feedback')}), beam={s['beam']} x samples={s['samples']}, "
           f"segment={s['segment_steps']} + lookahead={s['lookahead_steps']} steps @30 Hz, sigma={s['sigma']}, physics dt={section['timestep']:.5f} s ({section['integrator']}), "
           f"velocity feedforward={section['velocity_feedforward']}, leg armature={section['leg_armature']}, armature={section['armature']}, "
           f"fallback={section.get('fallback') or []}, trajectory smoothing={section['trajectory_smoothing']} s, "

@@ -6,12 +6,13 @@ import mujoco
 import numpy as np
 import pytest
 
+from pacerplus.pipeline.config import load_config
 from pacerplus.pipeline.heightgrid import HeightGrid
 from pacerplus.pipeline.motion.clip import MotionClip
 from pacerplus.pipeline.motion.procedural import PedestrianSpec, generate
 from pacerplus.pipeline.skeleton import SKELETON, fk_numpy
 from pacerplus.stages.simulate import smooth_trajectory
-from pacerplus.stages.simulate.controllers import CONTROLLERS, ReferencePD
+from pacerplus.stages.simulate.controllers import CONTROLLERS, ReferencePD, build_controller
 from pacerplus.stages.simulate.controllers.stance import ANKLE, StanceIK, ground_at
 from pacerplus.stages.simulate.interface import Observation
 from pacerplus.stages.simulate.model import ContactOptions, build_sim_model, integrator_name, leg_dofs, local_quat_from_hinges, qpos_from_pose
@@ -128,7 +129,8 @@ def _speed_act(speed: float) -> tuple[np.ndarray, object]:
     v[:, :3] = target.root_vel[k]
     v[1, 0] -= 0.5
     v[2, 0] += 0.5
-    return CONTROLLERS["speed"]().act(Observation(np.repeat(q[None], 3, axis=0), v, np.zeros(3)), goal), goal
+    ctl = build_controller(load_config(None)["simulate"])  # the default: speed
+    return ctl.act(Observation(np.repeat(q[None], 3, axis=0), v, np.zeros(3)), goal), goal
 
 
 def test_speed_controller_corrects_a_run_only_for_its_velocity_error() -> None:
@@ -140,6 +142,14 @@ def test_speed_controller_corrects_a_run_only_for_its_velocity_error() -> None:
     assert len(changed) >= 2 and set(changed.tolist()) <= legs  # hip / ankle pitch and roll only
     assert np.abs(slow).max() > 0.1
     assert np.allclose(slow, -fast)  # linear in the error
+
+
+def test_speed_feedback_settings_reach_the_controller() -> None:
+    section = load_config(None, overrides={"simulate": {"speed_feedback": {"scale": 0.5, "from_speed": 1.0, "full_speed": 3.0}}})["simulate"]
+    ctl = build_controller(section)
+    assert ctl.speeds == (1.0, 3.0)
+    assert np.allclose(ctl._sag[:, 3], 0.5 * np.asarray(CONTROLLERS["balance"]()._sag)[:, 3])
+    assert type(build_controller({**section, "controller": "pd"})) is ReferencePD
 
 
 def test_speed_controller_is_the_plain_pd_at_walking_speed() -> None:

@@ -25,7 +25,7 @@ from pacerplus.pipeline.heightgrid import HeightGrid
 from pacerplus.pipeline.motion.clip import MotionClip
 from pacerplus.pipeline.skeleton import SKELETON
 from pacerplus.pipeline.stage import StageContext
-from pacerplus.stages.simulate.controllers import CONTROLLERS
+from pacerplus.stages.simulate.controllers import build_controller
 from pacerplus.stages.simulate.model import ContactOptions, build_sim_model, integrator_name
 from pacerplus.stages.simulate.prior import infill
 from pacerplus.stages.simulate.recorder import record
@@ -129,7 +129,7 @@ def run_variant(reference: MotionClip, mask: np.ndarray, variant: str, section: 
     main = setting(section, terrain, threads)
     sim, cfg = main.sim, main.cfg
     fallbacks = [setting(fb, terrain, threads) for fb in fallback_sections(section)]
-    controller = CONTROLLERS[section["controller"]]()
+    controller = build_controller(section)
     lead, hold = section.get("fallback_lead", 2.0), section.get("fallback_hold", 2.0)
     res = simulate(sim, target, controller, cfg, terrain, seed, start_frame=k0, reset_delay=float(section["reset_delay"]),
                    fallbacks=fallbacks, fallback_lead=lead, fallback_hold=hold)
@@ -146,7 +146,7 @@ def run_variant(reference: MotionClip, mask: np.ndarray, variant: str, section: 
         "mask": used_mask.astype(bool), "fall": res.fall, "t": reference.times, "ctrl": res.ctrl,
     }
     settings = {
-        "variant": variant, "controller": section["controller"], "physics_timestep": sim.timestep, "gain_scale": float(section["gain_scale"]), "armature": float(sim.model.dof_armature[-1]), "leg_armature": float(sim.model.dof_armature[6]), "contact": dict(section["contact"]),
+        "variant": variant, "controller": section["controller"], "speed_feedback": section.get("speed_feedback"), "physics_timestep": sim.timestep, "gain_scale": float(section["gain_scale"]), "armature": float(sim.model.dof_armature[-1]), "leg_armature": float(sim.model.dof_armature[6]), "contact": dict(section["contact"]),
         "control_rate": 30.0, "integrator": integrator_name(sim.model), "search": asdict(cfg), "start_frame": k0,
         "fallback": list(section.get("fallback") or []),
         "fallback_lead": lead, "fallback_hold": hold, "windows": res.windows, "fallback_searches": int(res.attempts),
