@@ -82,7 +82,11 @@ class BalancePD:
         return sag, lat
 
     def act(self, obs: Observation, goal: Goal) -> np.ndarray:
-        out = np.repeat(goal.hinge_ref[None], obs.batch, axis=0).astype(float)
+        return goal.hinge_ref[None] + self.corrections(obs, goal)
+
+    def corrections(self, obs: Observation, goal: Goal) -> np.ndarray:
+        """[B, 69] the feedback's changes to the nominal hinge targets."""
+        out = np.zeros((obs.batch, goal.hinge_ref.shape[0]))
         sag, lat = self.signals(obs, goal)
         lim = self.g.limit
         pitch = np.clip(_apply(self._sag, sag), -lim, lim)  # [B, 3]
@@ -127,9 +131,7 @@ class SpeedPD(BalancePD):
     def act(self, obs: Observation, goal: Goal) -> np.ndarray:
         w = self.weight(goal)
         ref = np.repeat(goal.hinge_ref[None], obs.batch, axis=0).astype(float)
-        if w == 0.0:
-            return ref
-        return ref + w * (super().act(obs, goal) - ref)
+        return ref if w == 0.0 else ref + w * self.corrections(obs, goal)
 
 
 def _apply(gain: np.ndarray, signal: np.ndarray) -> np.ndarray:
