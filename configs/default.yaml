@@ -90,7 +90,7 @@ masks:
 
 simulate:
   controller: speed          # feedback controller inside the beam search: speed (reference PD + speed feedback faded in from 1.8 to 2.2 m/s: the plain PD at walking speeds; a 2.5 m/s run keeps its pace, traj 3.2 -> 0.3 m) | pd (reference PD) | balance (PD + tuned balance feedback; experimental) | stance
-  speed_feedback: {scale: 2.0, from_speed: 1.8, full_speed: 2.2}  # controller speed: gain x the tuned velocity column, faded in from_speed -> full_speed (m/s). Run, 6 s: scale 1 FS 9.8 mm/frame but traj 0.47 m; 1.5 FS 17.0, 0.29 m; 2 FS 17.6, 0.27 m
+  speed_feedback: {scale: 4.0, from_speed: 1.8, full_speed: 2.2, outputs: [swing_hip]}  # controller speed: gain x the tuned velocity column on these targets (stance_hip, swing_hip, stance_ankle), faded in from_speed -> full_speed (m/s). Run, 6 s: swing hip x4 FS 9.3 mm/frame, traj 0.26 m; all three x2 FS 17.6, 0.27 m; x1 FS 9.8, 0.47 m
   velocity_feedforward: true  # PD around the reference hinge rate (target += kd/kp * rate): removes the actuators' 0.1 s lag (kinematic-root test: MPJPE 44 -> 6 mm)
   trajectory_smoothing: 0.2  # s: Gaussian low-pass of the goal root xy (the box track jitters at 10 Hz; demo masked MPJPE 228 -> 201 mm, G-MPJPE 516 -> 432, Traj 0.37 -> 0.30 m); 0 = off
   target_ramp: false         # move the targets on toward the next frame's reference across the physics steps of a frame (first-order hold; off = held for the 30 Hz frame). Straight walk FS (implicitfast) 7.4 -> 7.5 at 1/120 s, 5.5 -> 5.1 at 1/240 s; (discrete, 1/60 s) 4.2 -> 4.5

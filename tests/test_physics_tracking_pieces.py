@@ -12,7 +12,7 @@ from pacerplus.pipeline.motion.clip import MotionClip
 from pacerplus.pipeline.motion.procedural import PedestrianSpec, generate
 from pacerplus.pipeline.skeleton import SKELETON, fk_numpy
 from pacerplus.stages.simulate import smooth_trajectory
-from pacerplus.stages.simulate.controllers import CONTROLLERS, ReferencePD, build_controller
+from pacerplus.stages.simulate.controllers import CONTROLLERS, ReferencePD, SpeedPD, build_controller
 from pacerplus.stages.simulate.controllers.stance import ANKLE, StanceIK, ground_at
 from pacerplus.stages.simulate.interface import Observation
 from pacerplus.stages.simulate.model import ContactOptions, build_sim_model, integrator_name, leg_dofs, local_quat_from_hinges, qpos_from_pose
@@ -145,11 +145,16 @@ def test_speed_controller_corrects_a_run_only_for_its_velocity_error() -> None:
 
 
 def test_speed_feedback_settings_reach_the_controller() -> None:
-    section = load_config(None, overrides={"simulate": {"speed_feedback": {"scale": 0.5, "from_speed": 1.0, "full_speed": 3.0}}})["simulate"]
+    fb = {"scale": 0.5, "from_speed": 1.0, "full_speed": 3.0, "outputs": ["stance_hip", "stance_ankle"]}
+    section = load_config(None, overrides={"simulate": {"speed_feedback": fb}})["simulate"]
     ctl = build_controller(section)
     assert ctl.speeds == (1.0, 3.0)
-    assert np.allclose(ctl._sag[:, 3], 0.5 * np.asarray(CONTROLLERS["balance"]()._sag)[:, 3])
+    tuned = np.asarray(CONTROLLERS["balance"]()._sag)
+    assert np.allclose(ctl._sag[:, 3], [0.5 * tuned[0, 3], 0.0, 0.5 * tuned[2, 3]])  # rows: stance hip, swing hip, stance ankle
+    assert np.allclose(ctl._sag[:, :3], 0.0)
     assert type(build_controller({**section, "controller": "pd"})) is ReferencePD
+    with pytest.raises(ValueError, match="unknown balance outputs"):
+        SpeedPD(outputs=("knee",))
 
 
 def test_speed_controller_is_the_plain_pd_at_walking_speed() -> None:

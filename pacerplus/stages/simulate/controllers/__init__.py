@@ -17,7 +17,8 @@ def build_controller(section: dict[str, Any]) -> Controller:
     name = section["controller"]
     if name == "speed" and section.get("speed_feedback"):
         fb = section["speed_feedback"]
-        return SpeedPD(float(fb["scale"]), (float(fb["from_speed"]), float(fb["full_speed"])))
+        return SpeedPD(float(fb["scale"]), (float(fb["from_speed"]), float(fb["full_speed"])),
+                       tuple(fb.get("outputs", ("swing_hip",))))
     return CONTROLLERS[name]()
 
 

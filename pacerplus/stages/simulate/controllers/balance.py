@@ -26,6 +26,9 @@ TUNED_SAGITTAL = ((-0.065, 0.743, -0.573, -0.359), (-0.222, -0.625, 1.66, 0.583)
 TUNED_LATERAL = ((0.295, -1.203, 0.09, 0.707), (0.125, 1.269, 0.345, 1.403), (0.674, -0.018, 0.753, 0.671))
 
 
+OUTPUTS = ("stance_hip", "swing_hip", "stance_ankle")  # the gain rows: which targets a correction moves
+
+
 def _hinge(joint: str, axis: int) -> int:
     return 3 * (SKELETON.index(joint) - 1) + axis
 
@@ -44,10 +47,14 @@ class BalanceGains:
     def vector(self) -> np.ndarray:
         return np.concatenate([np.ravel(self.sagittal), np.ravel(self.lateral)])
 
-    def only(self, signals: tuple[int, ...], scale: float = 1.0) -> "BalanceGains":
+    def only(self, signals: tuple[int, ...], scale: float = 1.0, outputs: tuple[str, ...] = OUTPUTS) -> "BalanceGains":
         """These gains with every signal column but `signals` (0 tilt, 1 tilt rate, 2 position error,
-        3 velocity error) zeroed and the rest multiplied by `scale`."""
-        keep = np.isin(np.arange(4), signals) * scale
+        3 velocity error) and every output row but `outputs` (names in OUTPUTS) zeroed, the rest
+        multiplied by `scale`."""
+        unknown = set(outputs) - set(OUTPUTS)
+        if unknown:
+            raise ValueError(f"unknown balance outputs {sorted(unknown)}; known: {list(OUTPUTS)}")
+        keep = np.isin(np.arange(4), signals)[None] * np.isin(OUTPUTS, outputs)[:, None] * scale
         sag, lat = np.asarray(self.sagittal) * keep, np.asarray(self.lateral) * keep
         return BalanceGains(tuple(map(tuple, sag)), tuple(map(tuple, lat)), self.limit)
 
@@ -106,20 +113,21 @@ class BalancePD:
 
 class SpeedPD(BalancePD):
     """Reference PD with speed feedback for running: the tuned gains' velocity-error column, x `scale`,
-    faded in with the reference's speed (0 up to `speeds[0]`, full from `speeds[1]`, m/s).
+    on the `outputs` rows (default: the swing hip alone, i.e. foot placement as in Raibert's and
+    SIMBICON's speed control), faded in with the reference's speed (0 up to `speeds[0]`, full from
+    `speeds[1]`, m/s).
 
-    Corrects the stance hip, swing hip and stance ankle targets by the root velocity error (foot
-    placement and push-off, as in Raibert's and SIMBICON's speed control). On the 2.5 m/s run the
-    plain PD inside the search falls behind by ~0.3-0.7 m/s (late-stance braking); this holds the
-    pace. At walking speeds it is the plain PD, exactly: there the instantaneous pelvis velocity
-    swings within each stride and the feedback tripled the foot sliding.
+    On the 2.5 m/s run the plain PD inside the search falls behind by ~0.3-0.7 m/s (late-stance
+    braking); this holds the pace. Feedback on the stance hip and ankle held it too but slid the
+    planted foot (FS 17.6 vs 9.3 mm/frame). At walking speeds it is the plain PD, exactly: there the
+    instantaneous pelvis velocity swings within each stride and the feedback tripled the foot sliding.
     """
 
     name = "speed"
     VELOCITY = 3  # signal column of the velocity error
 
-    def __init__(self, scale: float = 2.0, speeds: tuple[float, float] = (1.8, 2.2)):
-        super().__init__(BalanceGains().only((self.VELOCITY,), scale))
+    def __init__(self, scale: float = 4.0, speeds: tuple[float, float] = (1.8, 2.2), outputs: tuple[str, ...] = ("swing_hip",)):
+        super().__init__(BalanceGains().only((self.VELOCITY,), scale, outputs))
         self.speeds = speeds
 
     def weight(self, goal: Goal) -> float:
