@@ -17,8 +17,7 @@ def build_controller(section: dict[str, Any]) -> Controller:
     name = section["controller"]
     if name == "speed" and section.get("speed_feedback"):
         fb = section["speed_feedback"]
-        return SpeedPD(float(fb["scale"]), (float(fb["from_speed"]), float(fb["full_speed"])),
-                       tuple(fb.get("outputs", ("swing_hip",))))
+        return SpeedPD(float(fb["scale"]), (float(fb["from_speed"]), float(fb["full_speed"])), tuple(fb["outputs"]))
     return CONTROLLERS[name]()
 
 
