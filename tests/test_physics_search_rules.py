@@ -1,18 +1,21 @@
-"""Search rules: how far the beam search backtracks, and targets that move on within a 30 Hz frame."""
+"""Search rules: how far the beam search backtracks, targets that move on within a 30 Hz frame, and the foot-slide cost."""
 
 from __future__ import annotations
 
+from dataclasses import replace
+
 import mujoco
 import numpy as np
+import pytest
 
 from pacerplus.pipeline.motion.clip import MotionClip
-from pacerplus.pipeline.motion.procedural import PedestrianSpec, generate
+from pacerplus.pipeline.motion.procedural import PedestrianSpec, Stop, generate
 from pacerplus.pipeline.skeleton import a_pose_local_quat, standing_root_height
 from pacerplus.stages.simulate.controllers import ReferencePD
 from pacerplus.stages.simulate.model import FOOT_POINTS, build_sim_model
 from pacerplus.stages.simulate.runner import reference_state, simulate
-from pacerplus.stages.simulate.search import BeamSearch, SearchConfig
-from pacerplus.stages.simulate.target import build_target
+from pacerplus.stages.simulate.search import BeamSearch, CostWeights, SearchConfig
+from pacerplus.stages.simulate.target import build_target, steady_pace
 
 
 def _segments_scored(cfg: SearchConfig) -> int:
@@ -104,3 +107,46 @@ def test_foot_slide_cost_is_evaluates_fs_per_step() -> None:
         np.testing.assert_allclose(search.foot_slide(before, now), [0.0, 0.01, 0.0], atol=1e-12)
     finally:
         search.close()
+
+
+def test_steady_pace_is_one_on_a_steady_walk_or_run_and_zero_around_a_stop_and_restart() -> None:
+    walk = generate(PedestrianSpec(path=[(0, 0), (40, 0)], speed=1.3, duration=4.0), None)
+    run = generate(PedestrianSpec(path=[(0, 0), (40, 0)], speed=2.5, duration=4.0), None)
+    stop = generate(PedestrianSpec(path=[(0, 0), (40, 0)], speed=1.3, duration=8.0, stops=[Stop(2.5, 2.0)]), None)
+    assert steady_pace(walk.root_pos, 30.0).min() == 1.0
+    assert steady_pace(run.root_pos, 30.0).min() == 1.0  # the run's pelvis speed swings within a stride: still steady
+    pace = steady_pace(stop.root_pos, 30.0)
+    t = stop.times
+    assert pace[t < 1.5].min() == 1.0 and pace[t > 7.5].min() == 1.0
+    assert pace[(t > 2.5) & (t < 5.5)].max() == 0.0  # slowing down, standing, walking off (and 0.5 s either side)
+    x = np.minimum(np.arange(200), 100) * (1.3 / 30)  # 1.3 m/s, halting at frame 100
+    halt = steady_pace(np.stack([x, np.zeros(200), np.zeros(200)], axis=1), 30.0)
+    # the speed's 1 s average is below 0.8 x 1.3 m/s from frame 92 on; the window of frame k is [k - 15, k + 30]
+    assert halt[:62].min() == 1.0 and halt[62] < 1.0 and halt[75] == 0.0
+    assert halt[130:].max() == 0.0  # standing
+
+
+def test_foot_slide_cost_counts_only_where_the_reference_keeps_its_pace() -> None:
+    lq = a_pose_local_quat()
+    clip = MotionClip.static(lq, np.array([0.0, 0.0, standing_root_height(lq) + 0.005]), 31)
+    target = build_target(clip, np.ones((31, 24), bool))
+    sim = build_sim_model(None, 1 / 60, gain_scale=2.0, integrator="discrete")
+    data = mujoco.MjData(sim.model)
+    mujoco.mj_setState(sim.model, data, reference_state(sim, target, 0, None), mujoco.mjtState.mjSTATE_FULLPHYSICS)
+    mujoco.mj_forward(sim.model, data)
+    before = data.sensordata[None].copy()
+    now = before.copy()
+    feet = now[:, sim.sensor_foot_points].reshape(1, 4, FOOT_POINTS, 3)
+    feet[0, 0, :, 0] += 0.01  # the left heel body slides 1 cm
+    now[:, sim.sensor_foot_points] = feet.reshape(1, -1)
+    state = reference_state(sim, target, 0, None)[None]
+    cfg = SearchConfig(weights=CostWeights(foot_slide=30.0))
+    costs = {}
+    for pace in (0.0, 0.5, 1.0):
+        search = BeamSearch(sim, replace(target, steady=np.full(31, pace)), ReferencePD(), cfg, None, np.random.default_rng(0))
+        try:
+            obs = search.observe(state)
+            costs[pace] = float(search.step_cost(obs, now, 1, before)[0] - search.step_cost(obs, now, 1, None)[0])
+        finally:
+            search.close()
+    assert costs == pytest.approx({0.0: 0.0, 0.5: 0.15, 1.0: 0.3})

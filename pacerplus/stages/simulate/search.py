@@ -53,7 +53,7 @@ class CostWeights:
     root_vel: float = 0.5  # root horizontal velocity error (per m/s)
     com: float = 2.0  # centre of mass xy ahead of / behind the reference root (per m, heading frame)
     foot_height: float = 0.0  # foot joint height error vs the reference (per m, world z)
-    foot_slide: float = 0.0  # per m of foot-body sole-centre motion per control step where the body's lowest corner is down (evaluate's FS)
+    foot_slide: float = 0.0  # per m of foot-body sole-centre motion per control step where the body's lowest corner is down (evaluate's FS), times the reference's `steady` pace
     offset: float = 0.0  # mean squared target offset in units of sigma^2 (prefers the plain controller)
     fall: float = 50.0  # penalty once the pelvis is below fall_height above the ground
 
@@ -174,7 +174,8 @@ class BeamSearch:
         feet = pos[:, FOOT_IDX]
         foot_h = np.abs(feet[..., 2] - g.joint_pos[FOOT_IDX, 2][None]).mean(axis=1)
         slide = np.zeros(pos.shape[0])
-        if prev_sens is not None and w.foot_slide > 0:
+        slide_weight = w.foot_slide * self.target.steady[min(k, self.target.num_frames - 1)]
+        if prev_sens is not None and slide_weight > 0:
             slide = self.foot_slide(prev_sens, sens)
         rel = pos - pos[:, :1]
         ref_rel = g.joint_pos - g.joint_pos[:1]
@@ -197,7 +198,7 @@ class BeamSearch:
         fall = (height < self.cfg.fall_height + 0.15).astype(float)
         return (w.pose * pose + w.infill * infill + w.root_xy * root_xy + w.root_z * root_z
                 + w.upright * upright + w.root_vel * vel + w.com * com_err + w.fall * fall
-                + w.foot_height * foot_h + w.foot_slide * slide)
+                + w.foot_height * foot_h + slide_weight * slide)
 
     def foot_slide(self, prev_sens: np.ndarray, sens: np.ndarray) -> np.ndarray:
         """[B] sum over the 4 foot bodies of the sole centre's horizontal step (m) where the box's

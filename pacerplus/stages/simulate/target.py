@@ -5,6 +5,7 @@ from __future__ import annotations
 from dataclasses import dataclass
 
 import numpy as np
+from scipy.ndimage import maximum_filter1d, minimum_filter1d, uniform_filter1d
 
 from pacerplus.pipeline.heightgrid import HeightGrid
 from pacerplus.pipeline.motion.clip import MotionClip
@@ -14,6 +15,9 @@ from pacerplus.stages.simulate.interface import Goal
 from pacerplus.stages.simulate.model import hinge_angles
 
 FOOT_CONTACT_HEIGHT = 0.03  # a reference foot whose lowest point is this close to the terrain is planted (m)
+PACE_SMOOTHING = 1.0  # s: the root speed is averaged over this window (about a stride) before judging the pace
+PACE_WINDOW = (0.5, 1.0)  # s before / after a frame over which the pace must hold for it to count as steady
+PACE_RATIO = (0.5, 0.8)  # slowest / fastest averaged speed in the window: steadiness ramps from 0 to 1 across these
 
 
 @dataclass(frozen=True)
@@ -32,6 +36,7 @@ class TrackingTarget:
     mask: np.ndarray  # [T, 24] bool
     foot_contact: np.ndarray  # [T, 2] left / right
     com: np.ndarray  # [T, 3] whole-body centre of mass (world; the humanoid's uniform density)
+    steady: np.ndarray  # [T] 1 where the reference keeps its pace, 0 around starts, stops and standing (`steady_pace`)
 
     @property
     def num_frames(self) -> int:
@@ -80,7 +85,28 @@ def build_target(nominal: MotionClip, mask: np.ndarray, terrain: HeightGrid | No
         fps=fps, t=nominal.times, root_pos=nominal.root_pos, root_quat=nominal.root_quat, root_vel=vel[:, 0],
         joint_pos=pos, joint_rot=rot, joint_vel=vel, local_quat=nominal.local_quat, hinge=hinge,
         hinge_vel=hinge_vel, mask=mask, foot_contact=contact, com=centre_of_mass(pos, rot),
+        steady=steady_pace(nominal.root_pos, fps),
     )
+
+
+def steady_pace(root_pos: np.ndarray, fps: float) -> np.ndarray:
+    """[T] in [0, 1]: how steadily the reference keeps its pace around each frame.
+
+    The root's horizontal speed is averaged over PACE_SMOOTHING (so a stride's own speed swing does
+    not count); the ratio of the slowest to the fastest average within PACE_WINDOW of a frame maps
+    linearly from PACE_RATIO[0] (0) to PACE_RATIO[1] (1). Starting off, stopping and standing give 0.
+    """
+    if root_pos.shape[0] < 2:
+        return np.zeros(root_pos.shape[0])
+    speed = np.linalg.norm(np.gradient(root_pos[:, :2], 1.0 / fps, axis=0), axis=1)
+    avg = uniform_filter1d(speed, max(1, int(round(PACE_SMOOTHING * fps))), mode="nearest")
+    before, after = (int(round(w * fps)) for w in PACE_WINDOW)
+    size = before + after + 1
+    origin = before - size // 2  # the window of frame k: [k - before, k + after]
+    lo = minimum_filter1d(avg, size, mode="nearest", origin=origin)
+    hi = maximum_filter1d(avg, size, mode="nearest", origin=origin)
+    ratio = lo / np.maximum(hi, 1e-6)
+    return np.clip((ratio - PACE_RATIO[0]) / (PACE_RATIO[1] - PACE_RATIO[0]), 0.0, 1.0)
 
 
 def heading_frame(vec_world: np.ndarray, yaw: np.ndarray) -> np.ndarray:
@@ -90,4 +116,4 @@ def heading_frame(vec_world: np.ndarray, yaw: np.ndarray) -> np.ndarray:
     return np.stack([c * x + s * y, -s * x + c * y, vec_world[..., 2]], axis=-1)
 
 
-__all__ = ["TrackingTarget", "build_target", "heading_frame", "local_height_map", "quat_apply"]
+__all__ = ["TrackingTarget", "build_target", "heading_frame", "steady_pace", "local_height_map", "quat_apply"]
