@@ -15,7 +15,7 @@ from pacerplus.stages.simulate.controllers import ReferencePD
 from pacerplus.stages.simulate.model import FOOT_POINTS, build_sim_model
 from pacerplus.stages.simulate.runner import reference_state, simulate
 from pacerplus.stages.simulate.search import BeamSearch, CostWeights, SearchConfig
-from pacerplus.stages.simulate.target import build_target, steady_pace
+from pacerplus.stages.simulate.target import build_target, planted_feet, steady_pace
 
 
 def _segments_scored(cfg: SearchConfig) -> int:
@@ -150,3 +150,17 @@ def test_foot_slide_cost_counts_only_where_the_reference_keeps_its_pace() -> Non
         finally:
             search.close()
     assert costs == pytest.approx({0.0: 0.0, 0.5: 0.15, 1.0: 0.3})
+
+
+def test_planted_feet_is_one_for_a_walk_and_zero_for_a_reference_whose_feet_skate() -> None:
+    walk = generate(PedestrianSpec(path=[(0, 0), (40, 0)], speed=1.3, duration=3.0), None)
+    assert planted_feet(*walk.fk(), None, 30.0).min() == 1.0
+    lq = a_pose_local_quat()
+    z = standing_root_height(lq)
+    root = np.stack([np.arange(90) * (0.45 / 30), np.zeros(90), np.full(90, z)], axis=1)  # standing, dragged at 0.45 m/s
+    skate = MotionClip(fps=30.0, root_pos=root, local_quat=np.repeat(lq[None], 90, axis=0))
+    assert planted_feet(*skate.fk(), None, 30.0).max() == 0.0  # 15 mm/frame
+    lifted = MotionClip(fps=30.0, root_pos=root + [0.0, 0.0, 0.5], local_quat=skate.local_quat)
+    assert planted_feet(*lifted.fk(), None, 30.0).min() == 1.0  # no foot down: nothing to hold
+    target = build_target(skate, np.ones((90, 24), bool))
+    np.testing.assert_array_equal(target.steady, 0.0)  # the slide cost's weight

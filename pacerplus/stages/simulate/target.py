@@ -12,12 +12,15 @@ from pacerplus.pipeline.motion.clip import MotionClip
 from pacerplus.pipeline.rotations import quat_apply, yaw_of
 from pacerplus.pipeline.skeleton import SKELETON, centre_of_mass, foot_lowest_points, joint_linear_velocity
 from pacerplus.stages.simulate.interface import Goal
+from pacerplus.stages.evaluate.feet import foot_points
+from pacerplus.stages.evaluate.metrics import CONTACT_HEIGHT
 from pacerplus.stages.simulate.model import hinge_angles
 
 FOOT_CONTACT_HEIGHT = 0.03  # a reference foot whose lowest point is this close to the terrain is planted (m)
 PACE_SMOOTHING = 1.0  # s: the root speed is averaged over this window (about a stride) before judging the pace
 PACE_WINDOW = (0.5, 1.0)  # s before / after a frame over which the pace must hold for it to count as steady
 PACE_RATIO = (0.5, 0.8)  # slowest / fastest averaged speed in the window: steadiness ramps from 0 to 1 across these
+PLANTED_SLIDE = (0.010, 0.003)  # m/frame: the reference's own foot sliding (evaluate's FS, 1 s average) from which its feet count as planted 0 -> 1
 
 
 @dataclass(frozen=True)
@@ -36,7 +39,7 @@ class TrackingTarget:
     mask: np.ndarray  # [T, 24] bool
     foot_contact: np.ndarray  # [T, 2] left / right
     com: np.ndarray  # [T, 3] whole-body centre of mass (world; the humanoid's uniform density)
-    steady: np.ndarray  # [T] 1 where the reference keeps its pace, 0 around starts, stops and standing (`steady_pace`)
+    steady: np.ndarray  # [T] 1 where the reference keeps a steady pace on planted feet (`steady_pace` x `planted_feet`)
 
     @property
     def num_frames(self) -> int:
@@ -85,8 +88,33 @@ def build_target(nominal: MotionClip, mask: np.ndarray, terrain: HeightGrid | No
         fps=fps, t=nominal.times, root_pos=nominal.root_pos, root_quat=nominal.root_quat, root_vel=vel[:, 0],
         joint_pos=pos, joint_rot=rot, joint_vel=vel, local_quat=nominal.local_quat, hinge=hinge,
         hinge_vel=hinge_vel, mask=mask, foot_contact=contact, com=centre_of_mass(pos, rot),
-        steady=steady_pace(nominal.root_pos, fps),
+        steady=steady_pace(nominal.root_pos, fps) * planted_feet(pos, rot, terrain, fps),
     )
+
+
+def planted_feet(joint_pos: np.ndarray, joint_rot: np.ndarray, terrain: HeightGrid | None, fps: float) -> np.ndarray:
+    """[T] in [0, 1]: how well the reference's own feet stay put where they are down.
+
+    The reference's FS as the evaluate stage measures it (sole-centre steps of the foot bodies whose
+    lowest corner is within CONTACT_HEIGHT at both frames), averaged over PACE_SMOOTHING around each
+    frame, maps linearly from PLANTED_SLIDE[0] (0) to PLANTED_SLIDE[1] (1); windows without a
+    foot down count as planted. A procedural or captured walk slides ~1 mm/frame; perceived
+    references whose feet skate get 0, so no cost asks the humanoid to plant feet its reference drags.
+    """
+    T = joint_pos.shape[0]
+    if T < 2:
+        return np.ones(T)
+    pts = foot_points(joint_pos, joint_rot)  # [T, 4, 3]
+    ground = np.zeros(pts.shape[:2]) if terrain is None else terrain.height_at(pts[..., :2])
+    down = pts[..., 2] - ground <= CONTACT_HEIGHT
+    events = down[:-1] & down[1:]
+    step = np.linalg.norm(np.diff(pts[..., :2], axis=0), axis=-1) * events
+    size = max(1, int(round(PACE_SMOOTHING * fps)))
+    slide = uniform_filter1d(np.append(step.sum(1), 0.0), size, mode="nearest")
+    count = uniform_filter1d(np.append(events.sum(1), 0).astype(float), size, mode="nearest")
+    per_event = np.where(count > 0, slide / np.maximum(count, 1e-9), 0.0)
+    hi, lo = PLANTED_SLIDE
+    return np.clip((hi - per_event) / (hi - lo), 0.0, 1.0)
 
 
 def steady_pace(root_pos: np.ndarray, fps: float) -> np.ndarray:
@@ -116,4 +144,4 @@ def heading_frame(vec_world: np.ndarray, yaw: np.ndarray) -> np.ndarray:
     return np.stack([c * x + s * y, -s * x + c * y, vec_world[..., 2]], axis=-1)
 
 
-__all__ = ["TrackingTarget", "build_target", "heading_frame", "steady_pace", "local_height_map", "quat_apply"]
+__all__ = ["TrackingTarget", "build_target", "heading_frame", "planted_feet", "steady_pace", "local_height_map", "quat_apply"]
