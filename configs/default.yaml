@@ -136,7 +136,7 @@ simulate:
     com: 2.0                 # centre-of-mass xy offset from the root vs the reference's (per m)
     fall: 50.0               # penalty when the pelvis is within 0.15 m of the fall height
     foot_height: 0.0         # foot (ankle, toe) height error vs the reference (per m)
-    foot_slide: 30.0         # per m of foot sliding per 30 Hz step, as evaluate's FS measures it (sole centre moving while the box's lowest corner is within 2 cm), times the reference's steady pace (0 around starts and stops). 10 s benchmark, 0 -> 30: FS straight 3.3 -> 2.6, turn90 3.2 -> 2.8, wave 3.4 -> 2.9, curb 4.2 -> 3.9, run 10.3 -> 6.7 mm/frame; ungated, stop-and-go fell in 3 of 4 runs
+    foot_slide: 30.0         # per m of foot sliding per 30 Hz step, as evaluate's FS measures it (sole centre moving while the box's lowest corner is within 2 cm), times how steadily the reference walks on planted feet (target.steady: 0 around starts, stops, standing, and where the reference's own feet skate, as perceived references' do). 10 s benchmark, 0 -> 30: FS straight 3.3 -> 2.6, turn90 3.2 -> 2.8, wave 3.4 -> 2.9, curb 4.2 -> 3.9, run 10.3 -> 6.7 mm/frame; ungated, stop-and-go fell in 3 of 4 runs
     offset: 0.0              # mean squared sampled offset / sigma^2 (> 0 prefers the plain controller)
 
 evaluate:

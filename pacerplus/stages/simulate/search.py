@@ -53,7 +53,7 @@ class CostWeights:
     root_vel: float = 0.5  # root horizontal velocity error (per m/s)
     com: float = 2.0  # centre of mass xy ahead of / behind the reference root (per m, heading frame)
     foot_height: float = 0.0  # foot joint height error vs the reference (per m, world z)
-    foot_slide: float = 0.0  # per m of foot-body sole-centre motion per control step where the body's lowest corner is down (evaluate's FS), times the reference's `steady` pace
+    foot_slide: float = 0.0  # per m of foot-body sole-centre motion per control step where the body's lowest corner is down (evaluate's FS), times the target's `steady` (pace and planted reference feet)
     offset: float = 0.0  # mean squared target offset in units of sigma^2 (prefers the plain controller)
     fall: float = 50.0  # penalty once the pelvis is below fall_height above the ground
 

@@ -20,7 +20,7 @@ FOOT_CONTACT_HEIGHT = 0.03  # a reference foot whose lowest point is this close 
 PACE_SMOOTHING = 1.0  # s: the root speed is averaged over this window (about a stride) before judging the pace
 PACE_WINDOW = (0.5, 1.0)  # s before / after a frame over which the pace must hold for it to count as steady
 PACE_RATIO = (0.5, 0.8)  # slowest / fastest averaged speed in the window: steadiness ramps from 0 to 1 across these
-PLANTED_SLIDE = (0.010, 0.003)  # m/frame: the reference's own foot sliding (evaluate's FS, 1 s average) from which its feet count as planted 0 -> 1
+PLANTED_SLIDE = (0.006, 0.003)  # m/frame: the reference's own foot sliding (evaluate's FS, 1 s average) mapped to planted 0 -> 1 (3 = the FS goal, 6 = twice it)
 
 
 @dataclass(frozen=True)
