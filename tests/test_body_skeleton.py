@@ -5,7 +5,7 @@ import pytest
 import torch
 from scipy.spatial.transform import Rotation
 
-from pacerplus.pipeline.rotations import from_scipy, slerp, slerp_series, to_scipy, yaw_of, yaw_quat
+from pacerplus.pipeline.rotations import from_scipy, quat_apply, slerp, slerp_series, to_scipy, up_axis, yaw_of, yaw_quat
 from pacerplus.pipeline.skeleton import (
     SKELETON,
     a_pose_local_quat,
@@ -103,3 +103,9 @@ def test_a_pose_has_arms_down_and_feet_on_ground():
         assert hand[2] < shoulder[2] - 0.4  # hanging down
     h = standing_root_height(a_pose_local_quat())
     assert 0.85 < h < 0.95
+
+
+def test_up_axis_is_the_rotated_z_axis() -> None:
+    q = from_scipy(Rotation.random(50, random_state=3))
+    np.testing.assert_allclose(up_axis(q), quat_apply(q, np.array([0.0, 0.0, 1.0])), atol=1e-12)
+    np.testing.assert_allclose(up_axis(q.reshape(5, 10, 4)), up_axis(q).reshape(5, 10, 3), atol=0)

@@ -126,6 +126,12 @@ def slerp_series(times: np.ndarray, quats: np.ndarray, new_times: np.ndarray) ->
     return out.reshape((len(new_times),) + inner + (4,))
 
 
+def up_axis(q: np.ndarray) -> np.ndarray:
+    """[..., 3] world direction of each rotation's z axis (closed form on wxyz quaternions [..., 4])."""
+    w, x, y, z = q[..., 0], q[..., 1], q[..., 2], q[..., 3]
+    return np.stack([2 * (x * z + w * y), 2 * (y * z - w * x), 1 - 2 * (x * x + y * y)], axis=-1)
+
+
 def yaw_of(q: np.ndarray) -> np.ndarray:
     """Heading angle (rad, about world z) of each rotation's forward (x) axis projected on xy."""
     fwd = quat_apply(q, np.array([1.0, 0.0, 0.0]))

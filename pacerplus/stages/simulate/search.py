@@ -22,6 +22,7 @@ import numpy as np
 from mujoco import rollout
 
 from pacerplus.pipeline.heightgrid import HeightGrid
+from pacerplus.pipeline.rotations import up_axis
 from pacerplus.pipeline.skeleton import FOOT_JOINT_NAMES, SKELETON
 from pacerplus.stages.simulate.interface import Controller, Goal, Observation
 from pacerplus.stages.evaluate.metrics import CONTACT_HEIGHT
@@ -189,8 +190,8 @@ class BeamSearch:
         height = obs.qpos[:, 2] - obs.ground_z
         ref_height = g.root_pos[2] - self._ref_ground(k)
         root_z = np.abs(height - ref_height)
-        up = _up_vectors(obs.qpos[:, 3:7])
-        ref_up = _up_vectors(g.root_quat[None])[0]
+        up = up_axis(obs.qpos[:, 3:7])
+        ref_up = up_axis(g.root_quat[None])[0]
         upright = 1.0 - up @ ref_up
         vel = np.linalg.norm(obs.qvel[:, :2] - g.root_vel[None, :2], axis=-1)
         com = sens[:, self.sim.sensor_com]
@@ -362,12 +363,6 @@ def fall_reason(sim: SimModel, data: mujoco.MjData, ground_z: float, fall_height
         if other is not None and other not in feet and c.dist < -0.002:
             return "body_contact"
     return None
-
-
-def _up_vectors(quat: np.ndarray) -> np.ndarray:
-    """World z axis of each body frame [B, 3] from wxyz quaternions [B, 4]."""
-    w, x, y, z = quat[:, 0], quat[:, 1], quat[:, 2], quat[:, 3]
-    return np.stack([2 * (x * z + w * y), 2 * (y * z - w * x), 1 - 2 * (x * x + y * y)], axis=-1)
 
 
 def _ref_com_offset(g: Goal) -> np.ndarray:

@@ -16,6 +16,7 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
+from pacerplus.pipeline.rotations import up_axis
 from pacerplus.pipeline.skeleton import SKELETON
 from pacerplus.stages.simulate.interface import Goal, Observation
 
@@ -80,7 +81,7 @@ class BalancePD:
         """Sagittal and lateral signals [B, 4] each: tilt, tilt rate, position error, velocity error."""
         yaw = _yaw(goal.root_quat[None])[0]
         c, s = np.cos(yaw), np.sin(yaw)
-        d_up = _up(obs.qpos[:, 3:7]) - _up(goal.root_quat[None])
+        d_up = up_axis(obs.qpos[:, 3:7]) - up_axis(goal.root_quat[None])
         w = obs.qvel[:, 3:6]  # pelvis angular velocity (local frame)
         dp = obs.qpos[:, :2] - goal.root_pos[None, :2]
         dv = obs.qvel[:, :2] - goal.root_vel[None, :2]
@@ -147,11 +148,6 @@ def _apply(gain: np.ndarray, signal: np.ndarray) -> np.ndarray:
     if gain.ndim == 2:
         return signal @ gain.T
     return np.einsum("bi,bji->bj", signal, gain)
-
-
-def _up(quat: np.ndarray) -> np.ndarray:
-    w, x, y, z = quat[:, 0], quat[:, 1], quat[:, 2], quat[:, 3]
-    return np.stack([2 * (x * z + w * y), 2 * (y * z - w * x), 1 - 2 * (x * x + y * y)], axis=-1)
 
 
 def _yaw(quat: np.ndarray) -> np.ndarray:
