@@ -13,7 +13,7 @@ from pacerplus.pipeline.rotations import quat_apply, yaw_of
 from pacerplus.pipeline.skeleton import SKELETON, centre_of_mass, foot_lowest_points, joint_linear_velocity
 from pacerplus.stages.simulate.interface import Goal
 from pacerplus.stages.evaluate.feet import foot_points
-from pacerplus.stages.evaluate.metrics import CONTACT_HEIGHT
+from pacerplus.stages.evaluate.metrics import foot_contact
 from pacerplus.stages.simulate.model import hinge_angles
 
 FOOT_CONTACT_HEIGHT = 0.03  # a reference foot whose lowest point is this close to the terrain is planted (m)
@@ -95,9 +95,9 @@ def build_target(nominal: MotionClip, mask: np.ndarray, terrain: HeightGrid | No
 def planted_feet(joint_pos: np.ndarray, joint_rot: np.ndarray, terrain: HeightGrid | None, fps: float) -> np.ndarray:
     """[T] in [0, 1]: how well the reference's own feet stay put where they are down.
 
-    The reference's FS as the evaluate stage measures it (sole-centre steps of the foot bodies whose
-    lowest corner is within CONTACT_HEIGHT at both frames), averaged over PACE_SMOOTHING around each
-    frame, maps linearly from PLANTED_SLIDE[0] (0) to PLANTED_SLIDE[1] (1); windows without a
+    The reference's FS as the evaluate stage measures it (sole-centre steps of the foot bodies in
+    `foot_contact` at both frames), averaged over PACE_SMOOTHING around each frame, maps
+    linearly from PLANTED_SLIDE[0] (0) to PLANTED_SLIDE[1] (1); windows without a
     foot down count as planted. A procedural or captured walk slides ~1 mm/frame; perceived
     references whose feet skate get 0, so no cost asks the humanoid to plant feet its reference drags.
     """
@@ -106,7 +106,7 @@ def planted_feet(joint_pos: np.ndarray, joint_rot: np.ndarray, terrain: HeightGr
         return np.ones(T)
     pts = foot_points(joint_pos, joint_rot)  # [T, 4, 3]
     ground = np.zeros(pts.shape[:2]) if terrain is None else terrain.height_at(pts[..., :2])
-    down = pts[..., 2] - ground <= CONTACT_HEIGHT
+    down = foot_contact(pts, ground)
     events = down[:-1] & down[1:]
     step = np.linalg.norm(np.diff(pts[..., :2], axis=0), axis=-1) * events
     size = max(1, int(round(PACE_SMOOTHING * fps)))
