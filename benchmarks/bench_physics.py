@@ -127,7 +127,8 @@ def main() -> None:
                     help="goal root xy low-pass (s; default 0 unless --config sets it): the stage default (0.2) filters "
                          "perceived box-track jitter, these references are clean")
     ap.add_argument("--threads", type=int, default=1)
-    ap.add_argument("--seed", type=int, default=0)
+    ap.add_argument("--seed", type=int, nargs="+", default=[0],
+                    help="search seed(s); with several, each case runs once per seed (rows 'case/sN') and a spread table follows")
     args = ap.parse_args()
     duration = args.duration or (4.0 if args.quick else 10.0)
     search = {k: v for k, v in (("beam", args.beam), ("samples", args.samples), ("lookahead_steps", args.lookahead),
@@ -149,7 +150,7 @@ def main() -> None:
           f"segment={s['segment_steps']} + lookahead={s['lookahead_steps']} steps @30 Hz, sigma={s['sigma']}, physics dt={section['timestep']:.5f} s ({section['integrator']}), "
           f"velocity feedforward={section['velocity_feedforward']}, leg armature={section['leg_armature']}, armature={section['armature']}, "
           f"fallback={section.get('fallback') or []}, trajectory smoothing={section['trajectory_smoothing']} s, "
-          f"threads={args.threads}, seed={args.seed}")
+          f"threads={args.threads}, seed={' '.join(map(str, args.seed))}")
     print("# metrics vs the procedural ground truth at 30 Hz; tr = tracked joints (mask 1), inf = infilled (mask 0); "
           "lin = linear interpolation baseline for the infilled joints")
     head = ("case", "falls", "traj_m", "final_m", "MPJPE_tr", "GMPJPE_tr", "MPJPE_inf", "MPJPE_inf_lin", "GMPJPE_inf", "FS", "FL", "accel", "cpu_s/s", "wall_s")
@@ -157,24 +158,39 @@ def main() -> None:
     print("|" + "---|" * len(head))
     todo = cases(duration)
     names = args.cases or list(todo)
+    spread: dict[str, list[tuple[int, float, float, float]]] = {}
     for name in names:
         spec, terrain, mask_kind = todo[name]
         gt = generate(spec, terrain)
         mask = make_mask(mask_kind, gt)
         k0 = start_frame(mask)
         variant = "masked" if mask_kind != "all" else "full"
-        t_wall = time.time()
-        res, arrays, _ = run_variant(gt, mask, variant, section, terrain, args.seed, args.threads, k0)
-        wall = time.time() - t_wall
-        ev = evaluate(arrays["qpos"], gt, mask, terrain, k0)
         lin = linear_interpolation_baseline(gt, mask)
-        lin_pos = lin.joint_positions()
-        lin_inf = 1000.0 * metrics.mpjpe(lin_pos[k0:], gt.joint_positions()[k0:], ~mask[k0:])
+        lin_inf = 1000.0 * metrics.mpjpe(lin.joint_positions()[k0:], gt.joint_positions()[k0:], ~mask[k0:])
         sim_s = gt.duration - k0 / 30.0
-        row = (name, f"{len(res.falls)}", f"{ev['traj_m']:.2f}", f"{ev['final_m']:.2f}", f"{ev['mpjpe_tr']:.0f}", f"{ev['gmpjpe_tr']:.0f}",
-               _f(ev["mpjpe_inf"]), _f(lin_inf), _f(ev["gmpjpe_inf"]), f"{ev['fs']:.1f}", f"{ev['fl']:.1f}", f"{ev['accel']:.1f}",
-               f"{res.cpu_seconds / sim_s:.1f}", f"{wall:.0f}")
-        print("| " + " | ".join(row) + " |", flush=True)
+        for seed in args.seed:
+            t_wall = time.time()
+            res, arrays, _ = run_variant(gt, mask, variant, section, terrain, seed, args.threads, k0)
+            wall = time.time() - t_wall
+            ev = evaluate(arrays["qpos"], gt, mask, terrain, k0)
+            label = name if len(args.seed) == 1 else f"{name}/s{seed}"
+            row = (label, f"{len(res.falls)}", f"{ev['traj_m']:.2f}", f"{ev['final_m']:.2f}", f"{ev['mpjpe_tr']:.0f}", f"{ev['gmpjpe_tr']:.0f}",
+                   _f(ev["mpjpe_inf"]), _f(lin_inf), _f(ev["gmpjpe_inf"]), f"{ev['fs']:.1f}", f"{ev['fl']:.1f}", f"{ev['accel']:.1f}",
+                   f"{res.cpu_seconds / sim_s:.1f}", f"{wall:.0f}")
+            print("| " + " | ".join(row) + " |", flush=True)
+            spread.setdefault(name, []).append((len(res.falls), ev["traj_m"], ev["fs"], res.cpu_seconds / sim_s))
+    if len(args.seed) > 1:
+        print_spread(spread)
+
+
+def print_spread(spread: dict[str, list[tuple[int, float, float, float]]]) -> None:
+    """Per case over the seeds: total falls, and min-max of trajectory error, FS and CPU s per simulated s."""
+    print("\n# spread over the seeds (min-max)")
+    print("| case | falls (total) | traj_m | FS | cpu_s/s |")
+    print("|---|---|---|---|---|")
+    for name, rows in spread.items():
+        falls, traj, fs, cpu = (np.array(col, float) for col in zip(*rows))
+        print(f"| {name} | {int(falls.sum())} | {traj.min():.2f}-{traj.max():.2f} | {fs.min():.1f}-{fs.max():.1f} | {cpu.min():.1f}-{cpu.max():.1f} |")
 
 
 def _f(x: float) -> str:
