@@ -1,4 +1,4 @@
-"""MuJoCo humanoid: model facts, state <-> motion frame round trip, standing on flat and hfield terrain."""
+"""MuJoCo humanoid: model facts, state <-> motion frame round trip, standing on flat, piecewise-flat (boxes) and hfield terrain."""
 
 import mujoco
 import numpy as np
@@ -11,6 +11,7 @@ from pacerplus.pipeline.humanoid import (
     add_humanoid,
     build_humanoid,
     build_humanoid_spec,
+    flat_rectangles,
     frame_from_state,
     humanoid_index,
     joint_positions_from_state,
@@ -130,3 +131,24 @@ def test_two_coloured_humanoids_in_one_scene():
     assert np.allclose(m.geom("p0_Chest_geom").rgba, [1, 0, 0, 1])
     assert np.allclose(m.geom("p1_Chest_geom").rgba, [0, 1, 0, 1])
     assert humanoid_index(m, "p1_").qpos_adr == 76
+
+
+def test_piecewise_flat_grid_is_built_from_boxes_and_matches_its_heights():
+    xs = np.arange(-1.0, 3.0, 0.02)
+    heights = np.where((xs >= 1.0) & (xs < 2.0), 0.1, 0.0)[None].repeat(100, 0)  # a 10 cm curb up and down
+    grid = HeightGrid(origin=(-1.0, -1.0), cell=0.02, heights=heights)
+    assert [r[-1] for r in flat_rectangles(grid.heights)] == pytest.approx([0.0, 0.1, 0.0])
+    m = build_humanoid(terrain=grid)
+    world = [g for g in range(m.ngeom) if m.geom_bodyid[g] == 0]
+    assert [int(m.geom_type[g]) for g in world] == [int(mujoco.mjtGeom.mjGEOM_BOX)] * 3
+    d = mujoco.MjData(m)
+    d.qpos[:3] = [1e3, 1e3, 50.0]  # the humanoid out of the rays' way
+    mujoco.mj_forward(m, d)
+    geomid = np.zeros(1, np.int32)
+    for x in (-0.5, 0.99, 1.01, 1.5, 1.99, 2.01, 2.9):  # the step sits at the cell boundary
+        dist = mujoco.mj_ray(m, d, np.array([x, 0.0, 5.0]), np.array([0, 0, -1.0]), None, 1, -1, geomid)
+        assert 5.0 - dist == pytest.approx(0.1 if 1.0 <= x < 2.0 else 0.0, abs=1e-9)
+    bumpy = HeightGrid(origin=(-1.0, -1.0), cell=0.05, heights=np.random.default_rng(0).uniform(0, 0.004, (40, 40)))
+    assert flat_rectangles(bumpy.heights) is None
+    hf = build_humanoid(terrain=bumpy)
+    assert [int(hf.geom_type[g]) for g in range(hf.ngeom) if hf.geom_bodyid[g] == 0] == [int(mujoco.mjtGeom.mjGEOM_HFIELD)]

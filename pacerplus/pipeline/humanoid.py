@@ -137,8 +137,45 @@ def add_humanoid(
     return bodies[0]
 
 
+MAX_TERRAIN_BOXES = 64  # a grid made of at most this many flat rectangles is built from boxes, not a heightfield
+FLAT_TOLERANCE = 1e-4  # m: cells whose heights agree to this are one flat rectangle
+
+
+def flat_rectangles(heights: np.ndarray, tol: float = FLAT_TOLERANCE, limit: int = MAX_TERRAIN_BOXES) -> list[tuple[int, int, int, int, float]] | None:
+    """Cover a height grid [ny, nx] with rectangles of equal height (greedy: widest run along x,
+    then as many rows as match): [(row0, row1, col0, col1, height)], end-exclusive; None when it
+    takes more than `limit` (a grid that is not piecewise flat)."""
+    h = np.asarray(heights, float)
+    level = np.round(h / tol).astype(np.int64)
+    done = np.zeros(h.shape, bool)
+    rects: list[tuple[int, int, int, int, float]] = []
+    ny, nx = h.shape
+    for i in range(ny):
+        for j in range(nx):
+            if done[i, j]:
+                continue
+            j1 = j + 1
+            while j1 < nx and not done[i, j1] and level[i, j1] == level[i, j]:
+                j1 += 1
+            i1 = i + 1
+            while i1 < ny and not done[i1, j:j1].any() and (level[i1, j:j1] == level[i, j]).all():
+                i1 += 1
+            done[i:i1, j:j1] = True
+            rects.append((i, i1, j, j1, float(h[i:i1, j:j1].mean())))
+            if len(rects) > limit:
+                return None
+    return rects
+
+
 def add_terrain(spec: mujoco.MjSpec, terrain: HeightGrid | None = None, name: str = "terrain", base_depth: float = 0.5) -> None:
-    """Add the ground: an infinite plane at z = 0, or a MuJoCo hfield sampled at the HeightGrid's cell centres."""
+    """Add the ground: an infinite plane at z = 0; boxes, one per flat rectangle, where the
+    HeightGrid is piecewise flat (`flat_rectangles`: synthetic curbs, the flat fallback); else a
+    MuJoCo hfield sampled at the grid's cell centres.
+
+    Boxes because MuJoCo's box-against-heightfield contacts (general convex collision with the
+    grid's prisms) let the feet slide more than box-against-box or box-against-plane ones: the
+    benchmark's curb walk slides 3.9 mm/frame on a 2 cm heightfield and 3.0 on boxes, at 40 % of
+    the CPU (docs/stages/physics.md)."""
     tex = spec.add_texture(name=f"{name}_tex", type=mujoco.mjtTexture.mjTEXTURE_2D, builtin=mujoco.mjtBuiltin.mjBUILTIN_CHECKER,
                            rgb1=[0.55, 0.55, 0.55], rgb2=[0.45, 0.45, 0.45], width=256, height=256)
     mat = spec.add_material(name=f"{name}_mat", texrepeat=[1, 1], texuniform=True)
@@ -151,6 +188,15 @@ def add_terrain(spec: mujoco.MjSpec, terrain: HeightGrid | None = None, name: st
     ny, nx = h.shape
     if ny < 2 or nx < 2:
         raise ValueError("add_terrain: the height grid needs at least 2 x 2 cells")
+    rects = flat_rectangles(h)
+    if rects is not None:
+        x0, y0, c = float(terrain.origin[0]), float(terrain.origin[1]), float(terrain.cell)
+        for k, (i0, i1, j0, j1, top) in enumerate(rects):
+            spec.worldbody.add_geom(
+                name=name if k == 0 else f"{name}_{k}", type=mujoco.mjtGeom.mjGEOM_BOX,
+                size=[(j1 - j0) * c / 2, (i1 - i0) * c / 2, base_depth / 2],
+                pos=[x0 + (j0 + j1) * c / 2, y0 + (i0 + i1) * c / 2, top - base_depth / 2], **common)
+        return
     xs, ys = terrain.cell_centres()
     lo, hi = float(h.min()), float(h.max())
     elevation = max(hi - lo, 1e-3)
