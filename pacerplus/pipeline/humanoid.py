@@ -20,14 +20,14 @@ from scipy.spatial.transform import Rotation
 
 from pacerplus.pipeline.heightgrid import HeightGrid
 from pacerplus.pipeline.rotations import canonical, from_scipy, to_scipy
-from pacerplus.pipeline.skeleton import SKELETON, Skeleton, a_pose_local_quat, geom_volume, standing_root_height
+from pacerplus.pipeline.skeleton import FOOT_JOINT_NAMES, SKELETON, Skeleton, a_pose_local_quat, geom_volume, standing_root_height
 
 NUM_HINGES = 3 * (SKELETON.num_joints - 1)  # 69
 QPOS_SIZE = 7 + NUM_HINGES  # 76
 QVEL_SIZE = 6 + NUM_HINGES  # 75
 HINGE_AXES = ("x", "y", "z")
 EULER_SEQ = "XYZ"  # intrinsic: hinge x first, then y about the moved frame, then z
-FOOT_JOINTS = ("L_Ankle", "L_Toe", "R_Ankle", "R_Toe")
+FOOT_JOINTS = FOOT_JOINT_NAMES
 
 # Collision filtering: humanoid geoms only touch the terrain (no self or cross-humanoid contact).
 _BODY_CONTYPE, _BODY_CONAFFINITY = 2, 1
