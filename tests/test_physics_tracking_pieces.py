@@ -14,6 +14,7 @@ from pacerplus.pipeline.skeleton import SKELETON, fk_numpy
 from pacerplus.stages.evaluate.feet import foot_points
 from pacerplus.stages.simulate import smooth_trajectory
 from pacerplus.stages.simulate.controllers import CONTROLLERS, ReferencePD, SpeedPD, build_controller
+from pacerplus.stages.simulate.controllers.balance import _yaw
 from pacerplus.stages.simulate.controllers.stance import ANKLE, StanceIK, ground_at
 from pacerplus.stages.simulate.interface import Observation
 from pacerplus.stages.simulate.model import (FOOT_POINTS, ContactOptions, build_sim_model, integrator_name, leg_dofs, local_quat_from_hinges,
@@ -118,9 +119,10 @@ def test_stance_controller_is_registered() -> None:
     assert CONTROLLERS["stance"] is StanceIK and CONTROLLERS["pd"] is ReferencePD
 
 
-def _speed_act(speed: float) -> tuple[np.ndarray, object]:
-    """The speed controller at one frame of a clip at `speed`, for three states: at the reference
-    velocity but 0.3 m off the path, 0.5 m/s too slow, 0.5 m/s too fast."""
+def _speed_act(speed: float, feedback: dict | None = None) -> tuple[np.ndarray, object]:
+    """The speed controller (the default, `feedback` merged over its settings) at one frame of a clip
+    at `speed`, for three states: at the reference velocity but 0.3 m off the path, 0.5 m/s too
+    slow, 0.5 m/s too fast."""
     clip = generate(PedestrianSpec(path=[(0, 0), (30, 0)], speed=speed, duration=3.0))
     target = build_target(clip, np.ones((clip.num_frames, 24), bool))
     k = 40
@@ -131,12 +133,12 @@ def _speed_act(speed: float) -> tuple[np.ndarray, object]:
     v[:, :3] = target.root_vel[k]
     v[1, 0] -= 0.5
     v[2, 0] += 0.5
-    ctl = build_controller(load_config(None)["simulate"])  # the default: speed
+    ctl = build_controller(load_config(None, overrides={"simulate": {"speed_feedback": feedback or {}}})["simulate"])  # the default: speed
     return ctl.act(Observation(np.repeat(q[None], 3, axis=0), v, np.zeros(3)), goal), goal
 
 
-def test_speed_controller_corrects_a_run_only_for_its_velocity_error() -> None:
-    out, goal = _speed_act(2.5)
+def test_velocity_feedback_alone_corrects_a_run_only_for_its_velocity_error() -> None:
+    out, goal = _speed_act(2.5, {"position_rate": 0.0, "stance_ankle_position": 0.0})
     assert np.allclose(out[0], goal.hinge_ref)  # position error alone: nothing
     slow, fast = out[1] - goal.hinge_ref, out[2] - goal.hinge_ref
     changed = np.flatnonzero(np.abs(slow) > 1e-9)
@@ -146,14 +148,45 @@ def test_speed_controller_corrects_a_run_only_for_its_velocity_error() -> None:
     assert np.allclose(slow, -fast)  # linear in the error
 
 
+def test_speed_controller_makes_up_a_lag_by_foot_placement_and_push_off() -> None:
+    """A body d behind its reference (at its velocity) is corrected like one on the path moving
+    position_rate x d too slow, plus a harder push-off on the stance ankle."""
+    clip = generate(PedestrianSpec(path=[(0, 0), (30, 0)], speed=2.5, duration=3.0))
+    target = build_target(clip, np.ones((clip.num_frames, 24), bool))
+    ctl = build_controller(load_config(None)["simulate"])
+    fb = load_config(None)["simulate"]["speed_feedback"]
+    assert fb["position_rate"] > 0 and fb["stance_ankle_position"] > 0
+    lag = 0.02  # small enough that no correction is clipped
+    contact = target.foot_contact[20:] > 0.5
+    for side in (0, 1):  # a frame on each stance foot alone
+        k = 20 + int(np.flatnonzero(contact[:, side] & ~contact[:, 1 - side])[0])
+        goal = target.goal(k, None)
+        yaw = float(_yaw(goal.root_quat[None])[0])
+        forward = np.array([np.cos(yaw), np.sin(yaw)])
+        q = np.repeat(qpos_from_pose(clip.root_pos[k], clip.local_quat[k])[None], 2, axis=0)
+        q[0, :2] -= lag * forward  # behind
+        v = np.zeros((2, 75))
+        v[:, :3] = target.root_vel[k]
+        v[1, :2] -= fb["position_rate"] * lag * forward  # on the path, slower
+        behind, slow = ctl.corrections(Observation(q, v, np.zeros(2)), goal)
+        ankle_pitch = [3 * (SKELETON.index(f"{s}_Ankle") - 1) + 1 for s in "LR"]
+        push = np.zeros(69)
+        push[ankle_pitch] = -fb["stance_ankle_position"] * lag * np.clip(goal.foot_contact, 0, 1)
+        assert np.abs(push).max() > 0.01 and np.abs(slow).max() > 0.1
+        np.testing.assert_allclose(behind, slow + push, atol=1e-9)
+
+
 def test_speed_feedback_settings_reach_the_controller() -> None:
-    fb = {"scale": 0.5, "from_speed": 1.0, "full_speed": 3.0, "outputs": ["stance_hip", "stance_ankle"]}
+    fb = {"scale": 0.5, "from_speed": 1.0, "full_speed": 3.0, "outputs": ["stance_hip", "stance_ankle"],
+          "position_rate": 2.0, "stance_ankle_position": 0.3}
     section = load_config(None, overrides={"simulate": {"speed_feedback": fb}})["simulate"]
     ctl = build_controller(section)
-    assert ctl.speeds == (1.0, 3.0)
+    assert ctl.speeds == (1.0, 3.0) and ctl.position_rate == 2.0
     tuned = np.asarray(CONTROLLERS["balance"]()._sag)
     assert np.allclose(ctl._sag[:, 3], [0.5 * tuned[0, 3], 0.0, 0.5 * tuned[2, 3]])  # rows: stance hip, swing hip, stance ankle
-    assert np.allclose(ctl._sag[:, :3], 0.0)
+    position = np.zeros((3, 3))
+    position[2, 2] = 0.3  # the stance ankle's push-off from the position error, alone
+    assert np.allclose(ctl._sag[:, :3], position) and np.allclose(ctl._lat[:, :3], 0.0)
     assert type(build_controller({**section, "controller": "pd"})) is ReferencePD
     with pytest.raises(ValueError, match="unknown balance outputs"):
         SpeedPD(outputs=("knee",))

@@ -17,7 +17,8 @@ def build_controller(section: dict[str, Any]) -> Controller:
     name = section["controller"]
     if name == "speed" and section.get("speed_feedback"):
         fb = section["speed_feedback"]
-        return SpeedPD(float(fb["scale"]), (float(fb["from_speed"]), float(fb["full_speed"])), tuple(fb["outputs"]))
+        return SpeedPD(float(fb["scale"]), (float(fb["from_speed"]), float(fb["full_speed"])), tuple(fb["outputs"]),
+                       float(fb.get("position_rate", 0.0)), float(fb.get("stance_ankle_position", 0.0)))
     return CONTROLLERS[name]()
 
 

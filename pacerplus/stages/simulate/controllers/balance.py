@@ -113,23 +113,44 @@ class BalancePD:
 
 
 class SpeedPD(BalancePD):
-    """Reference PD with speed feedback for running: the tuned gains' velocity-error column, x `scale`,
-    on the `outputs` rows (default: the swing hip alone, i.e. foot placement as in Raibert's and
-    SIMBICON's speed control), faded in with the reference's speed (0 up to `speeds[0]`, full from
-    `speeds[1]`, m/s).
+    """Reference PD with pace feedback for running, faded in with the reference's speed (0 up to
+    `speeds[0]`, full from `speeds[1]`, m/s). Two terms, in the reference heading frame:
+
+    - foot placement: the tuned gains' velocity-error column, x `scale`, on the `outputs` rows
+      (default the swing hip alone, as in Raibert's and SIMBICON's speed control), fed the velocity
+      error plus `position_rate` (1/s) x the root position error, so a lag is made up, not held;
+    - push-off: `stance_ankle_position` (rad per m) x the forward position error on the stance
+      ankle's pitch hinge (a body behind its reference pushes off harder).
 
     On the 2.5 m/s run the plain PD inside the search falls behind by ~0.3-0.7 m/s (late-stance
-    braking); this holds the pace. Feedback on the stance hip and ankle held it too but slid the
-    planted foot (FS 17.6 vs 9.3 mm/frame). At walking speeds it is the plain PD, exactly: there the
-    instantaneous pelvis velocity swings within each stride and the feedback tripled the foot sliding.
+    braking). Velocity feedback alone held the pace but not the place (the lag settled at
+    0.25-0.55 m, seed to seed); with the position terms it stays near 0.1 m. Velocity feedback on
+    the stance hip and ankle held it too but slid the planted foot (FS 17.6 vs 9.3 mm/frame). At
+    walking speeds it is the plain PD, exactly: there the instantaneous pelvis velocity swings
+    within each stride and the feedback tripled the foot sliding.
     """
 
     name = "speed"
     VELOCITY = 3  # signal column of the velocity error
 
-    def __init__(self, scale: float = 4.0, speeds: tuple[float, float] = (1.8, 2.2), outputs: tuple[str, ...] = ("swing_hip",)):
+    POSITION = 2  # signal column of the position error
+    STANCE_ANKLE = OUTPUTS.index("stance_ankle")
+
+    def __init__(self, scale: float = 4.0, speeds: tuple[float, float] = (1.8, 2.2), outputs: tuple[str, ...] = ("swing_hip",),
+                 position_rate: float = 0.0, stance_ankle_position: float = 0.0):
         super().__init__(BalanceGains().only((self.VELOCITY,), scale, outputs))
         self.speeds = speeds
+        self.position_rate = float(position_rate)
+        self._sag = self._sag.copy()
+        self._sag[self.STANCE_ANKLE, self.POSITION] = float(stance_ankle_position)
+
+    def signals(self, obs: Observation, goal: Goal) -> tuple[np.ndarray, np.ndarray]:
+        """The balance signals with `position_rate` x the position error added to the velocity error."""
+        sag, lat = super().signals(obs, goal)
+        if self.position_rate:
+            sag[:, self.VELOCITY] += self.position_rate * sag[:, self.POSITION]
+            lat[:, self.VELOCITY] += self.position_rate * lat[:, self.POSITION]
+        return sag, lat
 
     def weight(self, goal: Goal) -> float:
         """0..1 share of the feedback at this goal's reference speed."""
