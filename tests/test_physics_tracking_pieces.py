@@ -10,11 +10,11 @@ from pacerplus.pipeline.config import load_config
 from pacerplus.pipeline.heightgrid import HeightGrid
 from pacerplus.pipeline.motion.clip import MotionClip
 from pacerplus.pipeline.motion.procedural import PedestrianSpec, generate
+from pacerplus.pipeline.rotations import yaw_of
 from pacerplus.pipeline.skeleton import SKELETON, fk_numpy
 from pacerplus.stages.evaluate.feet import foot_points
 from pacerplus.stages.simulate import smooth_trajectory
 from pacerplus.stages.simulate.controllers import CONTROLLERS, ReferencePD, SpeedPD, build_controller
-from pacerplus.stages.simulate.controllers.balance import _yaw
 from pacerplus.stages.simulate.controllers.stance import ANKLE, StanceIK, ground_at
 from pacerplus.stages.simulate.interface import Observation
 from pacerplus.stages.simulate.model import (FOOT_POINTS, ContactOptions, build_sim_model, integrator_name, leg_dofs, local_quat_from_hinges,
@@ -161,7 +161,7 @@ def test_speed_controller_makes_up_a_lag_by_foot_placement_and_push_off() -> Non
     for side in (0, 1):  # a frame on each stance foot alone
         k = 20 + int(np.flatnonzero(contact[:, side] & ~contact[:, 1 - side])[0])
         goal = target.goal(k, None)
-        yaw = float(_yaw(goal.root_quat[None])[0])
+        yaw = float(yaw_of(goal.root_quat))
         forward = np.array([np.cos(yaw), np.sin(yaw)])
         q = np.repeat(qpos_from_pose(clip.root_pos[k], clip.local_quat[k])[None], 2, axis=0)
         q[0, :2] -= lag * forward  # behind

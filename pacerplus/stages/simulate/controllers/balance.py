@@ -16,7 +16,7 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from pacerplus.pipeline.rotations import up_axis
+from pacerplus.pipeline.rotations import up_axis, yaw_of
 from pacerplus.pipeline.skeleton import SKELETON
 from pacerplus.stages.simulate.interface import Goal, Observation
 
@@ -79,7 +79,7 @@ class BalancePD:
 
     def signals(self, obs: Observation, goal: Goal) -> tuple[np.ndarray, np.ndarray]:
         """Sagittal and lateral signals [B, 4] each: tilt, tilt rate, position error, velocity error."""
-        yaw = _yaw(goal.root_quat[None])[0]
+        yaw = yaw_of(goal.root_quat)
         c, s = np.cos(yaw), np.sin(yaw)
         d_up = up_axis(obs.qpos[:, 3:7]) - up_axis(goal.root_quat[None])
         w = obs.qvel[:, 3:6]  # pelvis angular velocity (local frame)
@@ -132,7 +132,6 @@ class SpeedPD(BalancePD):
 
     name = "speed"
     VELOCITY = 3  # signal column of the velocity error
-
     POSITION = 2  # signal column of the position error
     STANCE_ANKLE = OUTPUTS.index("stance_ankle")
 
@@ -141,7 +140,6 @@ class SpeedPD(BalancePD):
         super().__init__(BalanceGains().only((self.VELOCITY,), scale, outputs))
         self.speeds = speeds
         self.position_rate = float(position_rate)
-        self._sag = self._sag.copy()
         self._sag[self.STANCE_ANKLE, self.POSITION] = float(stance_ankle_position)
 
     def signals(self, obs: Observation, goal: Goal) -> tuple[np.ndarray, np.ndarray]:
@@ -169,8 +167,3 @@ def _apply(gain: np.ndarray, signal: np.ndarray) -> np.ndarray:
     if gain.ndim == 2:
         return signal @ gain.T
     return np.einsum("bi,bji->bj", signal, gain)
-
-
-def _yaw(quat: np.ndarray) -> np.ndarray:
-    w, x, y, z = quat[:, 0], quat[:, 1], quat[:, 2], quat[:, 3]
-    return np.arctan2(2 * (w * z + x * y), 1 - 2 * (y * y + z * z))
