@@ -297,6 +297,7 @@ __all__ = [
     "load_skeleton",
     "rest_local_quat",
     "standing_root_height",
+    "foot_box_corners",
     "foot_lowest_points",
     "FOOT_JOINT_NAMES",
 ]
@@ -314,6 +315,17 @@ def _box_corners(j: int, skeleton: Skeleton = SKELETON) -> np.ndarray:
     return signs * np.array(box["size"]) + np.array(box["pos"])
 
 
+def foot_box_corners(joint_pos: np.ndarray, world_quat: np.ndarray, skeleton: Skeleton = SKELETON) -> np.ndarray:
+    """[T, 4, 8, 3] world corners of each foot body's box (L_Ankle, L_Toe, R_Ankle, R_Toe)."""
+    joint_pos = np.asarray(joint_pos, float)
+    out = np.empty((joint_pos.shape[0], len(FOOT_JOINT_NAMES), 8, 3))
+    for f, name in enumerate(FOOT_JOINT_NAMES):
+        j = skeleton.index(name)
+        rot = to_scipy(world_quat[:, j])
+        out[:, f] = joint_pos[:, j, None, :] + np.stack([rot.apply(c) for c in _box_corners(j, skeleton)], axis=1)
+    return out
+
+
 def foot_lowest_points(
     joint_pos: np.ndarray, world_quat: np.ndarray, skeleton: Skeleton = SKELETON, tol: float = 0.002
 ) -> np.ndarray:
@@ -323,15 +335,7 @@ def foot_lowest_points(
     of its sole (stable) rather than a corner picked by rounding. Note: the evaluate stage's FS
     uses the joint xy with the rest sole offset instead (orientation ignored).
     """
-    joint_pos = np.asarray(joint_pos, float)
-    T = joint_pos.shape[0]
-    out = np.empty((T, len(FOOT_JOINT_NAMES), 3))
-    for f, name in enumerate(FOOT_JOINT_NAMES):
-        j = skeleton.index(name)
-        corners = _box_corners(j, skeleton)  # [8, 3]
-        rot = to_scipy(world_quat[:, j])
-        world = joint_pos[:, j, None, :] + np.stack([rot.apply(c) for c in corners], axis=1)  # [T, 8, 3]
-        zmin = world[..., 2].min(axis=1, keepdims=True)
-        near = (world[..., 2] <= zmin + tol)[..., None]
-        out[:, f] = (world * near).sum(axis=1) / near.sum(axis=1)
-    return out
+    world = foot_box_corners(joint_pos, world_quat, skeleton)  # [T, 4, 8, 3]
+    zmin = world[..., 2].min(axis=2, keepdims=True)
+    near = (world[..., 2] <= zmin + tol)[..., None]
+    return (world * near).sum(axis=2) / near.sum(axis=2)

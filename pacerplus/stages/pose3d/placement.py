@@ -5,10 +5,8 @@ from __future__ import annotations
 import numpy as np
 
 from pacerplus.pipeline.heightgrid import HeightGrid
-from pacerplus.pipeline.rotations import quat_mul, slerp_series, to_scipy, yaw_of, yaw_quat
-from pacerplus.pipeline.skeleton import SKELETON, fk_numpy
-
-FOOT_JOINTS = ("L_Ankle", "R_Ankle", "L_Toe", "R_Toe")
+from pacerplus.pipeline.rotations import quat_mul, slerp_series, yaw_of, yaw_quat
+from pacerplus.pipeline.skeleton import fk_numpy, foot_box_corners
 
 
 def with_heading(root_quat: np.ndarray, heading: np.ndarray) -> np.ndarray:
@@ -39,19 +37,8 @@ def resample_rotations(times: np.ndarray, local_quat: np.ndarray, new_times: np.
 def lowest_foot_points(root_pos: np.ndarray, local_quat: np.ndarray) -> np.ndarray:
     """[T, 3] the lowest corner of the foot boxes (ankle and toe geoms) per frame."""
     pos, quat = fk_numpy(root_pos, local_quat)
-    best = np.full((len(root_pos), 3), np.inf)
-    for name in FOOT_JOINTS:
-        j = SKELETON.index(name)
-        box = SKELETON.geoms[j]["box"]
-        c, h = np.array(box["pos"]), np.array(box["size"])
-        corners = np.array([[sx, sy, sz] for sx in (-1, 1) for sy in (-1, 1) for sz in (-1, 1)]) * h + c
-        rot = to_scipy(quat[:, j])
-        world = pos[:, j, None] + np.stack([rot.apply(k) for k in corners], axis=1)  # [T, 8, 3]
-        k = world[..., 2].argmin(axis=1)
-        cand = world[np.arange(len(world)), k]
-        lower = cand[:, 2] < best[:, 2]
-        best[lower] = cand[lower]
-    return best
+    corners = foot_box_corners(pos, quat).reshape(len(root_pos), -1, 3)  # [T, 4 x 8, 3]
+    return corners[np.arange(len(corners)), corners[..., 2].argmin(axis=1)]
 
 
 def feet_on_ground(root_xy: np.ndarray, local_quat: np.ndarray, ground: "GroundModel") -> np.ndarray:
