@@ -72,19 +72,32 @@ def test_bad_inputs_fail_alone_with_a_summary(tmp_path, frozen_config):
     assert "seg_a/evaluate/table.md" in proc.stdout
 
 
+def _artefact_count(run_dir: Path) -> int:
+    """How many files `run_artefacts` would read (without reading them)."""
+    if not run_dir.exists():
+        return 0
+    return sum(1 for p in run_dir.rglob("*") if p.is_file() and p.relative_to(run_dir).parts[0] not in (".snakemake", "logs", "benchmarks"))
+
+
 def test_sigkill_at_a_random_point_resumes_to_identical_artefacts(tmp_path, frozen_config):
     log = tmp_path / "log"
     write_test_log(log, segment="seg_k", n_frames=10, n_pedestrians=2, seed=4)
     reference = tmp_path / "reference"
+    t_first = time.monotonic()
     first = _run(log, reference, frozen_config)
+    t_first = time.monotonic() - t_first
     assert first.returncode == 0, first.stderr
     run_dir = tmp_path / "killed"
-    delay = random.Random(0).uniform(5.0, 40.0)
+    # the kill point is a seeded share of the reference run's wall time, not a fixed delay (one
+    # outlasts the whole run on an idle machine), and no earlier than the first artefact
+    delay = random.Random(0).uniform(0.3, 0.7) * t_first
     env = dict(os.environ, MUJOCO_GL="osmesa")
     proc = subprocess.Popen([sys.executable, "-m", "pacerplus", "run", str(log), "--out", str(run_dir), "--cores", "2",
                              "--config", str(frozen_config)],
                             stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL, start_new_session=True, env=env)
-    time.sleep(delay)
+    start = time.monotonic()
+    while proc.poll() is None and (time.monotonic() - start < delay or _artefact_count(run_dir) == 0):
+        time.sleep(0.05)
     assert proc.poll() is None, "the run finished before the kill"
     os.killpg(proc.pid, signal.SIGKILL)
     proc.wait()
