@@ -8,14 +8,15 @@ from pathlib import Path
 import pyarrow.parquet as pq
 
 
+def artefact_paths(run_dir: Path) -> list[Path]:
+    """Every artefact file under RUN/<segment>/ (not Snakemake metadata, logs or benchmarks), sorted."""
+    return [p for p in sorted(run_dir.rglob("*"))
+            if p.is_file() and p.relative_to(run_dir).parts[0] not in (".snakemake", "logs", "benchmarks")]
+
+
 def run_artefacts(run_dir: Path) -> dict[str, bytes]:
-    """Every artefact under RUN/<segment>/ (not Snakemake metadata, logs or benchmarks)."""
-    out = {}
-    for p in sorted(run_dir.rglob("*")):
-        rel = p.relative_to(run_dir)
-        if p.is_file() and rel.parts[0] not in (".snakemake", "logs", "benchmarks"):
-            out[str(rel)] = normalised_bytes(p)
-    return out
+    """Every artefact (`artefact_paths`) as comparable bytes, by path relative to the run folder."""
+    return {str(p.relative_to(run_dir)): normalised_bytes(p) for p in artefact_paths(run_dir)}
 
 
 def normalised_bytes(path: Path) -> bytes:

@@ -18,7 +18,7 @@ import yaml
 
 from pacerplus.pipeline.config import load_config
 from pacerplus.pipeline.waymo.testing import write_test_log
-from run_artefacts import run_artefacts
+from run_artefacts import artefact_paths, run_artefacts
 
 pytestmark = pytest.mark.slow
 
@@ -72,13 +72,6 @@ def test_bad_inputs_fail_alone_with_a_summary(tmp_path, frozen_config):
     assert "seg_a/evaluate/table.md" in proc.stdout
 
 
-def _artefact_count(run_dir: Path) -> int:
-    """How many files `run_artefacts` would read (without reading them)."""
-    if not run_dir.exists():
-        return 0
-    return sum(1 for p in run_dir.rglob("*") if p.is_file() and p.relative_to(run_dir).parts[0] not in (".snakemake", "logs", "benchmarks"))
-
-
 def test_sigkill_at_a_random_point_resumes_to_identical_artefacts(tmp_path, frozen_config):
     log = tmp_path / "log"
     write_test_log(log, segment="seg_k", n_frames=10, n_pedestrians=2, seed=4)
@@ -96,7 +89,7 @@ def test_sigkill_at_a_random_point_resumes_to_identical_artefacts(tmp_path, froz
                              "--config", str(frozen_config)],
                             stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL, start_new_session=True, env=env)
     start = time.monotonic()
-    while proc.poll() is None and (time.monotonic() - start < delay or _artefact_count(run_dir) == 0):
+    while proc.poll() is None and (time.monotonic() - start < delay or not artefact_paths(run_dir)):
         time.sleep(0.05)
     assert proc.poll() is None, "the run finished before the kill"
     os.killpg(proc.pid, signal.SIGKILL)
