@@ -77,14 +77,27 @@ def ground_of(terrain: HeightGrid | None, xy: np.ndarray) -> np.ndarray:
     return np.zeros(xy.shape[:-1]) if terrain is None else terrain.height_at(xy)
 
 
+def feet_on_ground(pos: np.ndarray, quat: np.ndarray, terrain: HeightGrid | None) -> tuple[np.ndarray, np.ndarray]:
+    """The evaluate stage's FS/FL points [T, 4, 3] (lowest corner z, fixed sole-centre xy) and the terrain below them [T, 4]."""
+    feet = foot_points(pos, quat)
+    return feet, ground_of(terrain, feet[..., :2])
+
+
+def fs_split(qpos: np.ndarray, touching: np.ndarray, gt: MotionClip, terrain: HeightGrid | None, k0: int) -> dict[str, float]:
+    """`metrics.foot_sliding_split` (mm/frame) of the simulation from frame k0 (with its recorded foot
+    contacts `touching [T, 4]`) and, prefixed `gt_`, of the ground truth over the same frames."""
+    sim = metrics.foot_sliding_split(*feet_on_ground(*fk_numpy(*frame_from_qpos(qpos[k0:])), terrain), touching=touching[k0:])
+    ref = metrics.foot_sliding_split(*feet_on_ground(*(a[k0:] for a in gt.fk()), terrain))
+    return {**{k: 1000.0 * v for k, v in sim.items()}, **{f"gt_{k}": 1000.0 * v for k, v in ref.items()}}
+
+
 def evaluate(qpos: np.ndarray, gt: MotionClip, mask: np.ndarray, terrain: HeightGrid | None, k0: int) -> dict[str, float]:
     root, lq = frame_from_qpos(qpos)
     pos, quat = fk_numpy(root, lq)
     g_pos = gt.joint_positions()
     sl = slice(k0, None)
     pos, quat, g_pos, m = pos[sl], quat[sl], g_pos[sl], mask[sl]
-    feet = foot_points(pos, quat)  # the evaluate stage's FS/FL points: lowest corner z, fixed sole-centre xy
-    ground = ground_of(terrain, feet[..., :2])
+    feet, ground = feet_on_ground(pos, quat, terrain)
     pelvis_h = pos[:, 0, 2] - ground_of(terrain, pos[:, 0, :2])
     mm = 1000.0
     return {
@@ -127,6 +140,9 @@ def main() -> None:
                     help="goal root xy low-pass (s; default 0 unless --config sets it): the stage default (0.2) filters "
                          "perceived box-track jitter, these references are clean")
     ap.add_argument("--threads", type=int, default=1)
+    ap.add_argument("--fs-split", action="store_true",
+                    help="also print where FS comes from: touchdown / stance / lift-off steps, and steps with the foot "
+                         "touching the ground at both, one or neither frame (metrics.foot_sliding_split), beside the ground truth's")
     ap.add_argument("--seed", type=int, nargs="+", default=[0],
                     help="search seed(s); with several, each case runs once per seed (rows 'case/sN') and a spread table follows")
     args = ap.parse_args()
@@ -159,6 +175,7 @@ def main() -> None:
     todo = cases(duration)
     names = args.cases or list(todo)
     spread: dict[str, list[tuple[int, float, float, float]]] = {}
+    splits: dict[str, dict[str, float]] = {}
     for name in names:
         spec, terrain, mask_kind = todo[name]
         gt = generate(spec, terrain)
@@ -179,8 +196,25 @@ def main() -> None:
                    f"{res.cpu_seconds / sim_s:.1f}", f"{wall:.0f}")
             print("| " + " | ".join(row) + " |", flush=True)
             spread.setdefault(name, []).append((len(res.falls), ev["traj_m"], ev["fs"], res.cpu_seconds / sim_s))
+            if args.fs_split:
+                splits[label] = fs_split(arrays["qpos"], arrays["foot_contact"], gt, terrain, k0)
     if len(args.seed) > 1:
         print_spread(spread)
+    if splits:
+        print_fs_split(splits)
+
+
+SPLIT_COLUMNS = ("touchdown", "stance", "lift_off", "touching_2", "touching_1", "touching_0", "gt_touchdown", "gt_stance", "gt_lift_off")
+
+
+def print_fs_split(splits: dict[str, dict[str, float]]) -> None:
+    """The FS split table (mm/frame; each group of shares adds up to the row's FS)."""
+    print("\n# FS split (mm/frame): by place in the contact run, then by frames of the step the foot body touched the "
+          "ground (2, 1, 0 = hovering within 2 cm); each group adds up to FS; gt = the ground truth over the same frames")
+    print("| case | " + " | ".join(SPLIT_COLUMNS) + " |")
+    print("|---|" + "---|" * len(SPLIT_COLUMNS))
+    for label, split in splits.items():
+        print(f"| {label} | " + " | ".join(_f(split[c], 2) for c in SPLIT_COLUMNS) + " |")
 
 
 def print_spread(spread: dict[str, list[tuple[int, float, float, float]]]) -> None:
@@ -193,8 +227,8 @@ def print_spread(spread: dict[str, list[tuple[int, float, float, float]]]) -> No
         print(f"| {name} | {int(falls.sum())} | {traj.min():.2f}-{traj.max():.2f} | {fs.min():.1f}-{fs.max():.1f} | {cpu.min():.1f}-{cpu.max():.1f} |")
 
 
-def _f(x: float) -> str:
-    return "n/a" if not np.isfinite(x) else f"{x:.0f}"
+def _f(x: float, digits: int = 0) -> str:
+    return "n/a" if not np.isfinite(x) else f"{x:.{digits}f}"
 
 
 if __name__ == "__main__":

@@ -122,6 +122,34 @@ def test_fs_counts_only_frames_in_contact_at_both_ends():
     assert m.foot_sliding(feet, ground) * 1000 == pytest.approx(20.0)
 
 
+def test_fs_split_by_place_in_the_contact_run_and_by_touching_frames_adds_up_to_fs():
+    """One stance of foot 0 over frames 1-5 (steps 1-2 .. 4-5 are its contact steps): it slides
+    5 mm at touchdown, 1 mm twice in stance and 9 mm at lift-off; foot 1 stands still on frames
+    0-6 and never touches in the simulator's contacts (hovering)."""
+    T = 7
+    feet = feet_on_ground(T=T)
+    feet[:, 2:, 2] = 0.3  # feet 2 and 3 in the air
+    feet[[0, 6], 0, 2] = 0.05  # foot 0 up before frame 1 and after frame 5
+    feet[:, 0, 0] = np.cumsum([0.0, 0.0, 0.005, 0.001, 0.001, 0.009, 0.02])
+    ground = np.zeros((T, 4))
+    split = m.foot_sliding_split(feet, ground)
+    events = 4 + 6  # foot 0: steps 1-2 .. 4-5; foot 1: steps 0-1 .. 5-6
+    assert split["touchdown"] * 1000 == pytest.approx(5 / events)
+    assert split["stance"] * 1000 == pytest.approx(2 / events)
+    assert split["lift_off"] * 1000 == pytest.approx(9 / events)
+    assert sum(split.values()) == pytest.approx(m.foot_sliding(feet, ground))
+    touching = np.zeros((T, 4), bool)
+    touching[1:5, 0] = True  # foot 0 touches on frames 1-4 (not at 5: the lift-off step touches at one end)
+    split = m.foot_sliding_split(feet, ground, touching=touching)
+    assert split["touching_2"] * 1000 == pytest.approx(7 / events)
+    assert split["touching_1"] * 1000 == pytest.approx(9 / events)
+    assert split["touching_0"] == 0.0  # foot 1 hovers, but still
+    assert split["touching_2"] + split["touching_1"] + split["touching_0"] == pytest.approx(m.foot_sliding(feet, ground))
+    with pytest.raises(ValueError, match="touching has shape"):
+        m.foot_sliding_split(feet, ground, touching=touching[:, :2])
+    assert np.isnan(m.foot_sliding_split(feet + np.array([0, 0, 1.0]), ground)["stance"])  # no contact at all
+
+
 def test_foot_penetration_and_float():
     feet = feet_on_ground(T=4)
     feet[0, 2, 2] = -0.012  # 12 mm below at frame 0

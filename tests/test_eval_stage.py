@@ -107,6 +107,10 @@ def test_rows_against_ground_truth_have_known_values(tmp_path):
     assert full["traj_m"] == pytest.approx(0.1)  # the target was the 10 cm-off reference
     # the glide is foot sliding: 4 cm/frame on every foot point, every frame in contact
     assert full["fs_mm"] == pytest.approx(40.0, abs=1e-3)
+    # ... in one contact run per foot over the whole clip: its first step is the touchdown, its last the lift-off
+    assert full["fs_touchdown_mm"] == pytest.approx(40.0 / (T - 1), abs=1e-3)
+    assert full["fs_lift_off_mm"] == pytest.approx(40.0 / (T - 1), abs=1e-3)
+    assert full["fs_touchdown_mm"] + full["fs_stance_mm"] + full["fs_lift_off_mm"] == pytest.approx(full["fs_mm"])
     assert full["fl_mm"] == pytest.approx(0.0, abs=1e-3)
     masked = rec[("ped_a", "physics_masked", "all")]
     assert masked["g_mpjpe_mm"] == pytest.approx(20.0)
@@ -117,6 +121,7 @@ def test_rows_against_ground_truth_have_known_values(tmp_path):
     assert rec[("ped_a", "kinematic", "tracked")]["n_joint_frames"] == T * 24 - 20 * len(LEFT_ARM)
     assert rec[("ped_a", "kinematic", "infilled")]["n_joint_frames"] == 20 * len(LEFT_ARM)
     assert rec[("ped_a", "kinematic", "tracked")]["fell"] is None
+    assert np.isnan(rec[("ped_a", "kinematic", "tracked")]["fs_stance_mm"])  # whole-body columns only on `all`
 
 
 def test_tables_in_three_formats_state_reference_joints_and_rate(tmp_path):

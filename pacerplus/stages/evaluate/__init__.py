@@ -23,7 +23,7 @@ from pacerplus.pipeline.errors import InputError
 from pacerplus.pipeline.stage import StageContext
 from pacerplus.stages.evaluate.baselines import ROWS
 from pacerplus.stages.evaluate.inputs import left_out_pedestrians, list_pedestrians, read_pedestrian, read_terrain
-from pacerplus.stages.evaluate.scoring import FootContext, score_pedestrian
+from pacerplus.stages.evaluate.scoring import FOOT_COLUMNS, FootContext, score_pedestrian
 from pacerplus.stages.evaluate.tables import build_tables, table_rows, to_csv, to_json, to_latex, to_markdown
 
 PER_PEDESTRIAN = False
@@ -42,7 +42,7 @@ PARQUET_SCHEMA = pa.schema(
         ("n_frames", pa.int64()),
         ("n_joint_frames", pa.int64()),
         *[(c, pa.float64()) for c in ("mpjpe_mm", "g_mpjpe_mm", "pa_mpjpe_mm", "vel_mm", "accel_mm", "jitter_mm")],
-        *[(c, pa.float64()) for c in ("fs_mm", "fl_mm", "float_mm", "traj_m")],
+        *[(c, pa.float64()) for c in FOOT_COLUMNS],
         ("fall_frames", pa.int64()),
         ("fell", pa.bool_()),
     ]

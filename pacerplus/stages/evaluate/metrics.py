@@ -158,6 +158,38 @@ def foot_sliding(foot_points: np.ndarray, ground: np.ndarray, contact_height: fl
     return _masked_mean(step, events)
 
 
+def foot_sliding_split(
+    foot_points: np.ndarray, ground: np.ndarray, contact_height: float = CONTACT_HEIGHT, touching: np.ndarray | None = None
+) -> dict[str, float]:
+    """FS (m/frame) split into shares that add up to `foot_sliding`: each contact step's displacement
+    over the number of contact steps, summed per class.
+
+    By the step's place in its contact run (frames in contact in a row): `touchdown` is a run's first
+    step, `lift_off` its last (a run of two frames is a touchdown), `stance` the rest. With `touching
+    [T, F]` bool (the simulator's foot-ground contacts, e.g. `sim.npz` `foot_contact`), also by on how
+    many of the step's two frames the foot body touched the ground: `touching_2`, `touching_1` and
+    `touching_0` (within `contact_height` but not touching: hovering).
+    """
+    contact = foot_contact(foot_points, ground, contact_height)
+    events = contact[:-1] & contact[1:]
+    step = np.linalg.norm(np.diff(foot_points[..., :2], axis=0), axis=-1)
+    n = int(events.sum())
+    if n == 0:
+        keys = ["touchdown", "stance", "lift_off"] + ([] if touching is None else ["touching_2", "touching_1", "touching_0"])
+        return {k: float("nan") for k in keys}
+    edge = np.zeros((1, contact.shape[1]), dtype=bool)
+    touchdown = events & ~np.concatenate([edge, contact[:-2]])  # not in contact the frame before
+    lift_off = events & ~touchdown & ~np.concatenate([contact[2:], edge])  # not in contact the frame after
+    classes = {"touchdown": touchdown, "stance": events & ~touchdown & ~lift_off, "lift_off": lift_off}
+    if touching is not None:
+        touching = np.asarray(touching, dtype=bool)
+        if touching.shape != contact.shape:
+            raise ValueError(f"touching has shape {touching.shape}, expected {contact.shape}")
+        frames_touching = touching[:-1].astype(int) + touching[1:]
+        classes.update({f"touching_{k}": events & (frames_touching == k) for k in (2, 1, 0)})
+    return {name: float(step[sel].sum() / n) for name, sel in classes.items()}
+
+
 def foot_penetration(foot_points: np.ndarray, ground: np.ndarray) -> float:
     """FL (m): mean over frames of the depth of the lowest foot point below the terrain (0 above)."""
     if len(foot_points) == 0:

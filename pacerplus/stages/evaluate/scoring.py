@@ -29,6 +29,9 @@ from pacerplus.stages.evaluate.references import (
 )
 
 
+FOOT_COLUMNS = ("fs_mm", "fs_touchdown_mm", "fs_stance_mm", "fs_lift_off_mm", "fl_mm", "float_mm", "traj_m")  # whole-body float columns
+
+
 @dataclass(frozen=True)
 class FootContext:
     terrain: HeightGrid
@@ -56,6 +59,7 @@ def _whole_body(row: Track, ref: Track, target_xy: np.ndarray, feet: FootContext
     fallen = M.fall_frames(pelvis_h, row.fall, feet.fall_height)
     return {
         "fs_mm": 1000 * M.foot_sliding(pts, ground, feet.contact_height),
+        **{f"fs_{k}_mm": 1000 * v for k, v in M.foot_sliding_split(pts, ground, feet.contact_height).items()},
         "fl_mm": 1000 * M.foot_penetration(pts, ground),
         "float_mm": 1000 * M.foot_float(pts, ground, ref_contact),
         "traj_m": M.trajectory_error(row.joints[:, 0, :2], target_xy),
@@ -131,7 +135,7 @@ def score_pedestrian(
             if joint_set == "all":
                 rec.update(whole)
             else:
-                rec.update({k: float("nan") for k in ("fs_mm", "fl_mm", "float_mm", "traj_m")})
+                rec.update({k: float("nan") for k in FOOT_COLUMNS})
                 rec.update({"fall_frames": -1, "fell": None})
             records.append(rec)
         curves[f"{name}_g_mpjpe"] = M.per_frame_error(row.joints, ref_track.joints, ref_track.valid)
