@@ -86,3 +86,20 @@ def test_report_needs_the_evaluation(tmp_path):
     log, run = make_run(tmp_path)
     with pytest.raises(InputError, match="tables.json"):
         report(log, run)
+
+
+def test_pedestrian_breakdown_shows_the_fs_split_and_na_where_an_older_evaluate_lacks_it():
+    from pacerplus.stages.report import pedestrian_table
+
+    base = {"pedestrian": "ped_a", "joints": "all", "reference": "ground_truth", "reference_joints": "all 24",
+            "n_frames": 10, "mpjpe_mm": 1.0, "g_mpjpe_mm": 2.0, "pa_mpjpe_mm": 0.5, "accel_mm": 0.1, "fs_mm": 3.0,
+            "fl_mm": 0.0, "float_mm": 0.0, "traj_m": 0.1, "fall_frames": 0}
+    new = {**base, "row": "physics_masked", "fs_touchdown_mm": 0.5, "fs_stance_mm": 2.0, "fs_lift_off_mm": 0.5}
+    old = {**base, "row": "kinematic"}  # written before the split existed
+    table = pedestrian_table([new, old, {**new, "joints": "tracked"}], "ped_a")
+    head = table["header"]
+    assert head[head.index("FS") + 1:head.index("FS") + 4] == ["FS touchdown", "FS stance", "FS lift-off"]
+    rows = {r[0]: dict(zip(head, r)) for r in table["rows"]}
+    assert set(rows) == {"physics_masked", "kinematic"}  # whole body only
+    assert [rows["physics_masked"][h] for h in ("FS", "FS touchdown", "FS stance", "FS lift-off")] == ["3.00", "0.50", "2.00", "0.50"]
+    assert rows["kinematic"]["FS stance"] == "n/a" and rows["kinematic"]["FS"] == "3.00"

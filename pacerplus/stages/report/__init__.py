@@ -107,7 +107,8 @@ def _thumbnails(ped_dir: Path, count: int, height: int) -> list[bytes]:
 # (metrics.parquet column, header, decimals) of the per-pedestrian breakdown
 PED_COLUMNS = (
     ("mpjpe_mm", "MPJPE", 1), ("g_mpjpe_mm", "G-MPJPE", 1), ("pa_mpjpe_mm", "PA-MPJPE", 1), ("accel_mm", "Accel", 2),
-    ("fs_mm", "FS", 2), ("fl_mm", "FL", 2), ("float_mm", "Float", 1), ("traj_m", "Traj (m)", 3), ("fall_frames", "Fall frames", 0),
+    ("fs_mm", "FS", 2), ("fs_touchdown_mm", "FS touchdown", 2), ("fs_stance_mm", "FS stance", 2), ("fs_lift_off_mm", "FS lift-off", 2),
+    ("fl_mm", "FL", 2), ("float_mm", "Float", 1), ("traj_m", "Traj (m)", 3), ("fall_frames", "Fall frames", 0),
 )
 
 
@@ -127,9 +128,10 @@ def pedestrian_table(records: list[dict[str, Any]], ped: str) -> dict[str, Any] 
         "name": "pedestrian",
         "reference": ref["reference"],
         "caption": (f"Pedestrian {ped}: whole body vs {ref['reference']} ({ref['reference_joints']}), "
-                    f"{ref['n_frames']} frames at 30 Hz; mm, mm/frame, mm/frame^2, m as in the main table."),
+                    f"{ref['n_frames']} frames at 30 Hz; mm, mm/frame, mm/frame^2, m as in the main table; "
+                    "FS touchdown + stance + lift-off = FS (the contact steps by their place in each contact run)."),
         "header": ["Row", *[h for _, h, _ in PED_COLUMNS]],
-        "rows": [[r["row"], *[_cell(r[c], d) for c, _, d in PED_COLUMNS]] for r in recs],
+        "rows": [[r["row"], *[_cell(r.get(c), d) for c, _, d in PED_COLUMNS]] for r in recs],  # n/a where an older evaluate lacks a column
     }
 
 
