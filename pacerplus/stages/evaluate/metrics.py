@@ -149,12 +149,16 @@ def foot_contact(foot_points: np.ndarray, ground: np.ndarray, contact_height: fl
     return foot_heights(foot_points, ground) <= contact_height
 
 
+def _contact_steps(foot_points: np.ndarray, ground: np.ndarray, contact_height: float) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """(contact [T, F], contact steps [T-1, F]: in contact at t and t+1, horizontal step [T-1, F] in m)."""
+    contact = foot_contact(foot_points, ground, contact_height)
+    return contact, contact[:-1] & contact[1:], np.linalg.norm(np.diff(foot_points[..., :2], axis=0), axis=-1)
+
+
 def foot_sliding(foot_points: np.ndarray, ground: np.ndarray, contact_height: float = CONTACT_HEIGHT) -> float:
     """FS (m/frame): mean horizontal displacement of a foot between t and t+1 where it is in
     contact at both frames; `foot_points [T, F, 3]` are the lowest points of the foot bodies."""
-    contact = foot_contact(foot_points, ground, contact_height)
-    events = contact[:-1] & contact[1:]
-    step = np.linalg.norm(np.diff(foot_points[..., :2], axis=0), axis=-1)
+    _, events, step = _contact_steps(foot_points, ground, contact_height)
     return _masked_mean(step, events)
 
 
@@ -170,9 +174,7 @@ def foot_sliding_split(
     many of the step's two frames the foot body touched the ground: `touching_2`, `touching_1` and
     `touching_0` (within `contact_height` but not touching: hovering).
     """
-    contact = foot_contact(foot_points, ground, contact_height)
-    events = contact[:-1] & contact[1:]
-    step = np.linalg.norm(np.diff(foot_points[..., :2], axis=0), axis=-1)
+    contact, events, step = _contact_steps(foot_points, ground, contact_height)
     n = int(events.sum())
     if n == 0:
         keys = ["touchdown", "stance", "lift_off"] + ([] if touching is None else ["touching_2", "touching_1", "touching_0"])
