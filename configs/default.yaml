@@ -114,7 +114,8 @@ simulate:
   reset_delay: 0.5           # after a fall, seconds under the plain controller before the reset to the reference pose
   search:                    # the search budget: CPU cost ~ beam * samples * (segment_steps + lookahead_steps)
     beam: 8                  # K states kept per 0.1 s segment (demo setting; 10-20 for quality)
-    samples: 8               # N offset samples per beam state (fast demo setting; 16-20 for quality)
+    samples: 16              # N offset samples per beam state. 8 -> 16 (2026-12-18; six walks x seeds 0-5, 36 rows): FS mean 2.91 -> 2.68 mm/frame,
+                             # rows over 3 mm/frame 11 -> 1, G-MPJPE mean 62 -> 49 mm, 2.2-3.5 -> 4.5-7.5 CPU s/s; run FS 6.7 -> 6.2-6.3, traj 0.10 -> 0.06-0.09 m; 24: no better
     segment_steps: 3         # 30 Hz control steps per segment (3 = 0.1 s)
     lookahead_steps: 15      # control steps simulated past the segment in each sample's score (15 = 0.5 s: stop-and-go's restart needs it, 1 fall at 9; fewer backtracks, so cheaper there)
     sigma: 0.05              # std of the sampled leg/torso PD-target offsets (rad): 0.05 with heavy legs (clean clips: MPJPE 27 vs 49 mm at 0.15)
