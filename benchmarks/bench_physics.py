@@ -2,13 +2,13 @@
 
 Cases (issue 9, item 6), 10 s each (`--quick`: 4 s): straight walk, 90-degree turn, stop-and-go,
 curb step up and down (10 cm), walking while waving, walking with the legs masked out for 3 s,
-run at 2.5 m/s. Per case it prints falls, trajectory error (m), MPJPE / G-MPJPE of tracked and of
+run at 2.5 m/s; and a ramp up and down (1:12 on a 5 cm heightfield: the slopes of item 4). Per case it prints falls, trajectory error (m), MPJPE / G-MPJPE of tracked and of
 infilled joints (mm; infilled also for the linear-interpolation baseline), FS (mm/frame),
 FL (mm), accel error (mm/frame^2) and CPU seconds per simulated second. Ground truth = the
 procedural clip (the reference the controller gets is the same clip: no perception noise).
 
     python benchmarks/bench_physics.py --quick            # ~4 s clips, the config's search budget
-    python benchmarks/bench_physics.py --beam 8 --samples 16
+    python benchmarks/bench_physics.py --beam 8 --samples 8  # the budget before 2026-12-18
     python benchmarks/bench_physics.py --leg-armature 0.3   # heavier legs: ~3x less foot sliding on these clean clips
 """
 
@@ -31,7 +31,7 @@ from pacerplus.pipeline.motion.gestures import Gesture  # noqa: E402
 from pacerplus.pipeline.motion.procedural import PedestrianSpec, Stop, Style, generate  # noqa: E402
 from pacerplus.pipeline.skeleton import SKELETON, fk_numpy  # noqa: E402
 from pacerplus.stages.evaluate import metrics  # noqa: E402
-from pacerplus.stages.evaluate.feet import foot_points  # noqa: E402
+from pacerplus.stages.evaluate.feet import foot_ground, foot_points  # noqa: E402
 from pacerplus.stages.simulate import run_variant, start_frame  # noqa: E402
 from pacerplus.stages.simulate.prior import linear_interpolation_baseline  # noqa: E402
 
@@ -45,6 +45,17 @@ def curb_terrain() -> HeightGrid:
     return HeightGrid(origin=(-2.0, -3.0), cell=cell, heights=h)
 
 
+def ramp_terrain(grade: float = 1 / 12, run: float = 4.0, cell: float = 0.05) -> HeightGrid:
+    """A ramp up and down again: flat to x = 2 m, up at `grade` for `run` m, 2 m flat on top, down
+    at the same grade (1:12, the steepest wheelchair ramp the US ADA standards allow: 0.33 m up
+    over 4 m). A heightfield of the terrain stage's 5 cm cells, as LiDAR-rebuilt ground is."""
+    xs = np.arange(-2.0, 30.0, cell) + cell / 2
+    ys = np.arange(-3.0, 3.0, cell)
+    top = run * grade
+    h = np.clip((xs - 2.0) * grade, 0.0, top) - np.clip((xs - 4.0 - run) * grade, 0.0, top)
+    return HeightGrid(origin=(-2.0, -3.0), cell=cell, heights=h[None].repeat(len(ys), 0))
+
+
 def cases(duration: float) -> dict[str, tuple[PedestrianSpec, HeightGrid | None, str]]:
     """name -> (motion spec, terrain, which mask)."""
     style = Style()
@@ -55,6 +66,7 @@ def cases(duration: float) -> dict[str, tuple[PedestrianSpec, HeightGrid | None,
         "turn90": (PedestrianSpec(path=[(0, 0), (0.4 * 1.3 * d, 0), (0.4 * 1.3 * d, 20)], speed=1.3, duration=d, style=style), None, "all"),
         "stop_go": (PedestrianSpec(path=[(0, 0), far], speed=1.3, duration=d, stops=[Stop(0.3 * d, 0.25 * d)], style=style), None, "all"),
         "curb": (PedestrianSpec(path=[(0, 0), far], speed=1.3, duration=d, style=style), curb_terrain(), "all"),
+        "ramp": (PedestrianSpec(path=[(0, 0), far], speed=1.3, duration=d, style=style), ramp_terrain(), "all"),
         "wave": (PedestrianSpec(path=[(0, 0), far], speed=1.3, duration=d, style=style,
                                 gestures=[Gesture("wave", 0.2 * d, 0.8 * d, params={"side": "right"})]), None, "all"),
         "legs_masked": (PedestrianSpec(path=[(0, 0), far], speed=1.3, duration=d, style=style), None, "legs_gap"),
@@ -78,9 +90,8 @@ def ground_of(terrain: HeightGrid | None, xy: np.ndarray) -> np.ndarray:
 
 
 def feet_on_ground(pos: np.ndarray, quat: np.ndarray, terrain: HeightGrid | None) -> tuple[np.ndarray, np.ndarray]:
-    """The evaluate stage's FS/FL points [T, 4, 3] (lowest corner z, fixed sole-centre xy) and the terrain below them [T, 4]."""
-    feet = foot_points(pos, quat)
-    return feet, ground_of(terrain, feet[..., :2])
+    """The evaluate stage's FS/FL points [T, 4, 3] (lowest corner z, fixed sole-centre xy) and the ground level under them [T, 4]."""
+    return foot_points(pos, quat), foot_ground(pos, quat, lambda xy: ground_of(terrain, xy))
 
 
 def fs_split(qpos: np.ndarray, touching: np.ndarray, gt: MotionClip, terrain: HeightGrid | None, k0: int) -> dict[str, float]:

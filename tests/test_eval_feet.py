@@ -6,7 +6,9 @@ from scipy.spatial.transform import Rotation
 
 from pacerplus.pipeline.motion.clip import MotionClip
 from pacerplus.pipeline.skeleton import SKELETON
-from pacerplus.stages.evaluate.feet import foot_points
+from pacerplus.pipeline.heightgrid import HeightGrid
+from pacerplus.pipeline.skeleton import foot_box_corners
+from pacerplus.stages.evaluate.feet import foot_ground, foot_points
 
 
 def rest_clip(ankle_pitch_deg: float = 0.0) -> MotionClip:
@@ -35,3 +37,23 @@ def test_pitched_foot_lowest_corner():
     # corner (x 0.0606+0.0891, z -0.0287-0.0224) rotated 30 deg about y: z' = -x sin + z cos
     expected = -(0.0606 + 0.0891) * 0.5 + (-0.0511) * np.cos(np.pi / 6)
     assert foot_points(joints, rot)[0, 0, 2] == pytest.approx(ankle[2] + expected)
+
+
+def test_foot_ground_is_the_terrain_under_the_corners_not_under_the_sole_centre():
+    grade = 1 / 12
+    joints, rot = rest_clip(-np.degrees(np.arctan(grade))).fk()  # the left foot pitched toe up along a 1:12 ramp
+    corners = foot_box_corners(joints, rot)[0, 0]  # L_Ankle box
+    heel = corners[np.argmin(corners[:, 2])]
+    xs = np.arange(-1.0, 1.0, 0.05) + 0.025
+    ramp = HeightGrid(origin=(-1.0, -1.0), cell=0.05, heights=(heel[2] + grade * (xs - heel[0]))[None].repeat(40, 0))
+    pts = foot_points(joints, rot)
+    clearance = pts[0, 0, 2] - foot_ground(joints, rot, ramp.height_at)[0, 0]
+    assert clearance == pytest.approx(0.0, abs=1e-9)  # the sole lies on the ramp
+    # the terrain under the sole centre is higher by the grade x the sole centre's run from the heel
+    centre = pts[0, 0, 2] - ramp.height_at(pts[0, 0, :2])
+    assert centre == pytest.approx(-grade * (pts[0, 0, 0] - heel[0]), abs=1e-9)
+    assert centre < -0.006
+    # level ground: the terrain under the sole centre; no orientations: under the foot point
+    flat = HeightGrid(origin=(-1.0, -1.0), cell=0.05, heights=np.full((40, 40), 0.3))
+    assert foot_ground(joints, rot, flat.height_at)[0, 0] == pytest.approx(0.3)
+    assert foot_ground(joints, None, ramp.height_at)[0, 0] == pytest.approx(ramp.height_at(foot_points(joints)[0, 0, :2]))
