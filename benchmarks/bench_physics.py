@@ -31,7 +31,7 @@ from pacerplus.pipeline.motion.gestures import Gesture  # noqa: E402
 from pacerplus.pipeline.motion.procedural import PedestrianSpec, Stop, Style, generate  # noqa: E402
 from pacerplus.pipeline.skeleton import SKELETON, fk_numpy  # noqa: E402
 from pacerplus.stages.evaluate import metrics  # noqa: E402
-from pacerplus.stages.evaluate.feet import foot_ground, foot_points  # noqa: E402
+from pacerplus.stages.evaluate.feet import foot_points_and_ground  # noqa: E402
 from pacerplus.stages.simulate import run_variant, start_frame  # noqa: E402
 from pacerplus.stages.simulate.prior import linear_interpolation_baseline  # noqa: E402
 
@@ -91,7 +91,7 @@ def ground_of(terrain: HeightGrid | None, xy: np.ndarray) -> np.ndarray:
 
 def feet_on_ground(pos: np.ndarray, quat: np.ndarray, terrain: HeightGrid | None) -> tuple[np.ndarray, np.ndarray]:
     """The evaluate stage's FS/FL points [T, 4, 3] (lowest corner z, fixed sole-centre xy) and the ground level under them [T, 4]."""
-    return foot_points(pos, quat), foot_ground(pos, quat, lambda xy: ground_of(terrain, xy))
+    return foot_points_and_ground(pos, quat, lambda xy: ground_of(terrain, xy))
 
 
 def fs_split(qpos: np.ndarray, touching: np.ndarray, gt: MotionClip, terrain: HeightGrid | None, k0: int) -> dict[str, float]:

@@ -8,7 +8,7 @@ from pacerplus.pipeline.motion.clip import MotionClip
 from pacerplus.pipeline.skeleton import SKELETON
 from pacerplus.pipeline.heightgrid import HeightGrid
 from pacerplus.pipeline.skeleton import foot_box_corners
-from pacerplus.stages.evaluate.feet import foot_ground, foot_points
+from pacerplus.stages.evaluate.feet import foot_points, foot_points_and_ground
 
 
 def rest_clip(ankle_pitch_deg: float = 0.0) -> MotionClip:
@@ -46,8 +46,9 @@ def test_foot_ground_is_the_terrain_under_the_corners_not_under_the_sole_centre(
     heel = corners[np.argmin(corners[:, 2])]
     xs = np.arange(-1.0, 1.0, 0.05) + 0.025
     ramp = HeightGrid(origin=(-1.0, -1.0), cell=0.05, heights=(heel[2] + grade * (xs - heel[0]))[None].repeat(40, 0))
-    pts = foot_points(joints, rot)
-    clearance = pts[0, 0, 2] - foot_ground(joints, rot, ramp.height_at)[0, 0]
+    pts, ground = foot_points_and_ground(joints, rot, ramp.height_at)
+    np.testing.assert_array_equal(pts, foot_points(joints, rot))
+    clearance = pts[0, 0, 2] - ground[0, 0]
     assert clearance == pytest.approx(0.0, abs=1e-9)  # the sole lies on the ramp
     # the terrain under the sole centre is higher by the grade x the sole centre's run from the heel
     centre = pts[0, 0, 2] - ramp.height_at(pts[0, 0, :2])
@@ -55,5 +56,6 @@ def test_foot_ground_is_the_terrain_under_the_corners_not_under_the_sole_centre(
     assert centre < -0.006
     # level ground: the terrain under the sole centre; no orientations: under the foot point
     flat = HeightGrid(origin=(-1.0, -1.0), cell=0.05, heights=np.full((40, 40), 0.3))
-    assert foot_ground(joints, rot, flat.height_at)[0, 0] == pytest.approx(0.3)
-    assert foot_ground(joints, None, ramp.height_at)[0, 0] == pytest.approx(ramp.height_at(foot_points(joints)[0, 0, :2]))
+    assert foot_points_and_ground(joints, rot, flat.height_at)[1][0, 0] == pytest.approx(0.3)
+    level, under = foot_points_and_ground(joints, None, ramp.height_at)
+    assert under[0, 0] == pytest.approx(ramp.height_at(level[0, 0, :2]))

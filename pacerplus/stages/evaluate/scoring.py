@@ -17,7 +17,7 @@ from pacerplus.pipeline.errors import InputError
 from pacerplus.pipeline.heightgrid import HeightGrid
 from pacerplus.stages.evaluate import metrics as M
 from pacerplus.stages.evaluate.baselines import build_rows
-from pacerplus.stages.evaluate.feet import FOOT_INDEX, foot_ground, foot_points
+from pacerplus.stages.evaluate.feet import FOOT_INDEX, foot_points_and_ground
 from pacerplus.stages.evaluate.inputs import FPS, PedestrianData, Track
 from pacerplus.stages.evaluate.references import (
     HIPS,
@@ -49,10 +49,8 @@ class PedestrianScore:
 
 
 def _whole_body(row: Track, ref: Track, target_xy: np.ndarray, feet: FootContext) -> dict[str, Any]:
-    pts = foot_points(row.joints, row.rot)
-    ground = foot_ground(row.joints, row.rot, feet.terrain.height_at)
-    ref_pts = foot_points(ref.joints, ref.rot)
-    ref_ground = foot_ground(ref.joints, ref.rot, feet.terrain.height_at)
+    pts, ground = foot_points_and_ground(row.joints, row.rot, feet.terrain.height_at)
+    ref_pts, ref_ground = foot_points_and_ground(ref.joints, ref.rot, feet.terrain.height_at)
     ref_valid = ref.valid[:, FOOT_INDEX]
     ref_contact = M.foot_contact(ref_pts, ref_ground, feet.contact_height) & ref_valid
     pelvis_h = row.joints[:, 0, 2] - feet.terrain.height_at(row.joints[:, 0, :2])
