@@ -2,10 +2,11 @@
 
 Cases (issue 9, item 6), 10 s each (`--quick`: 4 s): straight walk, 90-degree turn, stop-and-go,
 curb step up and down (10 cm), walking while waving, walking with the legs masked out for 3 s,
-run at 2.5 m/s; and a ramp up and down (1:12 on a 5 cm heightfield: the slopes of item 4). Per case it prints falls, trajectory error (m), MPJPE / G-MPJPE of tracked and of
-infilled joints (mm; infilled also for the linear-interpolation baseline), FS (mm/frame),
-FL (mm), accel error (mm/frame^2) and CPU seconds per simulated second. Ground truth = the
-procedural clip (the reference the controller gets is the same clip: no perception noise).
+run at 2.5 m/s; and a ramp up and down (1:12 on a 5 cm heightfield: the slopes of item 4). Per
+case it prints falls, trajectory error (m), MPJPE / G-MPJPE of tracked and of infilled joints
+(mm; infilled also for the linear-interpolation baseline), FS (mm/frame), FL (mm), accel error
+(mm/frame^2) and CPU seconds per simulated second. Ground truth = the procedural clip (the
+reference the controller gets is the same clip: no perception noise).
 
     python benchmarks/bench_physics.py --quick            # ~4 s clips, the config's search budget
     python benchmarks/bench_physics.py --beam 8 --samples 8  # the budget before 2026-12-18

@@ -4,10 +4,9 @@ import numpy as np
 import pytest
 from scipy.spatial.transform import Rotation
 
-from pacerplus.pipeline.motion.clip import MotionClip
-from pacerplus.pipeline.skeleton import SKELETON
 from pacerplus.pipeline.heightgrid import HeightGrid
-from pacerplus.pipeline.skeleton import foot_box_corners
+from pacerplus.pipeline.motion.clip import MotionClip
+from pacerplus.pipeline.skeleton import SKELETON, foot_box_corners
 from pacerplus.stages.evaluate.feet import foot_points, foot_points_and_ground
 
 

@@ -6,9 +6,10 @@ point's z is the height of the box's lowest corner and its xy the centre of the 
 orientations (keypoint labels) the foot is taken as level: z = joint z + the box's bottom at
 rest, xy = the joint's.
 
-`foot_points_and_ground` also gives the ground level that a foot point's z is measured against (contact for FS,
-FL, Float): with orientations, the level at which z minus it is the smallest clearance of the
-box's corners over the terrain under each corner, not the terrain under the sole centre.
+`foot_points_and_ground` also gives the ground level that a foot point's z is measured against
+(contact for FS, FL, Float): with orientations, the level at which z minus it is the smallest
+clearance of the box's corners over the terrain under each corner, not the terrain under the
+sole centre.
 """
 
 from __future__ import annotations
@@ -49,7 +50,7 @@ def foot_points_and_ground(
     same. Without orientations the foot is level: the terrain under the foot point.
     """
     if rot is None:
-        pts = _points(joints, None, None)
+        pts = foot_points(joints)
         return pts, height_at(pts[..., :2])
     corners = foot_box_corners(joints, rot)  # [T, 4, 8, 3]
     pts = _points(joints, rot, corners)
@@ -58,7 +59,7 @@ def foot_points_and_ground(
 
 
 def _points(joints: np.ndarray, rot: np.ndarray | None, corners: np.ndarray | None) -> np.ndarray:
-    """Foot points given the foot boxes' world corners [T, 4, 8, 3] (None without orientations)."""
+    """Foot points given the foot boxes' world corners [T, 4, 8, 3] (both None without orientations)."""
     centre, half = foot_boxes()
     pos = joints[:, FOOT_INDEX]
     if rot is None or corners is None:
