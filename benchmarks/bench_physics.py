@@ -152,6 +152,8 @@ def main() -> None:
                     help="goal root xy low-pass (s; default 0 unless --config sets it): the stage default (0.2) filters "
                          "perceived box-track jitter, these references are clean")
     ap.add_argument("--threads", type=int, default=1)
+    ap.add_argument("--gait", action="store_true",
+                    help="also print the gait timing (flight share, frames per stance) of each row and of its ground truth")
     ap.add_argument("--fs-split", action="store_true",
                     help="also print where FS comes from: touchdown / stance / lift-off steps, and steps with the foot "
                          "touching the ground at both, one or neither frame (metrics.foot_sliding_split), beside the ground truth's")
@@ -188,6 +190,7 @@ def main() -> None:
     names = args.cases or list(todo)
     spread: dict[str, list[tuple[int, float, float, float]]] = {}
     splits: dict[str, dict[str, float]] = {}
+    timings: dict[str, dict[str, float]] = {}
     for name in names:
         spec, terrain, mask_kind = todo[name]
         gt = generate(spec, terrain)
@@ -210,10 +213,31 @@ def main() -> None:
             spread.setdefault(name, []).append((len(res.falls), ev["traj_m"], ev["fs"], res.cpu_seconds / sim_s))
             if args.fs_split:
                 splits[label] = fs_split(arrays["qpos"], arrays["foot_contact"], gt, terrain, k0)
+            if args.gait:
+                timings[label] = gait_timing(arrays["qpos"], gt, terrain, k0)
     if len(args.seed) > 1:
         print_spread(spread)
     if splits:
         print_fs_split(splits)
+    if timings:
+        print_gait_timing(timings)
+
+
+def gait_timing(qpos: np.ndarray, gt: MotionClip, terrain: HeightGrid | None, k0: int) -> dict[str, float]:
+    """`metrics.gait_timing` of the simulation from frame k0 and, prefixed `gt_`, of the ground truth over the same frames."""
+    sim = metrics.gait_timing(*feet_on_ground(*fk_numpy(*frame_from_qpos(qpos[k0:])), terrain))
+    ref = metrics.gait_timing(*feet_on_ground(*(a[k0:] for a in gt.fk()), terrain))
+    return {**sim, **{f"gt_{k}": v for k, v in ref.items()}}
+
+
+def print_gait_timing(timings: dict[str, dict[str, float]]) -> None:
+    """The gait timing table: share of frames with no foot down, and frames per stance, simulated and ground truth."""
+    print("\n# gait timing: a foot is down within 2 cm (as FS counts contact); flight = share of frames with neither foot down, "
+          "stance = mean frames a foot stays down; gt = the ground truth over the same frames")
+    print("| case | flight | gt flight | stance frames | gt stance frames |")
+    print("|---|---|---|---|---|")
+    for label, t in timings.items():
+        print(f"| {label} | {_f(t['flight_share'], 2)} | {_f(t['gt_flight_share'], 2)} | {_f(t['contact_frames'], 1)} | {_f(t['gt_contact_frames'], 1)} |")
 
 
 SPLIT_COLUMNS = ("touchdown", "stance", "lift_off", "touching_2", "touching_1", "touching_0", "gt_touchdown", "gt_stance", "gt_lift_off")

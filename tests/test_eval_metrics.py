@@ -150,6 +150,22 @@ def test_fs_split_by_place_in_the_contact_run_and_by_touching_frames_adds_up_to_
     assert np.isnan(m.foot_sliding_split(feet + np.array([0, 0, 1.0]), ground)["stance"])  # no contact at all
 
 
+def test_gait_timing_counts_a_leg_down_when_either_foot_body_is_and_leaves_out_cut_stretches():
+    T = 16
+    feet = feet_on_ground(T=T)
+    feet[..., 2] = 0.3  # all up ...
+    feet[2:6, 0, 2] = 0.0  # ... but the left heel on frames 2-5
+    feet[6, 1, 2] = 0.01  # and the left toe on frame 6 (within 2 cm): the left stance is frames 2-6
+    feet[10:13, 0, 2] = 0.0  # a second left stance, 3 frames
+    feet[0:4, 2, 2] = 0.0  # right: down from the clip start (cut: left out) ...
+    feet[8:10, 3, 2] = 0.0  # ... a 2-frame stance on the toe ...
+    feet[14:, 2, 2] = 0.0  # ... and down at the clip end (cut)
+    timing = m.gait_timing(feet, np.zeros((T, 4)))
+    assert timing["contact_frames"] == pytest.approx((5 + 3 + 2) / 3)
+    assert timing["flight_share"] == pytest.approx(2 / T)  # no leg down on frames 7 and 13 only
+    assert np.isnan(m.gait_timing(feet[:1], np.zeros((1, 4)))["contact_frames"])
+
+
 def test_foot_penetration_and_float():
     feet = feet_on_ground(T=4)
     feet[0, 2, 2] = -0.012  # 12 mm below at frame 0

@@ -192,6 +192,27 @@ def foot_sliding_split(
     return {name: float(step[sel].sum() / n) for name, sel in classes.items()}
 
 
+def gait_timing(
+    foot_points: np.ndarray, ground: np.ndarray, legs: tuple[tuple[int, ...], ...] = ((0, 1), (2, 3)),
+    contact_height: float = CONTACT_HEIGHT,
+) -> dict[str, float]:
+    """When the feet are down, as FS counts contact: a leg is down where any of its foot bodies
+    (`legs`: columns of `foot_points [T, F, 3]`, default the ankle and toe of each side) is within
+    `contact_height` of the terrain. `flight_share`: frames with no leg down over all frames;
+    `contact_frames`: mean length (frames) of a leg's stretches down, the ones cut by the clip's
+    start or end left out (NaN if there are none). A runner whose stance is short slides over
+    fewer contact steps, so FS is best read beside these."""
+    contact = foot_contact(foot_points, ground, contact_height)
+    down = np.stack([contact[:, list(cols)].any(axis=1) for cols in legs], axis=1)  # [T, legs]
+    lengths = []
+    for leg in down.T:
+        edges = np.flatnonzero(np.diff(leg.astype(int))) + 1
+        starts, ends = edges[~leg[edges - 1]], edges[leg[edges - 1]]  # rises, falls
+        lengths += [e - s for s in starts for e in ends[ends > s][:1]]
+    return {"flight_share": float((~down.any(axis=1)).mean()) if len(down) else float("nan"),
+            "contact_frames": float(np.mean(lengths)) if lengths else float("nan")}
+
+
 def foot_penetration(foot_points: np.ndarray, ground: np.ndarray) -> float:
     """FL (m): mean over frames of the depth of the lowest foot point below the terrain (0 above)."""
     if len(foot_points) == 0:
