@@ -112,6 +112,7 @@ def test_rows_against_ground_truth_have_known_values(tmp_path):
     assert full["fs_lift_off_mm"] == pytest.approx(40.0 / (T - 1), abs=1e-3)
     assert full["fs_touchdown_mm"] + full["fs_stance_mm"] + full["fs_lift_off_mm"] == pytest.approx(full["fs_mm"])
     assert full["fl_mm"] == pytest.approx(0.0, abs=1e-3)
+    assert full["flight_share"] == 0.0 and np.isnan(full["contact_frames"])  # down throughout: no stance ends inside the clip
     masked = rec[("ped_a", "physics_masked", "all")]
     assert masked["g_mpjpe_mm"] == pytest.approx(20.0)
     assert masked["fl_mm"] == pytest.approx(20.0, abs=1e-3)  # sunk 2 cm

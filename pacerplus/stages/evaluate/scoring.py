@@ -29,7 +29,8 @@ from pacerplus.stages.evaluate.references import (
 )
 
 
-FOOT_COLUMNS = ("fs_mm", "fs_touchdown_mm", "fs_stance_mm", "fs_lift_off_mm", "fl_mm", "float_mm", "traj_m")  # whole-body float columns
+FOOT_COLUMNS = ("fs_mm", "fs_touchdown_mm", "fs_stance_mm", "fs_lift_off_mm", "fl_mm", "float_mm", "traj_m",
+                "flight_share", "contact_frames")  # whole-body float columns
 
 
 @dataclass(frozen=True)
@@ -61,6 +62,7 @@ def _whole_body(row: Track, ref: Track, target_xy: np.ndarray, feet: FootContext
         "fl_mm": 1000 * M.foot_penetration(pts, ground),
         "float_mm": 1000 * M.foot_float(pts, ground, ref_contact),
         "traj_m": M.trajectory_error(row.joints[:, 0, :2], target_xy),
+        **M.gait_timing(pts, ground, contact_height=feet.contact_height),
         "fall_frames": int(fallen.sum()),
         "fell": bool(fallen.any()),
     }

@@ -108,7 +108,8 @@ def _thumbnails(ped_dir: Path, count: int, height: int) -> list[bytes]:
 PED_COLUMNS = (
     ("mpjpe_mm", "MPJPE", 1), ("g_mpjpe_mm", "G-MPJPE", 1), ("pa_mpjpe_mm", "PA-MPJPE", 1), ("accel_mm", "Accel", 2),
     ("fs_mm", "FS", 2), ("fs_touchdown_mm", "FS touchdown", 2), ("fs_stance_mm", "FS stance", 2), ("fs_lift_off_mm", "FS lift-off", 2),
-    ("fl_mm", "FL", 2), ("float_mm", "Float", 1), ("traj_m", "Traj (m)", 3), ("fall_frames", "Fall frames", 0),
+    ("fl_mm", "FL", 2), ("float_mm", "Float", 1), ("flight_share", "Flight share", 2), ("contact_frames", "Frames per stance", 1),
+    ("traj_m", "Traj (m)", 3), ("fall_frames", "Fall frames", 0),
 )
 
 
