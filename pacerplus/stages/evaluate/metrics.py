@@ -206,9 +206,11 @@ def gait_timing(
     down = np.stack([contact[:, list(cols)].any(axis=1) for cols in legs], axis=1)  # [T, legs]
     lengths = []
     for leg in down.T:
-        edges = np.flatnonzero(np.diff(leg.astype(int))) + 1
-        starts, ends = edges[~leg[edges - 1]], edges[leg[edges - 1]]  # rises, falls
-        lengths += [e - s for s in starts for e in ends[ends > s][:1]]
+        rises = np.flatnonzero(~leg[:-1] & leg[1:]) + 1  # first frame down
+        ends = np.flatnonzero(leg[:-1] & ~leg[1:]) + 1  # first frame up again
+        if len(rises):
+            ends = ends[ends > rises[0]]  # a stretch down from the clip start is cut
+            lengths += list(ends - rises[: len(ends)])  # one down at the clip end has no end
     return {"flight_share": float((~down.any(axis=1)).mean()) if len(down) else float("nan"),
             "contact_frames": float(np.mean(lengths)) if lengths else float("nan")}
 
