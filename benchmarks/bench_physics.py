@@ -95,11 +95,19 @@ def feet_on_ground(pos: np.ndarray, quat: np.ndarray, terrain: HeightGrid | None
     return foot_points_and_ground(pos, quat, lambda xy: ground_of(terrain, xy))
 
 
+def sim_and_gt_feet(qpos: np.ndarray, gt: MotionClip, terrain: HeightGrid | None,
+                    k0: int) -> tuple[tuple[np.ndarray, np.ndarray], tuple[np.ndarray, np.ndarray]]:
+    """`feet_on_ground` of the simulation and of the ground truth, both from frame k0."""
+    return (feet_on_ground(*fk_numpy(*frame_from_qpos(qpos[k0:])), terrain),
+            feet_on_ground(*(a[k0:] for a in gt.fk()), terrain))
+
+
 def fs_split(qpos: np.ndarray, touching: np.ndarray, gt: MotionClip, terrain: HeightGrid | None, k0: int) -> dict[str, float]:
     """`metrics.foot_sliding_split` (mm/frame) of the simulation from frame k0 (with its recorded foot
     contacts `touching [T, 4]`) and, prefixed `gt_`, of the ground truth over the same frames."""
-    sim = metrics.foot_sliding_split(*feet_on_ground(*fk_numpy(*frame_from_qpos(qpos[k0:])), terrain), touching=touching[k0:])
-    ref = metrics.foot_sliding_split(*feet_on_ground(*(a[k0:] for a in gt.fk()), terrain))
+    sim_feet, gt_feet = sim_and_gt_feet(qpos, gt, terrain, k0)
+    sim = metrics.foot_sliding_split(*sim_feet, touching=touching[k0:])
+    ref = metrics.foot_sliding_split(*gt_feet)
     return {**{k: 1000.0 * v for k, v in sim.items()}, **{f"gt_{k}": 1000.0 * v for k, v in ref.items()}}
 
 
@@ -225,8 +233,8 @@ def main() -> None:
 
 def gait_timing(qpos: np.ndarray, gt: MotionClip, terrain: HeightGrid | None, k0: int) -> dict[str, float]:
     """`metrics.gait_timing` of the simulation from frame k0 and, prefixed `gt_`, of the ground truth over the same frames."""
-    sim = metrics.gait_timing(*feet_on_ground(*fk_numpy(*frame_from_qpos(qpos[k0:])), terrain))
-    ref = metrics.gait_timing(*feet_on_ground(*(a[k0:] for a in gt.fk()), terrain))
+    sim_feet, gt_feet = sim_and_gt_feet(qpos, gt, terrain, k0)
+    sim, ref = metrics.gait_timing(*sim_feet), metrics.gait_timing(*gt_feet)
     return {**sim, **{f"gt_{k}": v for k, v in ref.items()}}
 
 

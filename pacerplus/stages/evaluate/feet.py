@@ -59,10 +59,10 @@ def foot_points_and_ground(
 
 
 def _points(joints: np.ndarray, rot: np.ndarray | None, corners: np.ndarray | None) -> np.ndarray:
-    """Foot points given the foot boxes' world corners [T, 4, 8, 3] (both None without orientations)."""
+    """Foot points given the foot boxes' world corners [T, 4, 8, 3] (None without orientations)."""
     centre, half = foot_boxes()
     pos = joints[:, FOOT_INDEX]
-    if rot is None or corners is None:
+    if corners is None:
         out = pos.copy()
         out[..., 2] += centre[:, 2] - half[:, 2]
         return out

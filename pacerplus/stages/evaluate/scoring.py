@@ -49,11 +49,14 @@ class PedestrianScore:
     n_frames: int
 
 
-def _whole_body(row: Track, ref: Track, target_xy: np.ndarray, feet: FootContext) -> dict[str, Any]:
-    pts, ground = foot_points_and_ground(row.joints, row.rot, feet.terrain.height_at)
+def _reference_contact(ref: Track, feet: FootContext) -> np.ndarray:
+    """[T, 4] bool: the reference's foot bodies in contact (where labelled), for Float."""
     ref_pts, ref_ground = foot_points_and_ground(ref.joints, ref.rot, feet.terrain.height_at)
-    ref_valid = ref.valid[:, FOOT_INDEX]
-    ref_contact = M.foot_contact(ref_pts, ref_ground, feet.contact_height) & ref_valid
+    return M.foot_contact(ref_pts, ref_ground, feet.contact_height) & ref.valid[:, FOOT_INDEX]
+
+
+def _whole_body(row: Track, ref_contact: np.ndarray, target_xy: np.ndarray, feet: FootContext) -> dict[str, Any]:
+    pts, ground = foot_points_and_ground(row.joints, row.rot, feet.terrain.height_at)
     pelvis_h = row.joints[:, 0, 2] - feet.terrain.height_at(row.joints[:, 0, :2])
     fallen = M.fall_frames(pelvis_h, row.fall, feet.fall_height)
     return {
@@ -117,8 +120,9 @@ def score_pedestrian(
         selects["infilled"] = ref_track.valid & ~mask
     records: list[dict[str, Any]] = []
     curves: dict[str, np.ndarray] = {"t": ref_track.t}
+    ref_contact = _reference_contact(ref_track, feet)
     for name, row in rows.items():
-        whole = _whole_body(row, ref_track, target_xy, feet)
+        whole = _whole_body(row, ref_contact, target_xy, feet)
         pa = M.pa_errors(row.joints, ref_track.joints, ref_track.valid)  # aligned once, averaged per set
         for joint_set, select in selects.items():
             rec: dict[str, Any] = {
