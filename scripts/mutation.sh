@@ -1,0 +1,59 @@
+#!/usr/bin/env bash
+# Mutation testing (not in CI): mutmut over the modules whose rules the tests must pin down.
+# Usage: scripts/mutation.sh OUT_DIR TEST_FILE...   (run from anywhere; needs mutmut in .venv:
+#   .venv/bin/python -m pip install mutmut)
+# Mutates a copy of the committed tree (git archive HEAD) in OUT_DIR, so neither the working tree
+# nor pyproject.toml is touched; writes OUT_DIR/summary.txt (killed / survived / ... per module).
+# See docs/testing.md.
+set -euo pipefail
+REPO="$(cd "$(dirname "$0")/.." && pwd)"
+OUT="$1"; shift
+[ "$#" -gt 0 ] || { echo "mutation.sh: name the test files to run against the mutants" >&2; exit 2; }
+rm -rf "$OUT" && mkdir -p "$OUT"
+git -C "$REPO" archive HEAD pacerplus tests configs data_schemas data pyproject.toml | tar -x -C "$OUT"
+{
+  echo "[mutmut]"
+  echo "source_paths = pacerplus"
+  echo "only_mutate ="
+  for m in pacerplus/stages/evaluate/metrics.py pacerplus/stages/masks.py \
+           pacerplus/pipeline/waymo/range_image.py pacerplus/stages/simulate/search.py; do echo "    $m"; done
+  echo "also_copy ="
+  for d in configs data_schemas data; do echo "    $d"; done
+  echo "pytest_add_cli_args_test_selection ="
+  for t in "$@"; do echo "    $t"; done
+  echo "pytest_add_cli_args = -p no:cacheprovider -q"
+} > "$OUT/setup.cfg"
+# search.py: only the fall rules and the stepping (the cost terms are tuned, not specified)
+PATTERNS=(
+  "pacerplus.stages.evaluate.metrics.*"
+  "pacerplus.stages.masks.*"
+  "pacerplus.pipeline.waymo.range_image.*"
+  "pacerplus.stages.simulate.search.x_fall_reason__mutmut_*"
+  "pacerplus.stages.simulate.search.x_bilinear_height__mutmut_*"
+  "pacerplus.stages.simulate.search.xǁBeamSearchǁstep__mutmut_*"
+  "pacerplus.stages.simulate.search.xǁBeamSearchǁis_fallen__mutmut_*"
+  "pacerplus.stages.simulate.search.xǁBeamSearchǁrun__mutmut_*"
+  "pacerplus.stages.simulate.search.xǁBeamSearchǁ_backtrack__mutmut_*"
+)
+cd "$OUT"
+export MUJOCO_GL=osmesa PYOPENGL_PLATFORM=osmesa OMP_NUM_THREADS=1
+nice -n 10 "$REPO/.venv/bin/mutmut" run --max-children "${MUTMUT_CHILDREN:-2}" "${PATTERNS[@]}" > run.log 2>&1 || true
+"$REPO/.venv/bin/mutmut" results --all true > results.txt 2>&1 || true
+"$REPO/.venv/bin/python" - <<'PY' > summary.txt
+import collections, re
+counts = collections.defaultdict(collections.Counter)
+for line in open("results.txt"):
+    m = re.match(r"\s*(pacerplus\.[\w.]+?)\.x.*__mutmut_\d+: (.+)$", line.strip())
+    if m:
+        counts[m.group(1)][m.group(2).strip()] += 1
+total = collections.Counter()
+for mod, c in sorted(counts.items()):
+    total.update(c)
+    n = sum(c.values())
+    print(f"{mod}: {n} mutants, " + ", ".join(f"{k} {v}" for k, v in sorted(c.items()))
+          + f"; survival {100 * c['survived'] / max(n, 1):.1f}%")
+n = sum(total.values())
+print(f"all: {n} mutants, " + ", ".join(f"{k} {v}" for k, v in sorted(total.items()))
+      + f"; survival {100 * total['survived'] / max(n, 1):.1f}%")
+PY
+cat summary.txt
