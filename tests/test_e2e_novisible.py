@@ -114,7 +114,7 @@ def test_invisible_pedestrian_fails_alone_until_pose3d(log_with_an_invisible_ped
     rc = main(["stage", "pose3d", "--log", str(log_with_an_invisible_pedestrian), "--run", str(run_dir),
                "--segment", SEG, "--pedestrian", "ped_01"])
     err = capsys.readouterr().err
-    assert rc == 2 and "pedestrian ped_01: seen in no camera" in err and "keypoints/ped_01/keypoints.npz" in err, err
+    assert rc == 3 and "pedestrian ped_01: seen in no camera" in err and "keypoints/ped_01/keypoints.npz" in err, err
     assert not (seg / "pose3d" / "ped_01" / "reference.npz").exists()
 
 

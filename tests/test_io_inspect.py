@@ -70,7 +70,7 @@ def test_keypoint_components_are_optional(log, capsys):
 
 def _bad(capsys, root, *must_contain):
     rc, out, err = _inspect(capsys, root)
-    assert rc == 2
+    assert rc == 3
     lines = err.strip().splitlines()
     assert len(lines) == 1, err
     for text in must_contain:
@@ -141,6 +141,6 @@ def test_segment_name_mismatch_inside_file(log, capsys):
 def test_console_script_exit_code(log, tmp_path):
     shutil.rmtree(log / "camera_image")
     proc = subprocess.run([sys.executable, "-m", "pacerplus", "inspect", str(log)], capture_output=True, text=True)
-    assert proc.returncode == 2
+    assert proc.returncode == 3
     assert proc.stderr.strip().count("\n") == 0
     assert "camera_image" in proc.stderr

@@ -42,7 +42,7 @@ def _inspect(capsys, *args) -> tuple[int, str, str]:
 def _one_line_error(capsys, root: Path) -> str:
     rc, _, err = _inspect(capsys, root)
     lines = err.strip().splitlines()
-    assert rc == 2 and len(lines) == 1, err
+    assert rc == 3 and len(lines) == 1, err
     return lines[0]
 
 

@@ -151,7 +151,7 @@ def test_profile_from_a_folder_with_local_executor(two_segments, tmp_path):
 
 def test_bad_log_is_one_line(tmp_path):
     proc = _pacerplus(tmp_path / "nope", "--out", tmp_path / "run")
-    assert proc.returncode == 2
+    assert proc.returncode == 3
     assert proc.stderr.strip().count("\n") == 0 and "log folder not found" in proc.stderr
 
 

@@ -35,7 +35,8 @@ def tiny_log(tmp_path_factory: pytest.TempPathFactory) -> Path:
 
 def test_reader_sees_expected_counts(tiny_log: Path) -> None:
     assert list_segments(tiny_log) == [SEGMENT]
-    (summary,) = summarise_log(tiny_log)
+    (summary,), problems = summarise_log(tiny_log)
+    assert problems == {}
     reader = SegmentReader(tiny_log, SEGMENT)
     assert reader.num_rows("vehicle_pose") == 20
     assert reader.num_rows("camera_image") == 40  # 20 frames x FRONT, FRONT_LEFT

@@ -22,10 +22,11 @@ from pathlib import Path
 
 from pacerplus.pipeline.artefacts import read_json
 from pacerplus.pipeline.config import load_config
-from pacerplus.pipeline.errors import PacerError
+from pacerplus.pipeline.errors import EnvironmentProblem, PacerError, UsageError
 from pacerplus.pipeline.paths import CONFIG_DIR, SNAKEFILE
 from pacerplus.pipeline.stage import STAGES
-from pacerplus.pipeline.waymo.reader import list_segments
+from pacerplus.pipeline.names import path_component
+from pacerplus.pipeline.waymo.reader import scan_segments
 
 PROFILES_DIR = CONFIG_DIR / "profiles"
 DRIVER_PID = "pacerplus-driver.pid"
@@ -70,12 +71,13 @@ class RunResult:
     jobs_done: int = 0
     jobs_total: int = 0
     unknown_pedestrians: list[str] = field(default_factory=list)
-    segments: list[str] = field(default_factory=list)
+    segments: list[str] = field(default_factory=list)  # segment names (the log's), run or attempted
     job_stats: list[str] = field(default_factory=list)
+    refused: list[str] = field(default_factory=list)  # one line per segment or pedestrian left out of the run
 
     @property
     def ok(self) -> bool:
-        return self.returncode == 0 and not self.failures and not self.unknown_pedestrians
+        return self.returncode == 0 and not self.failures and not self.unknown_pedestrians and not self.refused
 
 
 def profile_dir(name: str) -> Path:
@@ -84,7 +86,7 @@ def profile_dir(name: str) -> Path:
         path = PROFILES_DIR / name
     if not (path / "config.yaml").exists():
         known = ", ".join(sorted(p.name for p in PROFILES_DIR.iterdir() if p.is_dir()))
-        raise PacerError(f"{path}: no Snakemake profile (config.yaml) there (profiles: {known})")
+        raise UsageError(f"{path}: no Snakemake profile (config.yaml) there (profiles: {known})")
     return path.resolve()
 
 
@@ -339,7 +341,7 @@ def planned_jobs(run_dir: Path, segments: list[str], until: str, only: tuple[str
     for seg in segments:
         for r in per_segment:
             counts[r] += 1
-        path = run_dir / seg / "ingest" / "segment.json"
+        path = run_dir / path_component(seg) / "ingest" / "segment.json"
         if path.exists():
             try:
                 peds = [p for p in read_json(path)["pedestrians"] if not only or p in only]
@@ -404,14 +406,15 @@ def _stream(cmd: list[str], follower: OutputFollower, progress: Progress, raw_lo
         return proc.wait()
 
 
-def check_inputs(opts: RunOptions) -> list[str]:
-    """Fail early, in one line, on a bad config file, profile, stage name or log layout."""
+def check_inputs(opts: RunOptions) -> tuple[list[str], dict[str, str]]:
+    """Fail early, in one line, on a bad config file, profile, stage name or log layout; returns
+    the segments to run and, per segment left out (incomplete, or a name that cannot name a folder), why."""
     load_config(opts.config_file)
     profile_dir(opts.profile)
     for name, value in (("--until", opts.until), ("--force", opts.force)):
         if value is not None and value not in STAGES and value != "ingest_pedestrian":
-            raise PacerError(f"{name} {value}: not a stage (stages: {', '.join(STAGES)})")
-    return list_segments(opts.log)
+            raise UsageError(f"{name} {value}: not a stage (stages: {', '.join(STAGES)})")
+    return scan_segments(opts.log)
 
 
 MAX_PASSES = 4
@@ -421,7 +424,7 @@ def run_workflow(opts: RunOptions, progress: Progress | None = None,
                  on_pass: Callable[[int], None] | None = None) -> RunResult:
     """Run Snakemake; after failures, run again leaving out the failed segments/pedestrians so the
     rest finishes (Snakemake stops scheduling around a failed checkpoint even with --keep-going)."""
-    segments = check_inputs(opts)
+    segments, segment_problems = check_inputs(opts)
     run_dir = opts.out.resolve()
     run_dir.mkdir(parents=True, exist_ok=True)
     clear_stale_lock(run_dir)
@@ -450,14 +453,14 @@ def run_workflow(opts: RunOptions, progress: Progress | None = None,
             if opts.dry_run or not new:
                 break
             for f in new:
-                seg = f.wildcards.get("segment")
+                seg = f.wildcards.get("segment")  # a segment folder name
                 if seg is None:
                     continue
                 if f.pedestrian is None:
                     skip_segments.add(seg)
                 else:
                     skip_pedestrians.add(f"{seg}:{f.pedestrian}")
-            if set(segments) <= skip_segments or not _worth_another_pass(new, until):
+            if {path_component(s) for s in segments} <= skip_segments or not _worth_another_pass(new, until):
                 break
     finally:
         progress.stop()
@@ -466,8 +469,22 @@ def run_workflow(opts: RunOptions, progress: Progress | None = None,
         rc = 1
     result = RunResult(rc, [] if opts.dry_run else failures, follower.done, follower.total, segments=segments)
     result.job_stats = follower.job_stats
-    result.unknown_pedestrians = _unknown_pedestrians(opts, run_dir, [s for s in segments if s not in skip_segments])
+    ran = [s for s in segments if path_component(s) not in skip_segments]
+    result.unknown_pedestrians = _unknown_pedestrians(opts, run_dir, ran)
+    result.refused = [f"segment {seg!r} left out: {why}" for seg, why in segment_problems.items()]
+    result.refused += refused_pedestrians(run_dir, ran)
     return result
+
+
+def refused_pedestrians(run_dir: Path, segments: list[str]) -> list[str]:
+    """One line per pedestrian ingest left out because its id cannot name a folder."""
+    out = []
+    for seg in segments:
+        path = run_dir / path_component(seg) / "ingest" / "segment.json"
+        if path.exists():
+            for pid, why in read_json(path).get("refused_pedestrians", {}).items():
+                out.append(f"segment {seg}: pedestrian {pid!r} left out: {why}")
+    return out
 
 
 def _worth_another_pass(new: list[JobFailure], until: str) -> bool:
@@ -495,7 +512,7 @@ def _unknown_pedestrians(opts: RunOptions, run_dir: Path, segments: list[str]) -
         return []
     known: set[str] = set()
     for seg in segments:
-        path = run_dir / seg / "ingest" / "segment.json"
+        path = run_dir / path_component(seg) / "ingest" / "segment.json"
         if not path.exists():
             return []  # cannot tell yet (dry run, or ingest failed)
         known |= set(read_json(path)["pedestrians"])

@@ -13,7 +13,8 @@ from pathlib import Path
 from types import ModuleType
 from typing import Any
 
-from pacerplus.pipeline.errors import PacerError
+from pacerplus.pipeline.errors import PacerError, UsageError
+from pacerplus.pipeline.names import path_component
 
 STAGES: tuple[str, ...] = (
     "ingest",
@@ -33,13 +34,18 @@ class StageContext:
     config: dict[str, Any]  # the merged, validated config
     log_dir: Path  # the Waymo-format log root (<root>/<component>/<segment>.parquet)
     run_dir: Path  # RUN (the --out of `pacerplus run`)
-    segment: str  # segment context name
-    pedestrian: str | None = None  # pedestrian id for per-pedestrian stages
+    segment: str  # segment context name, as in the log's file names
+    pedestrian: str | None = None  # pedestrian id (the log's laser_object_id) for per-pedestrian stages
+
+    @property
+    def segment_dir(self) -> Path:
+        """RUN/<segment folder>: the segment name encoded as a path component (pacerplus.pipeline.names)."""
+        return self.run_dir / path_component(self.segment, "segment")
 
     def stage_dir(self, stage: str, pedestrian: str | None = None) -> Path:
-        """RUN/<segment>/<stage>[/<pedestrian>]: where `stage` writes (for this pedestrian)."""
-        base = self.run_dir / self.segment / stage
-        return base / pedestrian if pedestrian is not None else base
+        """RUN/<segment>/<stage>[/<pedestrian>]: where `stage` writes (for this pedestrian); names encoded."""
+        base = self.segment_dir / stage
+        return base / path_component(pedestrian, "pedestrian id") if pedestrian is not None else base
 
     @property
     def out_dir(self) -> Path:
@@ -52,13 +58,16 @@ class StageContext:
 
 def stage_module(name: str) -> ModuleType:
     if name not in STAGES:
-        raise PacerError(f"unknown stage '{name}' (stages: {', '.join(STAGES)})")
+        raise UsageError(f"unknown stage '{name}' (stages: {', '.join(STAGES)})")
     return importlib.import_module(f"pacerplus.stages.{name}")
 
 
 def run_stage(ctx: StageContext) -> None:
     mod = stage_module(ctx.name)
     if getattr(mod, "PER_PEDESTRIAN", False) and ctx.pedestrian is None:
-        raise PacerError(f"stage '{ctx.name}' runs per pedestrian: give --pedestrian")
-    ctx.out_dir.mkdir(parents=True, exist_ok=True)
+        raise UsageError(f"stage '{ctx.name}' runs per pedestrian: give --pedestrian")
+    out = ctx.out_dir
+    out.mkdir(parents=True, exist_ok=True)
+    for stale in out.glob(".*.tmp"):  # left by a killed job (artefacts are written to .NAME.tmp, then renamed)
+        stale.unlink(missing_ok=True)
     mod.run(ctx)

@@ -26,6 +26,7 @@ import pyarrow.compute as pc
 
 from pacerplus.pipeline.artefacts import provenance, read_json, write_json, write_parquet
 from pacerplus.pipeline.errors import InputError
+from pacerplus.pipeline.names import UnsafeName, check_name, path_component
 from pacerplus.pipeline.paths import SCHEMA_DIR
 from pacerplus.pipeline.stage import StageContext
 from pacerplus.pipeline.waymo.reader import LidarCalibration, SegmentReader, transforms
@@ -467,6 +468,17 @@ def pedestrian_info(tracks: pa.Table, boxes2d: pa.Table, hkp_cam: pa.Table, hkp_
     return info
 
 
+def refused_ids(ids: set[str]) -> dict[str, str]:
+    """Pedestrian ids that cannot name a folder (pacerplus.pipeline.names), each with why."""
+    refused = {}
+    for pid in sorted(ids):
+        try:
+            check_name(pid, "pedestrian id")
+        except UnsafeName as exc:
+            refused[pid] = f"{exc}: this pedestrian is left out"
+    return refused
+
+
 # ---- the stage -----------------------------------------------------------------------------------
 
 def run(ctx: StageContext) -> None:
@@ -489,7 +501,8 @@ def run(ctx: StageContext) -> None:
     info = pedestrian_info(tracks.table, boxes2d, hkp_cam, hkp_lidar)
     dropped = {p: f"seen in {i['frames']} frames, fewer than ingest.min_track_frames={cfg.min_track_frames}"
                for p, i in info.items() if i["frames"] < cfg.min_track_frames and p not in tracks.errors}
-    pedestrians = sorted(p for p in set(info) | set(tracks.errors) if p not in dropped)
+    refused = refused_ids(set(info) | set(tracks.errors))
+    pedestrians = sorted(p for p in set(info) | set(tracks.errors) if p not in dropped and p not in refused)
     lidar = lidar_info(reader, cfg)
     meta = {**prov, "segment": ctx.segment}
     write_parquet(out / "frames.parquet", frames_table(reader, base), meta)
@@ -507,10 +520,13 @@ def run(ctx: StageContext) -> None:
         "frame_rate_hz": float((len(ts) - 1) / duration) if duration > 0 else 10.0,
         "origin_shift": base.origin_shift.tolist(), "world_frame": WORLD_FRAME,
         "cameras": [c["name"] for c in cameras], "lasers": [las["name"] for las in lidar["lasers"]],
-        "pedestrians": pedestrians, "pedestrian_info": info, "dropped_pedestrians": dropped,
+        "pedestrians": pedestrians, "pedestrian_dirs": {p: path_component(p) for p in pedestrians},
+        "refused_pedestrians": refused, "pedestrian_info": info, "dropped_pedestrians": dropped,
         "pedestrian_errors": dict(sorted(tracks.errors.items())), "boxes2d_source": source,
     }
     for pid, msg in sorted(tracks.errors.items()):
+        LOG.warning("%s", msg)
+    for msg in refused.values():
         LOG.warning("%s", msg)
     # segment.json last: its presence means the stage finished (the Snakefile's checkpoint).
     write_json(out / "segment.json", segment, schema="artefacts/ingest_segment.schema.json")

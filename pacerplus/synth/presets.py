@@ -11,7 +11,7 @@ from dataclasses import replace
 
 import numpy as np
 
-from pacerplus.pipeline.errors import InputError
+from pacerplus.pipeline.errors import InputError, UsageError
 from pacerplus.synth.layout import ROAD_HALF, street_props, street_terrain
 from pacerplus.synth.sensors import waymo_camera
 from pacerplus.synth.spec import EgoSpec, LidarSpec, PedestrianSpec, Prop, Scenario
@@ -122,7 +122,7 @@ PRESETS: dict[str, Callable[[int], list[Scenario]]] = {"tiny": tiny, "demo": dem
 def preset_scenarios(name: str, seed: int, width: int | None = None, height: int | None = None) -> list[Scenario]:
     """The scenarios of a preset for a seed, optionally at another image size."""
     if name not in PRESETS:
-        raise InputError(f"--preset {name!r}: expected one of {', '.join(PRESETS)}")
+        raise UsageError(f"--preset {name!r}: expected one of {', '.join(PRESETS)}")
     scenarios = PRESETS[name](int(seed))
     if width is not None or height is not None:
         scenarios = [replace(s, width=int(width or s.width), height=int(height or s.height)) for s in scenarios]

@@ -7,6 +7,7 @@ from pathlib import Path
 from pacerplus.pipeline.artefacts import read_json
 from pacerplus.pipeline.config import config_hash, load_config
 from pacerplus.pipeline.stage import STAGES
+from pacerplus.pipeline.names import name_of, path_component
 from pacerplus.pipeline.waymo.reader import list_segments
 from pacerplus.pipeline.waymo.schema import COMPONENTS
 
@@ -16,9 +17,11 @@ CONFIG_FILE = str(config.get("config_file") or "")
 PY = str(config.get("python") or sys.executable)
 SETTINGS = load_config(CONFIG_FILE or None)
 
+# Wildcards are names from the log encoded as path components (pacerplus.pipeline.names): data, never
+# command text; every value reaches the shell quoted (`:q`).
 wildcard_constraints:
-    segment="[^/]+",
-    pedestrian="[^/]+",
+    segment="[A-Za-z0-9_~-][A-Za-z0-9_.~-]*",
+    pedestrian="[A-Za-z0-9_~-][A-Za-z0-9_.~-]*",
 
 
 def _stage_exists(name):
@@ -40,7 +43,8 @@ if UNTIL not in AVAILABLE:
                      f"available: {', '.join(AVAILABLE)}")
 
 SKIP_SEGMENTS = {s for s in str(config.get("skip_segments") or "").split(",") if s}
-SEGMENTS = [s for s in list_segments(LOG) if s not in SKIP_SEGMENTS]
+# Segment folder names (complete segments with a usable name; the driver reports the others).
+SEGMENTS = [path_component(s) for s in list_segments(LOG) if path_component(s) not in SKIP_SEGMENTS]
 ONLY = [p for p in str(config.get("pedestrians") or "").split(",") if p] or list(SETTINGS["run"]["pedestrians"])
 EXCLUDE = {tuple(x.split(":", 1)) for x in str(config.get("exclude") or "").split(",") if ":" in x}
 
@@ -54,32 +58,38 @@ def settings_hash(stage):
     return config_hash({"run": SETTINGS["run"], stage: SETTINGS.get(stage)})
 
 
+def _braces(text):
+    """`text` as a literal inside a Snakemake shell template (braces doubled)."""
+    return text.replace("{", "{{").replace("}", "}}")
+
+
 def stage_cmd(stage, per_pedestrian=False):
-    """The shell command of a stage job (Snakemake fills the wildcards)."""
+    """The shell command of a stage job: one program, every value quoted (Snakemake fills the
+    wildcards with `:q`); the stage itself clears temporary files a killed job left."""
     args = [PY, "-m", "pacerplus", "stage", stage, "--log", str(LOG), "--run", str(RUN)]
-    cmd = " ".join(shlex.quote(a) for a in args) + " --segment {wildcards.segment:q}"
+    if CONFIG_FILE:
+        args += ["--config", CONFIG_FILE]
+    cmd = _braces(" ".join(shlex.quote(a) for a in args)) + " --segment {wildcards.segment:q}"
     if per_pedestrian:
         cmd += " --pedestrian {wildcards.pedestrian:q}"
-    if CONFIG_FILE:
-        cmd += " --config " + shlex.quote(CONFIG_FILE)
-    # Remove temporary files a killed job may have left in its output folder, then run.
-    out_dir = "{wildcards.segment}/" + stage + ("/{wildcards.pedestrian}" if per_pedestrian else "")
-    cleanup = f"mkdir -p {out_dir} && find {out_dir} -maxdepth 1 -name '.*.tmp' -delete"
-    return f"{cleanup} && {cmd} > {{log:q}} 2>&1"
+    return f"{cmd} > {{log:q}} 2>&1"
 
 
 def log_files(segment, folders):
-    """The log's component files of a segment (inputs, so a changed log reruns what depends on it)."""
-    return [str(LOG / f / f"{segment}.parquet") for f in folders if (LOG / f / f"{segment}.parquet").exists()]
+    """The log's component files of a segment folder (inputs, so a changed log reruns what depends on it)."""
+    name = name_of(segment, "segment")
+    return [str(LOG / f / f"{name}.parquet") for f in folders if (LOG / f / f"{name}.parquet").exists()]
 
 
 def pedestrians(segment):
-    """Pedestrian ids of a segment: ingest's list (a checkpoint), filtered by --pedestrians / run.pedestrians."""
+    """Pedestrian folder names of a segment folder: ingest's list of ids (a checkpoint), filtered by
+    --pedestrians / run.pedestrians (ids), encoded (ingest lists only ids that can be)."""
     seg_json = checkpoints.ingest.get(segment=segment).output.segment
     ids = read_json(seg_json)["pedestrians"]
     if ONLY:
         ids = [p for p in ids if p in ONLY]
-    return [p for p in ids if (segment, p) not in EXCLUDE]
+    folders = [path_component(p) for p in ids]
+    return [p for p in folders if (segment, p) not in EXCLUDE]
 
 
 def per_pedestrian(pattern):

@@ -5,6 +5,7 @@ from __future__ import annotations
 import argparse
 from pathlib import Path
 
+from pacerplus.pipeline.names import path_component
 from pacerplus.pipeline.stage import STAGES
 
 NAME = "run"
@@ -42,6 +43,8 @@ def run(args: argparse.Namespace) -> int:
     if result.unknown_pedestrians:
         console.print(f"pacerplus run: error: pedestrian(s) {', '.join(result.unknown_pedestrians)} "
                       f"not found in any segment of {args.log}", highlight=False)
+    for line in result.refused:
+        console.print(f"pacerplus run: error: {line}", highlight=False, markup=False)
     if result.failures:
         console.print(f"\n{len(result.failures)} job(s) failed:", highlight=False)
         for f in result.failures:
@@ -57,7 +60,8 @@ def run(args: argparse.Namespace) -> int:
 
 
 def _print_outputs(run_dir: Path, segments: list[str]) -> None:
-    for seg in segments:
+    for name in segments:
+        seg = path_component(name)
         table = run_dir / seg / "evaluate" / "table.md"
         if table.exists():
             print(f"\n{table}:\n")
@@ -65,5 +69,7 @@ def _print_outputs(run_dir: Path, segments: list[str]) -> None:
         report = run_dir / seg / "report" / "index.html"
         if report.exists():
             print(f"report: {report.resolve()}")
+        elif not table.exists() and (run_dir / seg).is_dir():
+            print(f"{name}: artefacts under {(run_dir / seg).resolve()}")
         elif not table.exists():
-            print(f"{seg}: artefacts under {(run_dir / seg).resolve()}")
+            print(f"{name}: no artefacts written (see the errors above)")

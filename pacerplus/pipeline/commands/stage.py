@@ -6,6 +6,7 @@ import argparse
 from pathlib import Path
 
 from pacerplus.pipeline.config import load_config
+from pacerplus.pipeline.names import name_of
 from pacerplus.pipeline.stage import STAGES, StageContext, run_stage
 
 NAME = "stage"
@@ -16,8 +17,10 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
     p.add_argument("name", choices=STAGES, help="stage to run")
     p.add_argument("--log", type=Path, required=True, help="log root folder (Waymo v2 layout)")
     p.add_argument("--run", type=Path, required=True, help="run folder (RUN)")
-    p.add_argument("--segment", required=True, help="segment context name")
-    p.add_argument("--pedestrian", default=None, help="pedestrian id (per-pedestrian stages)")
+    p.add_argument("--segment", required=True,
+                   help="segment folder name under RUN: the segment name, encoded as in docs/CLI.md (ordinary names as they are)")
+    p.add_argument("--pedestrian", default=None,
+                   help="pedestrian folder name (the pedestrian id, encoded the same way), for per-pedestrian stages")
     p.add_argument("--config", type=Path, default=None, help="user config merged over the defaults")
 
 
@@ -28,8 +31,8 @@ def run(args: argparse.Namespace) -> int:
         config=config,
         log_dir=args.log,
         run_dir=args.run,
-        segment=args.segment,
-        pedestrian=args.pedestrian,
+        segment=name_of(args.segment, "segment"),
+        pedestrian=None if args.pedestrian is None else name_of(args.pedestrian, "pedestrian"),
     )
     run_stage(ctx)
     return 0

@@ -18,6 +18,7 @@ import pyarrow.compute as pc
 import pyarrow.parquet as pq
 
 from pacerplus.pipeline.errors import InputError
+from pacerplus.pipeline.names import check_name
 from pacerplus.pipeline.waymo import range_image as ri
 from pacerplus.pipeline.waymo.schema import (
     COMPONENTS,
@@ -31,8 +32,14 @@ from pacerplus.pipeline.waymo.schema import (
 )
 
 
-def list_segments(root: str | Path) -> list[str]:
-    """Segment names of a log, checked to be the same in every required component folder."""
+def scan_segments(root: str | Path) -> tuple[list[str], dict[str, str]]:
+    """The log's complete segments and, per incomplete or unusable one, why it is left out.
+
+    A segment is complete when every required component folder has its file; a segment missing
+    one (or whose name cannot name a folder, see `pacerplus.pipeline.names`) is refused alone,
+    so one bad segment never blocks the others. Problems of the log as a whole (no folder, a
+    missing component folder, no segment at all) raise InputError.
+    """
     root = Path(root)
     if not root.is_dir():
         raise InputError(f"{root}: log folder not found (expected <root>/<component>/<segment>.parquet)")
@@ -44,20 +51,32 @@ def list_segments(root: str | Path) -> list[str]:
         found[folder] = {p.stem for p in d.glob("*.parquet")}
         if not found[folder]:
             raise InputError(f"{d}: no <segment>.parquet file in component folder '{folder}'")
-    segments = sorted(set().union(*found.values()))
-    for folder in LIDAR_COMPONENTS:  # optional (a segment without is camera-only), but no stray segment names
-        stray = sorted(p for p in (root / folder).glob("*.parquet") if p.stem not in segments)
-        if stray:
-            raise InputError(f"{stray[0]}: component '{folder}' has a file for segment '{stray[0].stem}', which the "
-                             f"required components do not have (segment names differ between components)")
-    for folder, names in found.items():
-        missing = [s for s in segments if s not in names]
+    names = sorted(set().union(*found.values()))
+    problems: dict[str, str] = {}
+    for seg in names:
+        missing = [f for f in REQUIRED_COMPONENTS if seg not in found[f]]
         if missing:
-            raise InputError(
-                f"{root / folder / (missing[0] + '.parquet')}: component '{folder}' has no file for segment "
-                f"'{missing[0]}' (segment names differ between components)"
-            )
-    return segments
+            problems[seg] = (f"{root / missing[0] / (seg + '.parquet')}: component '{missing[0]}' has no file for "
+                             f"segment '{seg}' (segment names differ between components)")
+            continue
+        try:
+            check_name(seg, "segment")
+        except InputError as exc:
+            problems[seg] = f"{root}: {exc}"
+    for folder in LIDAR_COMPONENTS:  # optional (a segment without is camera-only), but no stray segment names
+        for stray in sorted((root / folder).glob("*.parquet")):
+            if stray.stem not in names:
+                problems[stray.stem] = (f"{stray}: component '{folder}' has a file for segment '{stray.stem}', which "
+                                        f"the required components do not have (segment names differ between components)")
+    segments = [s for s in names if s not in problems]
+    if not segments:
+        raise InputError(next(iter(problems.values())))
+    return segments, problems
+
+
+def list_segments(root: str | Path) -> list[str]:
+    """The log's complete segments (see `scan_segments`; incomplete ones are left out)."""
+    return scan_segments(root)[0]
 
 
 LIDAR_COMPONENTS = ("lidar", "lidar_calibration")

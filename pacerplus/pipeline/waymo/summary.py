@@ -9,7 +9,7 @@ import numpy as np
 import pyarrow.compute as pc
 
 from pacerplus.pipeline.errors import InputError
-from pacerplus.pipeline.waymo.reader import SegmentReader, list_segments
+from pacerplus.pipeline.waymo.reader import SegmentReader, scan_segments
 from pacerplus.pipeline.waymo.schema import (
     CAMERA,
     CAMERA_NAMES,
@@ -104,8 +104,10 @@ def _camera_keypoint_pedestrians(reader: SegmentReader) -> set[str]:
     return {mapping.get(c, c) for c in cam_kp}
 
 
-def summarise_log(root: str | Path) -> list[dict[str, Any]]:
-    return [summarise_segment(SegmentReader(root, s)) for s in list_segments(root)]
+def summarise_log(root: str | Path) -> tuple[list[dict[str, Any]], dict[str, str]]:
+    """Summaries of the log's complete segments, and why each other segment is left out."""
+    segments, problems = scan_segments(root)
+    return [summarise_segment(SegmentReader(root, s)) for s in segments], problems
 
 
 def format_summary(summary: dict[str, Any]) -> str:

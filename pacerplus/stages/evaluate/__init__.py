@@ -20,6 +20,7 @@ import pyarrow as pa
 
 from pacerplus.pipeline.artefacts import provenance, write_bytes, write_json, write_npz, write_parquet
 from pacerplus.pipeline.errors import InputError
+from pacerplus.pipeline.names import path_component
 from pacerplus.pipeline.stage import StageContext
 from pacerplus.stages.evaluate.baselines import ROWS
 from pacerplus.stages.evaluate.inputs import left_out_pedestrians, list_pedestrians, read_pedestrian, read_terrain
@@ -64,7 +65,7 @@ class EvaluateConfig:
 
 def run(ctx: StageContext) -> None:
     cfg = EvaluateConfig.from_config(ctx.config)
-    seg_dir = ctx.run_dir / ctx.segment
+    seg_dir = ctx.segment_dir
     only = ctx.config["run"].get("pedestrians") or None
     peds = list_pedestrians(seg_dir, only)
     left_out = left_out_pedestrians(seg_dir, peds, only)
@@ -79,7 +80,7 @@ def run(ctx: StageContext) -> None:
         data = read_pedestrian(seg_dir, ctx.log_dir, ctx.segment, ped)
         score = score_pedestrian(data, seg_dir, [r for r in ROWS if r in cfg.rows], feet, cfg.reference)
         records += [{"segment": ctx.segment, **r} for r in score.records]
-        write_npz(ctx.out_dir / ped / "curves.npz", meta={**prov, "pedestrian": ped, "fps": 30.0, "units": "m"}, **score.curves)
+        write_npz(ctx.out_dir / path_component(ped) / "curves.npz", meta={**prov, "pedestrian": ped, "fps": 30.0, "units": "m"}, **score.curves)
         summary_peds[ped] = {
             "reference": score.reference.kind,
             "reference_joints": score.reference.joints_label,

@@ -13,6 +13,7 @@ import numpy as np
 
 from pacerplus.pipeline.artefacts import read_json, read_npz
 from pacerplus.pipeline.errors import InputError
+from pacerplus.pipeline.names import is_path_component, name_of, path_component
 from pacerplus.pipeline.heightgrid import HeightGrid
 from pacerplus.pipeline.motion.clip import MotionClip
 from pacerplus.pipeline.humanoid import QPOS_SIZE, frame_from_qpos
@@ -108,7 +109,8 @@ def read_sim(path: Path) -> Track:
 
 def read_pedestrian(seg_dir: Path, log_dir: Path, segment: str, ped: str) -> PedestrianData:
     """All of one pedestrian's inputs; a missing pose3d reference is an error, the rest optional."""
-    ref_path = seg_dir / "pose3d" / ped / "reference.npz"
+    folder = path_component(ped, "pedestrian id")
+    ref_path = seg_dir / "pose3d" / folder / "reference.npz"
     reference = clip_track(ref_path)
     arrays, _ = read_npz(ref_path)
     conf = None
@@ -116,14 +118,14 @@ def read_pedestrian(seg_dir: Path, log_dir: Path, segment: str, ped: str) -> Ped
         conf = np.asarray(arrays["conf"], dtype=float)
         if conf.shape != reference.joints.shape[:2]:
             raise InputError(f"{ref_path}: 'conf' has shape {conf.shape}, expected {reference.joints.shape[:2]}")
-    mask_path = seg_dir / "masks" / ped / "mask.npz"
+    mask_path = seg_dir / "masks" / folder / "mask.npz"
     mask = read_mask(mask_path, reference.t) if mask_path.exists() else None
     sims = {}
     for variant in SIM_VARIANTS:
-        sim_path = seg_dir / "simulate" / ped / variant / "sim.npz"
+        sim_path = seg_dir / "simulate" / folder / variant / "sim.npz"
         if sim_path.exists():
             sims[variant] = read_sim(sim_path)
-    gt_path = log_dir / "ground_truth" / segment / "pedestrians" / f"{ped}.npz"
+    gt_path = log_dir / "ground_truth" / segment / "pedestrians" / f"{folder}.npz"
     ground_truth = clip_track(gt_path, origin_shift(seg_dir)) if gt_path.exists() else None
     return PedestrianData(ped, reference, conf, mask, sims, ground_truth)
 
@@ -131,7 +133,8 @@ def read_pedestrian(seg_dir: Path, log_dir: Path, segment: str, ped: str) -> Ped
 def list_pedestrians(seg_dir: Path, only: list[str] | None = None) -> list[str]:
     """Pedestrians with a pose3d reference (sorted): those of ingest/segment.json when it exists
     (so a stale folder of an earlier run is not scored), restricted to `only` when given."""
-    found = sorted(p.parent.name for p in (seg_dir / "pose3d").glob("*/reference.npz"))
+    found = sorted(name_of(p.parent.name, "pedestrian") for p in (seg_dir / "pose3d").glob("*/reference.npz")
+                   if is_path_component(p.parent.name))
     seg_json = seg_dir / "ingest" / "segment.json"
     if seg_json.exists():
         listed = read_json(seg_json).get("pedestrians", [])
@@ -156,8 +159,9 @@ def left_out_pedestrians(seg_dir: Path, scored: list[str], only: list[str] | Non
     for ped in sorted(listed - set(scored)):
         if only and ped not in only:
             continue
-        stage, name = next(((st, n) for st, n in UPSTREAM if not (seg_dir / st / ped / n).exists()), UPSTREAM[-1])
-        out[ped] = f"no {stage}/{ped}/{name}; see logs/{seg_dir.name}/{stage}/{ped}.log"
+        folder = path_component(ped, "pedestrian id")
+        stage, name = next(((st, n) for st, n in UPSTREAM if not (seg_dir / st / folder / n).exists()), UPSTREAM[-1])
+        out[ped] = f"no {stage}/{folder}/{name}; see logs/{seg_dir.name}/{stage}/{folder}.log"
     return out
 
 

@@ -31,6 +31,7 @@ from pacerplus.pipeline.artefacts import (
     write_json,
 )
 from pacerplus.pipeline.errors import InputError
+from pacerplus.pipeline.names import path_component
 from pacerplus.pipeline.heightgrid import HeightGrid
 from pacerplus.pipeline.humanoid import qpos_from_frame
 from pacerplus.pipeline.motion.clip import MotionClip
@@ -139,7 +140,7 @@ def pedestrian_table(records: list[dict[str, Any]], ped: str) -> dict[str, Any] 
 def _read_sims(seg_dir: Path, ped: str) -> dict[str, dict[str, np.ndarray]]:
     sims = {}
     for variant in SIM_VARIANTS:
-        path = seg_dir / "simulate" / ped / variant / "sim.npz"
+        path = seg_dir / "simulate" / path_component(ped) / variant / "sim.npz"
         if path.exists():
             arrays, _ = read_npz(path)
             for key in ("qpos", "joint_pos", "t"):
@@ -188,7 +189,7 @@ def _video(
             ], axis=1))
     finally:
         body.close()
-    return encode_mp4(ctx.out_dir / "assets" / f"{ped}_side_by_side.mp4", frames, FPS)
+    return encode_mp4(ctx.out_dir / "assets" / f"{path_component(ped)}_side_by_side.mp4", frames, FPS)
 
 
 def _log_times(ctx: StageContext) -> dict[int, float]:
@@ -202,7 +203,7 @@ def _log_times(ctx: StageContext) -> dict[int, float]:
 
 def run(ctx: StageContext) -> None:
     cfg = ReportConfig.from_config(ctx.config)
-    seg_dir = ctx.run_dir / ctx.segment
+    seg_dir = ctx.segment_dir
     eval_dir = ctx.stage_dir("evaluate")
     tables = read_json(eval_dir / "tables.json")
     for name in TABLE_FILES:
@@ -222,7 +223,8 @@ def run(ctx: StageContext) -> None:
     shift = origin_shift(seg_dir)
     records = read_parquet(eval_dir / "metrics.parquet").to_pylist()
     for ped, info in sorted(summary["pedestrians"].items()):
-        curves, _ = read_npz(eval_dir / ped / "curves.npz")
+        folder = path_component(ped)  # the pedestrian's folder and asset-name prefix
+        curves, _ = read_npz(eval_dir / folder / "curves.npz")
         ref_path = ctx.stage_dir("pose3d", ped) / "reference.npz"
         ref = MotionClip.load(ref_path)
         ref_arrays, _ = read_npz(ref_path)
@@ -239,26 +241,26 @@ def run(ctx: StageContext) -> None:
             m_arrays, _ = read_npz(mask_path)
             mask = np.asarray(m_arrays["mask"], bool)
             fig = plots.joints_time_heatmap(mask, m_arrays["t"], SKELETON.names, f"Mask of {ped} (1 = tracked, 0 = infilled)", "RdYlGn", "mask")
-            sec.images.append(("mask heat map", _figure_png(assets / f"{ped}_mask.png", fig)))
-            written.append(f"assets/{ped}_mask.png")
+            sec.images.append(("mask heat map", _figure_png(assets / f"{folder}_mask.png", fig)))
+            written.append(f"assets/{folder}_mask.png")
         if "conf" in ref_arrays:
             conf = np.asarray(ref_arrays["conf"], float)
             same = mask if mask is not None and mask.shape == conf.shape else None
             fig = plots.confidence_curves(conf, ref.times, parts, same)
-            sec.images.append(("confidence curves", _figure_png(assets / f"{ped}_confidence.png", fig)))
-            written.append(f"assets/{ped}_confidence.png")
+            sec.images.append(("confidence curves", _figure_png(assets / f"{folder}_confidence.png", fig)))
+            written.append(f"assets/{folder}_confidence.png")
         rows = [k.removesuffix("_g_mpjpe") for k in curves if k.endswith("_g_mpjpe")]
         row_curves = {r: {"g_mpjpe": curves[f"{r}_g_mpjpe"], "mpjpe": curves[f"{r}_mpjpe"]} for r in rows}
         if row_curves and len(curves["t"]):
             fig = plots.error_curves(curves["t"], row_curves, info["reference"])
-            sec.images.append(("error over time", _figure_png(assets / f"{ped}_errors.png", fig)))
-            written.append(f"assets/{ped}_errors.png")
+            sec.images.append(("error over time", _figure_png(assets / f"{folder}_errors.png", fig)))
+            written.append(f"assets/{folder}_errors.png")
         sec.thumbnails = _thumbnails(ctx.stage_dir("keypoints", ped), cfg.thumbnails, cfg.thumbnail_height)
         if not sec.thumbnails:
             sec.notes.append("No keypoint overlays (keypoints/<ped>/overlay_*.png) were found.")
         traj = {"kinematic": ref.root_pos[:, :2]}
         traj.update({f"physics_{v}": np.asarray(s["joint_pos"])[:, 0, :2] for v, s in sims.items()})
-        gt_path = ctx.log_dir / "ground_truth" / ctx.segment / "pedestrians" / f"{ped}.npz"
+        gt_path = ctx.log_dir / "ground_truth" / ctx.segment / "pedestrians" / f"{folder}.npz"
         if gt_path.exists():  # the log's frame -> the run's (ingest's origin shift)
             traj["ground_truth"] = MotionClip.load(gt_path).root_pos[:, :2] - shift[:2]
         trajectories[ped] = traj

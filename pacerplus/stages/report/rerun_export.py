@@ -15,6 +15,7 @@ import numpy as np
 
 from pacerplus.pipeline.artefacts import read_json, read_npz, read_parquet
 from pacerplus.pipeline.errors import InputError
+from pacerplus.pipeline.names import name_of
 from pacerplus.pipeline.heightgrid import HeightGrid
 from pacerplus.pipeline.motion.clip import MotionClip
 from pacerplus.pipeline.skeleton import SKELETON
@@ -114,7 +115,7 @@ def export_rerun(run_dir: Path, log_dir: Path | None, out: Path, max_points: int
             rec.log(f"{segment}/terrain", rr.Mesh3D(vertex_positions=verts, triangle_indices=tris,
                                                     albedo_factor=(170, 160, 140)), static=True)
         if log_dir is not None and (seg_dir / "ingest" / "segment.json").exists():
-            counts["lidar_frames"] += _log_lidar(rr, rec, log_dir, segment, seg_dir, max_points)
+            counts["lidar_frames"] += _log_lidar(rr, rec, log_dir, name_of(segment, "segment"), seg_dir, max_points)
         _log_boxes(rr, rec, segment, seg_dir)
         for ref_path in sorted(seg_dir.glob("pose3d/*/reference.npz")):
             ped = ref_path.parent.name
