@@ -82,10 +82,12 @@ def write_test_log(
     lidar: bool = True,
     seed: int = 0,
     t0_micros: int = 1_600_000_000_000_000,
+    pedestrian_ids: tuple[str, ...] | None = None,
 ) -> TestLog:
     """Write a small valid segment under `root`; deterministic for a given seed.
 
     `lidar=False` writes a camera-only log: no lidar, lidar_calibration or lidar_pose component.
+    `pedestrian_ids` names the pedestrians (default ped_00, ped_01, ...; its length sets their number).
     """
     rng = np.random.default_rng(seed)
     root = Path(root)
@@ -105,6 +107,8 @@ def write_test_log(
 
     # Pedestrians: start ahead of the car in the world, walk at ~1.2 m/s.
     peds = {}
+    if pedestrian_ids is not None:
+        n_pedestrians = len(pedestrian_ids)
     for p in range(n_pedestrians):
         start = poses[0] @ np.array([8.0 + 3 * p, 2.0 - 2.5 * p + rng.normal(0, 0.2), 0.0, 1.0])
         heading = rng.uniform(-np.pi, np.pi)
@@ -112,8 +116,9 @@ def write_test_log(
         centres = start[:3] + np.arange(n_frames)[:, None] * 0.1 * vel + np.array([0.0, 0.0, 0.9])
         first = p  # pedestrian p appears from frame p on
         centres[:first] = np.nan
-        peds[f"ped_{p:02d}"] = (centres, heading, vel)
-        log.pedestrians[f"ped_{p:02d}"] = centres
+        pid = f"ped_{p:02d}" if pedestrian_ids is None else pedestrian_ids[p]
+        peds[pid] = (centres, heading, vel)
+        log.pedestrians[pid] = centres
 
     with w.SegmentWriter(root, segment) as out:
         for cam in cameras:
