@@ -1,0 +1,35 @@
+# Training the tracking policy (issue 24). Every `pacerplus train` sub-command reads this file; a
+# user file (--config) is merged over it and the result is validated against
+# data_schemas/train.schema.json. Sections: collect (the teacher dataset); fit, dagger and export
+# come with those commands.
+collect:
+  seed: 0                      # corpus seed: item i is rebuilt from (seed, i) alone, so ids are stable and --items grows the set
+  items: 480                   # corpus items (one shard each); ~7 s of motion each on average
+  simulate: {}                 # overrides merged over configs/default.yaml's `simulate` section: the teacher is the product's search by default
+  corpus:
+    duration: [4.0, 10.0]      # s, length of each item's time window (uniform)
+    preroll: [0.0, 2.0]        # s of generated motion dropped before the window (random gait phase at the start)
+    sources: {procedural: 0.85, shipped: 0.15}  # procedural generator over random specs | the DeepMimic clips under data/motions
+    speeds:                    # procedural cruise speed (m/s): share of items per band [weight, low, high]
+      standing: [0.08, 0.0, 0.0]
+      slow: [0.17, 0.3, 0.9]
+      walk: [0.45, 0.9, 1.8]
+      brisk: [0.15, 1.8, 2.3]
+      run: [0.15, 2.3, 3.0]
+    start_from_rest: 0.2       # share of moving items that start standing (speed 0 at the first frame)
+    stop: 0.25                 # share of moving items with a stop (0.5-2.5 s) inside the window
+    turns: [0.45, 0.25]        # share of flat-ground paths with one, and with two, turns (15-120 degrees each)
+    gesture: 0.3               # share of items with a gesture (wave, phone, point, carry, pockets, look around); standing items 0.7
+    terrain: {flat: 0.6, curb: 0.2, ramp: 0.2}  # curb 5-15 cm up (half of them down again); ramp 1:20-1:12 up and down, 5 cm cells
+    perceived: 0.3             # share of items with perceived-style corruption: root jitter and drift, joint noise, a tilted pelvis, legs (and arms) wrong where the mask hides them
+    masks: {all: 0.35, legs_hidden: 0.2, lower_hidden: 0.1, arm_hidden: 0.1, parts: 0.15, whole_hidden: 0.1}  # random mask kinds; hidden windows 0.5-4 s (whole body: 0.3-1.5 s)
+  branches:                    # DART-style recoveries: noisy branches off the clean path, each state labelled by a short search
+    every: 15                  # control steps between branch starts along the clean path (0 = no branches)
+    length: 4                  # noisy control steps per branch (each reached state is labelled)
+    sigma: 0.05                # std of the Gaussian noise added to the label's PD targets, all 69 hinges (rad)
+    ankle_scale: 0.3           # noise multiplier of the ankle hinges (as the search samples them)
+  label:                       # the short search that labels a state (Labeller.label; DAgger reuses it)
+    window: 6                  # control steps searched from the state (2 segments); the label is the first step's ctrl
+    beam: 4                    # beam states kept per segment
+    samples: 8                 # samples per beam state
+    lookahead_steps: null      # lookahead control steps (null = the teacher's)

@@ -1,0 +1,14 @@
+# CI smoke run of `pacerplus train collect` (seconds): two short flat-ground items, a tiny search.
+collect:
+  items: 2
+  simulate:
+    fallback: []
+    search: {beam: 2, samples: 4, lookahead_steps: 3, max_backtracks_per_s: 0.0}
+  corpus:
+    duration: [1.0, 1.0]
+    preroll: [0.0, 0.5]
+    sources: {procedural: 1.0, shipped: 0.0}
+    terrain: {flat: 1.0, curb: 0.0, ramp: 0.0}
+    perceived: 0.5
+  branches: {every: 10, length: 2}
+  label: {window: 3, beam: 2, samples: 2, lookahead_steps: 3}

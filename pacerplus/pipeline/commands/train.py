@@ -1,0 +1,113 @@
+"""`pacerplus train collect --config FILE --out DIR [--items N] [--workers W]`: the tracking policy's teacher dataset.
+
+Sub-commands (issue 24): `collect` now; `fit`, `dagger` and `export` come with the later steps.
+"""
+
+from __future__ import annotations
+
+import argparse
+import sys
+import time
+from pathlib import Path
+
+from pacerplus.pipeline.errors import UsageError
+
+NAME = "train"
+HELP = "train the tracking policy: collect the teacher dataset (fit, dagger, export to come)"
+
+
+def add_arguments(p: argparse.ArgumentParser) -> None:
+    sub = p.add_subparsers(dest="train_command", metavar="STEP", required=True)
+    c = sub.add_parser("collect", help="run the beam-search teacher on the reference corpus; write resumable shards",
+                       description="Run the beam-search teacher on the reference corpus and write one shard per item "
+                                   "(skipping items already written: a rerun resumes, a larger --items grows the set).")
+    c.add_argument("--config", type=Path, default=None, help="training config merged over configs/train/default.yaml")
+    c.add_argument("--out", type=Path, required=True, help="dataset folder (DIR/shards/<item>.npz, DIR/collect.json)")
+    c.add_argument("--items", type=int, default=None, help="corpus items to cover (default: the config's collect.items)")
+    c.add_argument("--workers", type=int, default=1, help="worker processes (default 1)")
+    c.set_defaults(_train=run_collect)
+
+
+def run(args: argparse.Namespace) -> int:
+    return int(args._train(args) or 0)
+
+
+def run_collect(args: argparse.Namespace) -> int:
+    from pacerplus.policy.collect import collect, dataset_totals, load_train_config
+
+    if args.items is not None and args.items < 0:
+        raise UsageError(f"--items must be >= 0, got {args.items}")
+    if args.workers < 1:
+        raise UsageError(f"--workers must be >= 1, got {args.workers}")
+    cfg = load_train_config(args.config)["collect"]
+    with _Progress() as progress:
+        summary = collect(cfg, args.out, items=args.items, workers=args.workers, on_start=progress.start, on_done=progress.done)
+    tot = summary.totals()
+    print(f"collect: {len(summary.costs)} item(s) written, {summary.skipped} already there, under {args.out}")
+    if summary.costs:
+        print(_cost_line(tot))
+    all_tot = dataset_totals(args.out)
+    print(f"dataset: {all_tot['shards']} shards, {all_tot['sim_s']:.0f} simulated s, {all_tot['clean_rows']} clean-path rows, "
+          f"{all_tot['branch_rows']} branch rows")
+    return 0
+
+
+def _cost_line(tot: dict) -> str:
+    sim = max(tot["sim_s"], 1e-9)
+    per_label = tot["branch_cpu_s"] / max(tot["labels"], 1)
+    return (f"cost: clean path {tot['clean_cpu_s'] / sim:.2f} CPU s per simulated s; branches {tot['branch_cpu_s'] / sim:.2f} "
+            f"CPU s per simulated s ({per_label:.3f} CPU s per labelled state, {tot['labels']} labels); "
+            f"{tot['sim_s']:.0f} simulated s, {tot['falls']} teacher falls")
+
+
+class _Progress:
+    """A rich progress bar (ETA by simulated seconds) on a terminal; one line per item otherwise."""
+
+    def __enter__(self) -> "_Progress":
+        self.tty = sys.stderr.isatty()
+        self.bar = None
+        self.task = None
+        self.total_s = self.done_s = 0.0
+        self.n = self.count = 0
+        self.t0 = time.time()
+        self.tot = {"sim_s": 0.0, "clean_cpu_s": 0.0, "branch_cpu_s": 0.0, "labels": 0, "falls": 0}
+        return self
+
+    def start(self, todo: list) -> None:
+        self.total_s = sum(it.window[1] for it in todo)
+        self.count = len(todo)
+        self.t0 = time.time()
+        if self.tty and todo:
+            from rich.progress import BarColumn, MofNCompleteColumn, Progress, TextColumn, TimeElapsedColumn, TimeRemainingColumn
+
+            self.bar = Progress(TextColumn("{task.description}"), BarColumn(), TextColumn("{task.percentage:>3.0f}% of simulated s"),
+                                TimeElapsedColumn(), TimeRemainingColumn(), TextColumn("{task.fields[info]}"), transient=False)
+            self.bar.__enter__()
+            self.task = self.bar.add_task(f"collect {len(todo)} items", total=self.total_s, info="")
+        else:
+            print(f"collect: {len(todo)} item(s) to do, {self.total_s:.0f} s of reference", file=sys.stderr, flush=True)
+
+    def done(self, item, cost) -> None:
+        self.n += 1
+        self.done_s += item.window[1]
+        for k in self.tot:
+            self.tot[k] += getattr(cost, k)
+        sim = max(self.tot["sim_s"], 1e-9)
+        info = f"clean {self.tot['clean_cpu_s'] / sim:.1f} + branches {self.tot['branch_cpu_s'] / sim:.1f} CPU s/s"
+        if self.bar is not None:
+            self.bar.update(self.task, advance=item.window[1], info=info)
+            return
+        elapsed = time.time() - self.t0
+        eta = elapsed / max(self.done_s, 1e-9) * (self.total_s - self.done_s)
+        print(f"[{self.n}/{self.count}] {item.item_id}: {cost.sim_s:.1f} s, clean {cost.clean_cpu_s / max(cost.sim_s, 1e-9):.1f} "
+              f"+ branches {cost.branch_cpu_s / max(cost.sim_s, 1e-9):.1f} CPU s/s, {cost.clean_rows} + {cost.branch_rows} rows, "
+              f"{cost.falls} falls | {info} | elapsed {_hms(elapsed)}, ETA {_hms(eta)}", file=sys.stderr, flush=True)
+
+    def __exit__(self, *exc: object) -> None:
+        if self.bar is not None:
+            self.bar.__exit__(None, None, None)
+
+
+def _hms(s: float) -> str:
+    s = int(max(s, 0))
+    return f"{s // 3600}:{s % 3600 // 60:02d}:{s % 60:02d}"

@@ -1,0 +1,16 @@
+"""The tracking policy (issue 24): observations, actions, the reference corpus and the teacher dataset.
+
+Modules, one job each:
+- `observations`: the policy's observation (heading-frame humanoid state, future root points,
+  masked reference, local height map, reference foot contacts) as vectorised numpy, with its
+  fixed layout (`LAYOUT`, `SLICES`, `OBS_DIM`) and the `ObsNormalizer` stored with a model;
+- `actions`: action = PD-target offsets around the nominal targets (reference hinge angles plus
+  the velocity lead), to and from ctrl;
+- `corpus`: the training references (procedural specs, shipped clips, perceived-style
+  corruption, random masks and windows), each item rebuilt from its seed and id;
+- `teacher`: the beam-search teacher and `Labeller.label(state, frame)`, the relabelling DAgger uses;
+- `collect`: the dataset collector behind `pacerplus train collect`;
+- `shards`: shard I/O (one atomic .npz per corpus item).
+
+Depends on `pacerplus.pipeline` and `pacerplus.stages.simulate`; only the CLI imports it.
+"""

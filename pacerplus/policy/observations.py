@@ -1,0 +1,313 @@
+"""The policy's observation, as vectorised numpy over a batch of B humanoid states.
+
+Everything is expressed in the *heading frame* of the simulated pelvis: origin at the pelvis,
+x along its forward axis projected on the ground, z up. Rotating and translating the whole world
+(humanoid, reference and terrain) about z leaves the observation unchanged.
+
+Layout (`LAYOUT`, name -> shape; `SLICES`, name -> slice of the flat vector; `OBS_DIM` in all):
+
+| name | shape | what |
+|---|---|---|
+| root_height | 1 | pelvis height above the terrain under it (m) |
+| root_rot | 6 | pelvis rotation (tilt; yaw is removed), 6D = first two matrix columns |
+| body_pos | 23 x 3 | bodies 1..23 relative to the pelvis |
+| body_rot | 23 x 6 | bodies 1..23 rotations, 6D |
+| body_vel | 24 x 3 | body linear velocities (m/s) |
+| body_angvel | 24 x 3 | body angular velocities (rad/s) |
+| hinge_pos | 69 | hinge angles (rad) |
+| hinge_vel | 69 | hinge rates (rad/s) |
+| future_root | 10 x 2 | reference root xy 0.5, 1.0, ... 5.0 s ahead, relative to the pelvis |
+| root_target | 3 | reference root now minus the pelvis |
+| root_target_rot | 6 | reference pelvis rotation, 6D |
+| root_target_vel | 3 | reference root velocity |
+| ref_pos | 24 x 3 | reference joints relative to the reference root (0 where mask = 0) |
+| ref_pos_diff | 24 x 3 | reference joint minus simulated joint (0 where mask = 0) |
+| ref_rot | 24 x 6 | reference joint rotations, 6D (0 where mask = 0) |
+| mask | 24 | 1 = the joint's reference is trusted |
+| nominal_offset | 69 | nominal PD targets (see `actions`) minus the hinge angles, wrapped to [-pi, pi) |
+| height_map | 11 x 11 | terrain height minus the height under the pelvis, 0.1 m grid (row = y, col = x) |
+| foot_contact | 2 | reference left / right foot in contact |
+
+The trajectory terms (root_target*, future_root) are never masked: the root trajectory is always
+tracked. The shard stores raw states, so this layout can change without recollecting.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Callable
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any
+
+import mujoco
+import numpy as np
+
+from pacerplus.pipeline.errors import InputError
+from pacerplus.pipeline.heightgrid import HeightGrid
+from pacerplus.stages.simulate.model import SimModel
+from pacerplus.stages.simulate.search import bilinear_height
+from pacerplus.stages.simulate.target import TrackingTarget
+
+N_JOINTS = 24
+N_HINGES = 69
+N_FUTURE = 10
+FUTURE_DT = 0.5  # s between future root points
+MAP_SIZE = 11
+MAP_CELL = 0.1  # m
+
+LAYOUT: tuple[tuple[str, tuple[int, ...]], ...] = (
+    ("root_height", (1,)),
+    ("root_rot", (6,)),
+    ("body_pos", (N_JOINTS - 1, 3)),
+    ("body_rot", (N_JOINTS - 1, 6)),
+    ("body_vel", (N_JOINTS, 3)),
+    ("body_angvel", (N_JOINTS, 3)),
+    ("hinge_pos", (N_HINGES,)),
+    ("hinge_vel", (N_HINGES,)),
+    ("future_root", (N_FUTURE, 2)),
+    ("root_target", (3,)),
+    ("root_target_rot", (6,)),
+    ("root_target_vel", (3,)),
+    ("ref_pos", (N_JOINTS, 3)),
+    ("ref_pos_diff", (N_JOINTS, 3)),
+    ("ref_rot", (N_JOINTS, 6)),
+    ("mask", (N_JOINTS,)),
+    ("nominal_offset", (N_HINGES,)),
+    ("height_map", (MAP_SIZE, MAP_SIZE)),
+    ("foot_contact", (2,)),
+)
+MASKED = ("ref_pos", "ref_pos_diff", "ref_rot")  # per-joint blocks zeroed where the mask is 0
+
+
+def _slices() -> dict[str, slice]:
+    out, i = {}, 0
+    for name, shape in LAYOUT:
+        n = int(np.prod(shape))
+        out[name] = slice(i, i + n)
+        i += n
+    return out
+
+
+SLICES: dict[str, slice] = _slices()
+OBS_DIM: int = max(s.stop for s in SLICES.values())
+
+Ground = Callable[[np.ndarray], np.ndarray]  # world xy [N, 2] -> terrain z [N]
+
+
+@dataclass(frozen=True)
+class BodyState:
+    """World-frame kinematics of B simulated humanoids."""
+
+    root_pos: np.ndarray  # [B, 3]
+    root_quat: np.ndarray  # [B, 4] wxyz
+    hinge: np.ndarray  # [B, 69]
+    hinge_vel: np.ndarray  # [B, 69]
+    body_pos: np.ndarray  # [B, 24, 3] body frame origins (skeleton order)
+    body_quat: np.ndarray  # [B, 24, 4]
+    body_vel: np.ndarray  # [B, 24, 3] linear velocity of the body origin
+    body_angvel: np.ndarray  # [B, 24, 3]
+
+
+@dataclass(frozen=True)
+class RefFrames:
+    """One reference frame per humanoid of the batch (world frame)."""
+
+    root_pos: np.ndarray  # [B, 3]
+    root_quat: np.ndarray  # [B, 4]
+    root_vel: np.ndarray  # [B, 3]
+    root_future: np.ndarray  # [B, 10, 3]
+    joint_pos: np.ndarray  # [B, 24, 3]
+    joint_rot: np.ndarray  # [B, 24, 4]
+    mask: np.ndarray  # [B, 24] bool
+    nominal: np.ndarray  # [B, 69] nominal PD targets
+    foot_contact: np.ndarray  # [B, 2]
+
+
+def body_state(sim: SimModel, states: np.ndarray, data: mujoco.MjData | None = None) -> BodyState:
+    """Kinematics of full-physics states [B, nstate] (MuJoCo forward kinematics and body velocities)."""
+    m = sim.model
+    d = data or mujoco.MjData(m)
+    states = np.atleast_2d(states)
+    B = states.shape[0]
+    ids = sim.body_ids
+    pos, quat, cvel, com = (np.empty((B, N_JOINTS, 3)), np.empty((B, N_JOINTS, 4)), np.empty((B, N_JOINTS, 6)), np.empty((B, N_JOINTS, 3)))
+    qpos, qvel = np.empty((B, m.nq)), np.empty((B, m.nv))
+    for b in range(B):
+        mujoco.mj_setState(m, d, states[b], mujoco.mjtState.mjSTATE_FULLPHYSICS)
+        mujoco.mj_kinematics(m, d)
+        mujoco.mj_comPos(m, d)
+        mujoco.mj_comVel(m, d)
+        pos[b], quat[b], cvel[b] = d.xpos[ids], d.xquat[ids], d.cvel[ids]
+        com[b] = d.subtree_com[m.body_rootid[ids]]
+        qpos[b], qvel[b] = d.qpos, d.qvel
+    ang = cvel[..., :3]
+    lin = cvel[..., 3:] + np.cross(ang, pos - com)  # cvel is about the subtree centre of mass of the body's root
+    return BodyState(qpos[:, :3], qpos[:, 3:7], qpos[:, 7:], qvel[:, 6:], pos, quat, lin, ang)
+
+
+def reference_frames(target: TrackingTarget, frames: np.ndarray, nominal: np.ndarray) -> RefFrames:
+    """The reference at `frames` [B] (`nominal` [B, 69]: the nominal targets, `actions.nominal_ctrl`)."""
+    k = np.clip(np.asarray(frames, int), 0, target.num_frames - 1)
+    steps = np.round(np.arange(1, N_FUTURE + 1) * FUTURE_DT * target.fps).astype(int)
+    fut = np.clip(k[:, None] + steps[None], 0, target.num_frames - 1)
+    return RefFrames(target.root_pos[k], target.root_quat[k], target.root_vel[k], target.root_pos[fut],
+                     target.joint_pos[k], target.joint_rot[k], target.mask[k], np.asarray(nominal, float),
+                     target.foot_contact[k])
+
+
+def terrain_ground(terrain: HeightGrid | None) -> Ground:
+    """The terrain as a Ground function (flat z = 0 without one), the search's bilinear rule."""
+    if terrain is None:
+        return lambda xy: np.zeros(np.asarray(xy).shape[0])
+    return lambda xy: bilinear_height(terrain, np.asarray(xy, float))
+
+
+# -- rotation helpers (closed form, wxyz) ----------------------------------------------------------
+def _yaw(q: np.ndarray) -> np.ndarray:
+    w, x, y, z = (q[..., i] for i in range(4))
+    return np.arctan2(2 * (w * z + x * y), 1 - 2 * (y * y + z * z))  # heading of the body x axis
+
+
+def _matrix(q: np.ndarray) -> np.ndarray:
+    q = q / np.linalg.norm(q, axis=-1, keepdims=True)
+    w, x, y, z = (q[..., i] for i in range(4))
+    return np.stack([
+        np.stack([1 - 2 * (y * y + z * z), 2 * (x * y - w * z), 2 * (x * z + w * y)], -1),
+        np.stack([2 * (x * y + w * z), 1 - 2 * (x * x + z * z), 2 * (y * z - w * x)], -1),
+        np.stack([2 * (x * z - w * y), 2 * (y * z + w * x), 1 - 2 * (x * x + y * y)], -1),
+    ], -2)
+
+
+def _heading_rot(yaw: np.ndarray) -> np.ndarray:
+    """[B, 3, 3] world -> heading frame (rotation by -yaw about z)."""
+    c, s = np.cos(yaw), np.sin(yaw)
+    o, z = np.ones_like(c), np.zeros_like(c)
+    return np.stack([np.stack([c, s, z], -1), np.stack([-s, c, z], -1), np.stack([z, z, o], -1)], -2)
+
+
+def _vec(Rh: np.ndarray, v: np.ndarray) -> np.ndarray:
+    """World vectors [B, ..., 3] in the heading frames Rh [B, 3, 3]."""
+    shape = v.shape
+    return np.einsum("bij,bnj->bni", Rh, v.reshape(shape[0], -1, 3)).reshape(shape)
+
+
+def _rot6(Rh: np.ndarray, q: np.ndarray) -> np.ndarray:
+    """World rotations [B, J, 4] in the heading frames, as 6D (first two matrix columns) [B, J, 6]."""
+    M = np.einsum("bij,bnjk->bnik", Rh, _matrix(q))
+    return np.concatenate([M[..., :, 0], M[..., :, 1]], axis=-1)
+
+
+def observe(body: BodyState, ref: RefFrames, ground: Ground) -> np.ndarray:
+    """[B, OBS_DIM] observations (float64; see the module table)."""
+    B = body.root_pos.shape[0]
+    yaw = _yaw(body.root_quat)
+    Rh = _heading_rot(yaw)
+    root = body.root_pos
+    g_root = ground(root[:, :2])
+    parts: dict[str, np.ndarray] = {}
+    parts["root_height"] = (root[:, 2] - g_root)[:, None]
+    parts["root_rot"] = _rot6(Rh, body.root_quat[:, None])[:, 0]
+    parts["body_pos"] = _vec(Rh, body.body_pos[:, 1:] - root[:, None])
+    parts["body_rot"] = _rot6(Rh, body.body_quat[:, 1:])
+    parts["body_vel"] = _vec(Rh, body.body_vel)
+    parts["body_angvel"] = _vec(Rh, body.body_angvel)
+    parts["hinge_pos"] = body.hinge
+    parts["hinge_vel"] = body.hinge_vel
+    fut = ref.root_future - root[:, None]
+    parts["future_root"] = _vec(Rh, fut)[..., :2]
+    parts["root_target"] = _vec(Rh, ref.root_pos - root)
+    parts["root_target_rot"] = _rot6(Rh, ref.root_quat[:, None])[:, 0]
+    parts["root_target_vel"] = _vec(Rh, ref.root_vel)
+    m = np.asarray(ref.mask, float)
+    parts["ref_pos"] = _vec(Rh, ref.joint_pos - ref.root_pos[:, None]) * m[..., None]
+    parts["ref_pos_diff"] = _vec(Rh, ref.joint_pos - body.body_pos) * m[..., None]
+    parts["ref_rot"] = _rot6(Rh, ref.joint_rot) * m[..., None]
+    parts["mask"] = m
+    parts["nominal_offset"] = (ref.nominal - body.hinge + np.pi) % (2 * np.pi) - np.pi
+    ax = (np.arange(MAP_SIZE) - (MAP_SIZE - 1) / 2) * MAP_CELL
+    gx, gy = np.meshgrid(ax, ax, indexing="xy")  # [row = y, col = x]
+    c, s = np.cos(yaw)[:, None, None], np.sin(yaw)[:, None, None]
+    wx = root[:, 0, None, None] + c * gx - s * gy
+    wy = root[:, 1, None, None] + s * gx + c * gy
+    hm = ground(np.stack([wx, wy], -1).reshape(-1, 2)).reshape(B, MAP_SIZE, MAP_SIZE)
+    parts["height_map"] = hm - g_root[:, None, None]
+    parts["foot_contact"] = np.asarray(ref.foot_contact, float)
+    return np.concatenate([parts[name].reshape(B, -1) for name, _ in LAYOUT], axis=1)
+
+
+def layout_signature() -> list[list[Any]]:
+    """[[name, size], ...]: what a saved normaliser / model was built for."""
+    return [[name, int(np.prod(shape))] for name, shape in LAYOUT]
+
+
+class ObsNormalizer:
+    """Running mean / std of observations (Chan's parallel update); saved and loaded with the model.
+
+    `normalize(x)` = clip((x - mean) / max(std, min_std), -clip, clip); features that never vary
+    (e.g. the height map on flat ground) get std `min_std` and stay near 0.
+    """
+
+    def __init__(self, dim: int = OBS_DIM, clip: float = 5.0, min_std: float = 1e-2):
+        self.dim, self.clip, self.min_std = int(dim), float(clip), float(min_std)
+        self.mean = np.zeros(self.dim)
+        self.var = np.ones(self.dim)
+        self.count = 0.0
+
+    def update(self, x: np.ndarray) -> None:
+        x = np.asarray(x, float).reshape(-1, self.dim)
+        n = x.shape[0]
+        if n == 0:
+            return
+        mean_b, var_b = x.mean(axis=0), x.var(axis=0)
+        if self.count == 0:
+            self.mean, self.var, self.count = mean_b, var_b, float(n)
+            return
+        total = self.count + n
+        delta = mean_b - self.mean
+        m2 = self.var * self.count + var_b * n + delta ** 2 * self.count * n / total
+        self.mean = self.mean + delta * n / total
+        self.var = m2 / total
+        self.count = total
+
+    @property
+    def std(self) -> np.ndarray:
+        return np.maximum(np.sqrt(self.var), self.min_std)
+
+    def normalize(self, x: np.ndarray) -> np.ndarray:
+        return np.clip((np.asarray(x, float) - self.mean) / self.std, -self.clip, self.clip)
+
+    __call__ = normalize
+
+    def state_dict(self) -> dict[str, Any]:
+        return {"mean": self.mean.copy(), "var": self.var.copy(), "count": float(self.count), "clip": self.clip,
+                "min_std": self.min_std, "layout": layout_signature()}
+
+    @classmethod
+    def from_state_dict(cls, d: dict[str, Any], source: str = "normalizer") -> "ObsNormalizer":
+        mean = np.asarray(d["mean"], float)
+        layout = d.get("layout")
+        if layout is not None and [list(x) for x in layout] != layout_signature():
+            raise InputError(f"{source}: built for another observation layout ({len(mean)} dims, this code has {OBS_DIM})")
+        n = cls(len(mean), float(d["clip"]), float(d["min_std"]))
+        n.mean, n.var, n.count = mean, np.asarray(d["var"], float), float(d["count"])
+        return n
+
+    def save(self, path: str | Path) -> Path:
+        from pacerplus.pipeline.artefacts import write_npz
+
+        sd = self.state_dict()
+        return write_npz(path, meta={"clip": sd["clip"], "min_std": sd["min_std"], "count": sd["count"], "layout": sd["layout"]},
+                         mean=sd["mean"], var=sd["var"])
+
+    @classmethod
+    def load(cls, path: str | Path) -> "ObsNormalizer":
+        from pacerplus.pipeline.artefacts import read_npz
+
+        arrays, meta = read_npz(path)
+        if "mean" not in arrays or "var" not in arrays:
+            raise InputError(f"{path}: not an observation normaliser (expected arrays 'mean' and 'var')")
+        return cls.from_state_dict({**meta, "mean": arrays["mean"], "var": arrays["var"]}, str(path))
+
+
+__all__ = ["BodyState", "Ground", "LAYOUT", "MASKED", "OBS_DIM", "ObsNormalizer", "RefFrames", "SLICES", "body_state",
+           "layout_signature", "observe", "reference_frames", "terrain_ground"]
