@@ -186,7 +186,8 @@ class OutputFollower:
             elif key == "wildcards":
                 self._block.wildcards = dict(kv.split("=", 1) for kv in value.split(", ") if "=" in kv)
             elif key == "log":
-                self._block.log = value.split(" (check log file")[0].strip()
+                # the rule's log first; a cluster executor may add its own job log after ", "
+                self._block.log = value.split(" (check log file")[0].split(", ")[0].strip()
             elif key == "resources" and not self._block_is_error:
                 return self._close_block()  # the last field of a job block: the job has started
             return None
