@@ -69,11 +69,12 @@ def test_no_actuator_on_root_and_check_catches_one() -> None:
 
 
 def test_simulate_code_never_writes_external_forces() -> None:
+    """A first, cheap screen (the replay in test_physics_replay.py is the check that counts)."""
     sources = [inspect.getsource(m) for m in _package_modules()]
     assert sources
     for src in sources:
-        assert not re.search(r"xfrc_applied\s*(\[[^\]]*\])?\s*[+\-*/]?=", src)
-        assert "qfrc_applied" not in src
+        assert not re.search(r"[xq]frc_applied\s*(\[[^\]]*\])?\s*[+\-*/]?=", src)
+        assert not re.search(r"[xq]frc_applied\[[^\]]*\]\s*\.\s*(fill|put)|mj_applyFT|control_spec|XFRC_APPLIED|QFRC_APPLIED", src)
 
 
 def _package_modules():
@@ -103,7 +104,8 @@ def test_stage_writes_both_variants_deterministically(tmp_path: Path) -> None:
     np.testing.assert_array_equal(arrays["mask"], mask)
     np.testing.assert_allclose(arrays["t"], 5.0 + np.arange(16) / 30)
     assert arrays["foot_contact"][-1].any()  # standing on the ground
-    assert meta["physics_timestep"] == pytest.approx(cfg["simulate"]["timestep"]) and meta["external_force"] == 0.0
+    assert meta["physics_timestep"] == pytest.approx(cfg["simulate"]["timestep"])
+    assert meta["external_force"] == 0.0 and meta["reset_frames"] == [0]  # measured on the live data (test_physics_replay.py)
     assert meta["integrator"] == cfg["simulate"]["integrator"]
     full, _ = read_npz(out / "full" / "sim.npz")
     assert full["mask"].all()

@@ -6,6 +6,12 @@ Variants (config `simulate.variants`):
 - `full`: tracks the whole reference (mask all ones), no infill.
 Writes RUN/<segment>/simulate/<ped>/<variant>/sim.npz (docs/INTERFACES.md) with the physics
 timestep and the controller / search settings in its metadata.
+
+Physics honesty: every frame outside `reset_frames` (metadata; their full physics states in the
+`reset_state` array) follows from the one before by plain MuJoCo steps under that frame's `ctrl`
+(the PD targets, held over the frame; with `target_ramp` they move on within it); `external_force`
+is the largest |xfrc_applied| / |qfrc_applied| read on the live stepping data (the stage refuses
+anything but 0). tests/test_physics_replay.py replays a result that way.
 """
 
 from __future__ import annotations
@@ -28,7 +34,7 @@ from pacerplus.pipeline.stage import StageContext
 from pacerplus.stages.simulate.controllers import build_controller
 from pacerplus.stages.simulate.model import ContactOptions, build_sim_model, integrator_name
 from pacerplus.stages.simulate.prior import infill
-from pacerplus.stages.simulate.recorder import record
+from pacerplus.stages.simulate.recorder import check_no_applied_force, record
 from pacerplus.stages.simulate.runner import Setting, SimResult, simulate
 from pacerplus.stages.simulate.search import CostWeights, SearchConfig
 from pacerplus.stages.simulate.target import build_target
@@ -139,11 +145,11 @@ def run_variant(reference: MotionClip, mask: np.ndarray, variant: str, section: 
         if piece["setting"]:
             rows = slice(piece["start"], piece["end"])
             torque[rows] = record(fallbacks[piece["setting"] - 1].sim, res.states[rows], res.ctrl[rows]).torque
-    if rec.xfrc_norm != 0.0:
-        raise RuntimeError("xfrc_applied was non-zero: external forces are not allowed")
+    check_no_applied_force(res.applied_force)
     arrays = {
         "qpos": rec.qpos, "joint_pos": rec.joint_pos, "foot_contact": rec.foot_contact, "torque": torque,
         "mask": used_mask.astype(bool), "fall": res.fall, "t": reference.times, "ctrl": res.ctrl,
+        "reset_state": res.states[res.resets],
     }
     settings = {
         "variant": variant, "controller": section["controller"], "speed_feedback": section.get("speed_feedback"), "physics_timestep": sim.timestep, "gain_scale": float(section["gain_scale"]), "armature": float(sim.model.dof_armature[-1]), "leg_armature": float(sim.model.dof_armature[6]), "contact": dict(section["contact"]),
@@ -151,7 +157,7 @@ def run_variant(reference: MotionClip, mask: np.ndarray, variant: str, section: 
         "fallback": list(section.get("fallback") or []),
         "fallback_lead": lead, "fallback_hold": hold, "windows": res.windows, "fallback_searches": int(res.attempts),
         "falls": res.falls, "n_falls": len(res.falls), "env_steps": int(res.env_steps), "backtracks": int(res.backtracks),
-        "external_force": 0.0, "root_actuators": 0,
+        "external_force": float(res.applied_force), "reset_frames": [int(k) for k in res.resets], "root_actuators": 0,
     }
     return res, arrays, settings
 

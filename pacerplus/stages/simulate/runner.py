@@ -38,6 +38,8 @@ class SimResult:
     backtracks: int = 0
     windows: list[dict] = field(default_factory=list)  # pieces {start, end, setting}: 0 = the main setting, i = fallback i
     attempts: int = 0  # fallback searches run
+    resets: list[int] = field(default_factory=list)  # frames whose state was set, not simulated: the start, each reset after a fall
+    applied_force: float = 0.0  # largest external force seen on the live simulation data (must stay 0)
 
 
 @dataclass(frozen=True)
@@ -115,6 +117,7 @@ def simulate(sim: SimModel, target: TrackingTarget, controller: Controller, cfg:
             pieces.append({"start": int(start), "end": int(end), "setting": int(setting)})
 
     k = window_start = start_frame
+    resets = [int(start_frame)]
     states[: k + 1] = reference_state(sim, target, k, terrain)
     ctrl[: k + 1] = target.hinge[k]
     n_delay = max(1, int(round(reset_delay * target.fps)))
@@ -157,10 +160,12 @@ def simulate(sim: SimModel, target: TrackingTarget, controller: Controller, cfg:
             fall[k] = True
             if k < T - 1:
                 states[k] = reference_state(sim, target, k, terrain)
+                resets.append(int(k))
             window_start = k
     finally:
         for search in searches:
             search.close()
     ctrl[T - 1] = ctrl[T - 2] if T > 1 else ctrl[T - 1]
     return SimResult(states, ctrl, fall, start_frame, falls, time.process_time() - t_cpu,
-                     sum(s.stats.rollouts for s in searches), sum(s.stats.backtracks for s in searches), pieces, attempts)
+                     sum(s.stats.rollouts for s in searches), sum(s.stats.backtracks for s in searches), pieces, attempts,
+                     resets, max(s.stats.applied_force for s in searches))

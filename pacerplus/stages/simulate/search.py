@@ -27,6 +27,7 @@ from pacerplus.pipeline.skeleton import FOOT_JOINT_NAMES, SKELETON
 from pacerplus.stages.simulate.interface import Controller, Goal, Observation
 from pacerplus.stages.evaluate.metrics import CONTACT_HEIGHT
 from pacerplus.stages.simulate.model import FOOT_POINTS, SimModel
+from pacerplus.stages.simulate.recorder import applied_force
 from pacerplus.stages.simulate.target import TrackingTarget
 
 FOOT_IDX = np.array(SKELETON.indices(FOOT_JOINT_NAMES))
@@ -95,6 +96,7 @@ class SearchStats:
     segments: int = 0
     rollouts: int = 0  # env-steps at the physics rate
     backtracks: int = 0
+    applied_force: float = 0.0  # largest |xfrc_applied| / |qfrc_applied| on the stepping data (recorder.applied_force)
 
 
 class BeamSearch:
@@ -166,6 +168,7 @@ class BeamSearch:
             control = self.clip(control)
         st, sens = self._pool.rollout(self.sim.model, self._datas, states, control, nstep=self.substeps)
         self.stats.rollouts += states.shape[0] * self.substeps
+        self.stats.applied_force = max(self.stats.applied_force, applied_force(self._datas))
         return st[:, -1].copy(), sens[:, -1].copy()
 
     def step_cost(self, obs: Observation, sens: np.ndarray, k: int, prev_sens: np.ndarray | None = None) -> np.ndarray:
