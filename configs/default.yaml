@@ -63,6 +63,7 @@ keypoints:
   overlays: 4             # overlay PNGs written per pedestrian (evenly spaced frames)
   left_right: box_heading # box_heading: relabel left/right where the 3D box heading says the model saw a
                           # front view as a back view (or back as front) | none: keep the model's labels
+  min_good_share: 0.5     # frames whose image is missing, empty, undecodable, has decoder warnings or not the calibrated size are skipped and counted; the pedestrian fails when fewer than this share of its frames with a box remain
 
 pose3d:
   smoothing: 1.0       # weight of the robust (Charbonnier) penalty on joint accelerations in the IK fit (0 = none)

@@ -83,11 +83,13 @@ def write_test_log(
     seed: int = 0,
     t0_micros: int = 1_600_000_000_000_000,
     pedestrian_ids: tuple[str, ...] | None = None,
+    damaged_images: dict[int, str] | None = None,
 ) -> TestLog:
     """Write a small valid segment under `root`; deterministic for a given seed.
 
     `lidar=False` writes a camera-only log: no lidar, lidar_calibration or lidar_pose component.
     `pedestrian_ids` names the pedestrians (default ped_00, ped_01, ...; its length sets their number).
+    `damaged_images` maps frame index -> a `damage_image` kind for that frame's images (all cameras).
     """
     rng = np.random.default_rng(seed)
     root = Path(root)
@@ -170,7 +172,10 @@ def write_test_log(
                         out.add("camera_hkp", w.camera_hkp_row(t, cam, cid, list(KEYPOINTS), kuv, occluded, cam_xyz))
             ok, jpeg = cv2.imencode(".jpg", img)
             for cam in cameras:
-                out.add("camera_image", w.camera_image_row(t, cam, jpeg.tobytes(), pose))
+                data = jpeg.tobytes()
+                if damaged_images and k in damaged_images:
+                    data = damage_image(data, damaged_images[k])
+                out.add("camera_image", w.camera_image_row(t, cam, data, pose))
             if not lidar:
                 continue
             r1 = _ground_range_image(pose, lidar_ext, incl, *lidar_shape)
@@ -181,6 +186,26 @@ def write_test_log(
                 pp[..., 3:6] = pose[:3, 3]
                 out.add("lidar_pose", w.lidar_pose_row(t, 1, pp))
     return log
+
+
+def damage_image(jpeg: bytes, kind: str) -> bytes:
+    """A damaged copy of JPEG bytes: 'corrupt' (bytes inside the scan overwritten: it still decodes,
+    with a libjpeg warning), 'truncated' (cut in half: undecodable), 'empty' (0 bytes),
+    'garbage' (not an image) or 'tiny' (a valid 1x1 JPEG: not the calibrated size)."""
+    if kind == "corrupt":
+        data = bytearray(jpeg)
+        mid = (jpeg.index(b"\xff\xda") + len(jpeg)) // 2
+        data[mid:mid + 2] = b"\xff\xd9"  # an end-of-image marker inside the scan
+        return bytes(data)
+    if kind == "truncated":
+        return jpeg[: len(jpeg) // 2]
+    if kind == "empty":
+        return b""
+    if kind == "garbage":
+        return b"not a jpeg"
+    if kind == "tiny":
+        return cv2.imencode(".jpg", np.full((1, 1, 3), 90, np.uint8))[1].tobytes()
+    raise ValueError(f"unknown image damage {kind!r}")
 
 
 def _wrap(a: float) -> float:

@@ -23,6 +23,7 @@ class KeypointsConfig:
     min_box_height: float  # boxes shorter than this (px) are skipped (no keypoints that frame)
     overlays: int  # overlay PNGs per pedestrian (evenly spaced frames)
     left_right: str = "box_heading"  # box_heading: fix left/right swaps from the 3D box heading | none
+    min_good_share: float = 0.5  # the pedestrian fails when fewer of its frames with a box have a good image
 
     @classmethod
     def from_config(cls, config: dict[str, Any]) -> "KeypointsConfig":
@@ -36,6 +37,7 @@ class KeypointsConfig:
             min_box_height=float(k["min_box_height"]),
             overlays=int(k["overlays"]),
             left_right=str(k["left_right"]),
+            min_good_share=float(k["min_good_share"]),
         )
 
 

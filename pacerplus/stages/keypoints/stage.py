@@ -26,6 +26,7 @@ from pacerplus.pipeline.config import validate
 from pacerplus.pipeline.errors import InputError
 from pacerplus.pipeline.skeleton import SKELETON
 from pacerplus.pipeline.stage import StageContext
+from pacerplus.pipeline.waymo.images import decode_checked, format_counts, problem_counts
 from pacerplus.pipeline.waymo.reader import SegmentReader
 from pacerplus.pipeline.waymo.schema import CAMERA, CAMERA_NAMES, TIMESTAMP
 from pacerplus.stages.keypoints.crops import Crop
@@ -96,13 +97,6 @@ def why_never_usable(boxes: dict[str, np.ndarray], frame_index: np.ndarray, size
             f"{counts[0]} with no camera box")
 
 
-def decode_image(data: bytes, where: str) -> np.ndarray:
-    img = cv2.imdecode(np.frombuffer(data, np.uint8), cv2.IMREAD_COLOR)
-    if img is None:
-        raise InputError(f"{where}: camera image is not a decodable JPEG/PNG")
-    return cv2.cvtColor(img, cv2.COLOR_BGR2RGB)
-
-
 def overlay_frames(frames: list[int], count: int) -> list[int]:
     """`count` frame indices spread evenly over `frames` (sorted)."""
     if count <= 0 or not frames:
@@ -111,36 +105,72 @@ def overlay_frames(frames: list[int], count: int) -> list[int]:
     return [frames[i] for i in picks]
 
 
+@dataclass
+class Gathered:
+    """What the camera images gave: crops and model pixels of the good frames (in `choices`
+    order), overlay backgrounds, and per bad frame (index into `choices`) its problem."""
+
+    crops: list[Crop]
+    pixels: np.ndarray
+    backgrounds: dict[int, tuple[np.ndarray, np.ndarray]]
+    good: list[int]
+    bad: dict[int, tuple[str, str]]  # choice index -> (problem, detail)
+
+
 def gather_crops(
-    reader: SegmentReader, choices: list[FrameChoice], est: KeypointEstimator, margin: float, overlay_at: set[int]
-) -> tuple[list[Crop], np.ndarray, dict[int, tuple[np.ndarray, np.ndarray]]]:
-    """Stream camera images once, cutting the chosen crops (and overlay backgrounds)."""
+    reader: SegmentReader, choices: list[FrameChoice], est: KeypointEstimator, margin: float, overlay_at: set[int],
+    sizes: dict[int, tuple[int, int]],
+) -> Gathered:
+    """Stream camera images once, checking each needed one (`decode_checked` against the camera
+    calibration's `sizes`) and cutting the chosen crops (and overlay backgrounds)."""
     wanted = {(c.timestamp_micros, c.camera_name): k for k, c in enumerate(choices)}
     w, h = est.model.input_size
     pixels = np.zeros((len(choices), h, w, 3), np.uint8)
-    crops: list[Crop | None] = [None] * len(choices)
+    crops: dict[int, Crop] = {}
     backgrounds: dict[int, tuple[np.ndarray, np.ndarray]] = {}
-    where = str(reader.path("camera_image"))
+    bad: dict[int, tuple[str, str]] = {}
     for ts, rows in reader.iter_frames("camera_image", columns=[CAMERA, IMAGE_COLUMN]):
         cams = rows.column(CAMERA).to_numpy()
         for r, cam in enumerate(cams):
             k = wanted.get((ts, int(cam)))
-            if k is None:
+            if k is None or k in crops:
                 continue
-            image = decode_image(rows.column(IMAGE_COLUMN)[r].as_py(), f"{where} ({ts}, camera {int(cam)})")
-            crop, px = est.crop(image, choices[k].box, margin)
+            decoded = decode_checked(rows.column(IMAGE_COLUMN)[r].as_py(), sizes.get(int(cam)))
+            if decoded.image is None:
+                bad[k] = (decoded.problem or "undecodable", decoded.detail)
+                continue
+            bad.pop(k, None)
+            crop, px = est.crop(decoded.image, choices[k].box, margin)
             crops[k], pixels[k] = crop, px
             if choices[k].frame_index in overlay_at:
                 x0, y0, x1, y1 = crop.window()
-                backgrounds[k] = crop_view(image, (x0, y0, x1, y1))
-    missing = [c for c, crop in zip(choices, crops) if crop is None]
-    if missing:
-        m = missing[0]
+                backgrounds[k] = crop_view(decoded.image, (x0, y0, x1, y1))
+    for k in range(len(choices)):
+        if k not in crops and k not in bad:
+            bad[k] = ("missing", "no image row")
+    good = sorted(crops)
+    return Gathered([crops[k] for k in good], pixels[good], backgrounds, good, bad)
+
+
+def check_good_frames(gathered: Gathered, choices: list[FrameChoice], where: str, ped: str, min_share: float) -> dict[str, int]:
+    """Log every skipped frame; the counts per problem, or InputError naming the pedestrian when
+    fewer than `min_share` of its frames with a box (and never none) have a good image."""
+    counts = problem_counts({})
+    for k, (problem, detail) in sorted(gathered.bad.items()):
+        counts[problem] += 1
+        c = choices[k]
+        log.warning("%s: pedestrian %s: frame %d (%s=%d, camera %s) skipped: %s: %s", where, ped, c.frame_index,
+                    TIMESTAMP, c.timestamp_micros, CAMERA_NAMES.get(c.camera_name, c.camera_name), problem, detail)
+    good, total = len(gathered.good), len(choices)
+    if good == 0 or good < min_share * total:
+        k, (problem, detail) = min(gathered.bad.items())
+        c = choices[k]
         raise InputError(
-            f"{where}: no image for camera {CAMERA_NAMES.get(m.camera_name, m.camera_name)} at "
-            f"{TIMESTAMP}={m.timestamp_micros} (needed for pedestrian keypoints)"
-        )
-    return crops, pixels, backgrounds  # type: ignore[return-value]
+            f"{where}: pedestrian {ped}: only {good} of {total} camera frames have a good image "
+            f"(bad: {format_counts(counts)}; first at {TIMESTAMP}={c.timestamp_micros}, camera "
+            f"{CAMERA_NAMES.get(c.camera_name, c.camera_name)}: {detail}), fewer than "
+            f"keypoints.min_good_share={min_share:g}; left out of keypoints and later stages")
+    return counts
 
 
 def resolve_left_right(kp: Keypoints, est: KeypointEstimator, choices: list[FrameChoice], track: dict[str, np.ndarray],
@@ -220,8 +250,12 @@ def run(ctx: StageContext) -> None:
 
     est = KeypointEstimator.from_config(cfg)
     reader = SegmentReader(ctx.log_dir, ctx.segment)
-    crops, pixels, backgrounds = gather_crops(reader, choices, est, cfg.margin, overlay_at)
-    kp = est.run_crops(crops, pixels)
+    gathered = gather_crops(reader, choices, est, cfg.margin, overlay_at, sizes)
+    image_problems = check_good_frames(gathered, choices, str(reader.path("camera_image")), ped, cfg.min_good_share)
+    frames_with_box = len(choices)
+    backgrounds = {gathered.good.index(k): bg for k, bg in gathered.backgrounds.items()}
+    choices = [choices[k] for k in gathered.good]  # the bad frames are skipped: camera -1, like unseen ones
+    kp = est.run_crops(gathered.crops, gathered.pixels)
     swapped = np.zeros(len(choices), bool)
     if cfg.left_right == "box_heading" and choices:
         ego = read_parquet(ingest / "ego_poses.parquet", ["frame_index", "world_from_vehicle"])
@@ -230,7 +264,8 @@ def run(ctx: StageContext) -> None:
         cams = {int(c["camera_name"]): c for c in cameras["cameras"]}
         kp, swapped = resolve_left_right(kp, est, choices, tracks, cams, wfv)
     kp = outside_image_unseen(kp, [sizes[c.camera_name] for c in choices])
-    log.info("keypoints %s/%s: %d of %d frames seen", ctx.segment, ped, len(choices), len(frame_index))
+    log.info("keypoints %s/%s: %d of %d frames seen (%d skipped for bad images: %s)", ctx.segment, ped, len(choices),
+             len(frame_index), frames_with_box - len(choices), format_counts(image_problems))
 
     F, J, L = len(frame_index), SKELETON.num_joints, len(est.model.landmark_names)
     slot = {fi: k for k, fi in enumerate(frame_index.tolist())}
@@ -271,6 +306,8 @@ def run(ctx: StageContext) -> None:
         "landmarks3d_frame": "model (BlazePose: hip-centred metres, x image right, y image down, z away from the camera)"
         if "landmarks3d" in arrays else None,
         "frames_seen": len(choices),
+        "frames_with_box": frames_with_box,
+        "frames_bad_image": image_problems,
         "left_right": cfg.left_right,
         "frames_left_right_swapped": int(swapped.sum()),
         "frames": F,
