@@ -153,3 +153,21 @@ def test_action_round_trip_and_clipping(scene) -> None:
     if limited.any():
         big = A.ctrl_from_action(np.full_like(act, 100.0), nom, sim)
         np.testing.assert_array_equal(big[:, limited], np.broadcast_to(sim.model.actuator_ctrlrange[limited, 1], big[:, limited].shape))
+
+
+def test_policy_controller_sees_what_observe_sees_and_zero_action_follows_the_reference(scene) -> None:
+    from pacerplus.policy.controller import PolicyController
+    from pacerplus.stages.simulate.interface import Observation
+
+    sim, target, frames, states = scene
+    lead = A.action_lead(sim, {"velocity_feedforward": True})
+    seen = []
+    ctl = PolicyController(sim, None, lead, O.ObsNormalizer(), lambda x: seen.append(x) or np.zeros((x.shape[0], 69)))
+    nq, nv = sim.model.nq, sim.model.nv
+    k = int(frames[1])
+    batch = Observation(qpos=states[:, 1:1 + nq], qvel=states[:, 1 + nq:1 + nq + nv], ground_z=np.zeros(4))
+    ctrl = ctl.act(batch, target.goal(k, None))
+    nominal = A.nominal_ctrl(target, np.full(4, k), lead)
+    np.testing.assert_allclose(ctrl, A.ctrl_from_action(np.zeros((4, 69)), nominal, sim))
+    direct = O.observe(O.body_state(sim, states), O.reference_frames(target, np.full(4, k), nominal), O.terrain_ground(None))
+    np.testing.assert_allclose(seen[0], np.clip(direct, -5, 5).astype(np.float32), rtol=1e-6, atol=1e-6)  # identity normaliser, clip 5

@@ -44,6 +44,7 @@ import numpy as np
 
 from pacerplus.pipeline.errors import InputError
 from pacerplus.pipeline.heightgrid import HeightGrid
+from pacerplus.stages.simulate.interface import Goal
 from pacerplus.stages.simulate.model import SimModel
 from pacerplus.stages.simulate.search import bilinear_height
 from pacerplus.stages.simulate.target import TrackingTarget
@@ -125,24 +126,30 @@ class RefFrames:
 
 def body_state(sim: SimModel, states: np.ndarray, data: mujoco.MjData | None = None) -> BodyState:
     """Kinematics of full-physics states [B, nstate] (MuJoCo forward kinematics and body velocities)."""
+    states = np.atleast_2d(states)
+    nq, nv = sim.model.nq, sim.model.nv
+    return body_state_from_qpos(sim, states[:, 1:1 + nq], states[:, 1 + nq:1 + nq + nv], data)
+
+
+def body_state_from_qpos(sim: SimModel, qpos: np.ndarray, qvel: np.ndarray, data: mujoco.MjData | None = None) -> BodyState:
+    """Kinematics of B humanoids from qpos [B, 76] and qvel [B, 75] (what a Controller's Observation holds)."""
     m = sim.model
     d = data or mujoco.MjData(m)
-    states = np.atleast_2d(states)
-    B = states.shape[0]
+    qpos_in, qvel_in = np.atleast_2d(qpos), np.atleast_2d(qvel)
+    B = qpos_in.shape[0]
     ids = sim.body_ids
     pos, quat, cvel, com = (np.empty((B, N_JOINTS, 3)), np.empty((B, N_JOINTS, 4)), np.empty((B, N_JOINTS, 6)), np.empty((B, N_JOINTS, 3)))
-    qpos, qvel = np.empty((B, m.nq)), np.empty((B, m.nv))
     for b in range(B):
-        mujoco.mj_setState(m, d, states[b], mujoco.mjtState.mjSTATE_FULLPHYSICS)
+        d.qpos[:], d.qvel[:] = qpos_in[b], qvel_in[b]
         mujoco.mj_kinematics(m, d)
         mujoco.mj_comPos(m, d)
         mujoco.mj_comVel(m, d)
         pos[b], quat[b], cvel[b] = d.xpos[ids], d.xquat[ids], d.cvel[ids]
         com[b] = d.subtree_com[m.body_rootid[ids]]
-        qpos[b], qvel[b] = d.qpos, d.qvel
     ang = cvel[..., :3]
     lin = cvel[..., 3:] + np.cross(ang, pos - com)  # cvel is about the subtree centre of mass of the body's root
-    return BodyState(qpos[:, :3], qpos[:, 3:7], qpos[:, 7:], qvel[:, 6:], pos, quat, lin, ang)
+    return BodyState(qpos_in[:, :3].astype(float), qpos_in[:, 3:7].astype(float), qpos_in[:, 7:].astype(float),
+                     qvel_in[:, 6:].astype(float), pos, quat, lin, ang)
 
 
 def reference_frames(target: TrackingTarget, frames: np.ndarray, nominal: np.ndarray) -> RefFrames:
@@ -153,6 +160,14 @@ def reference_frames(target: TrackingTarget, frames: np.ndarray, nominal: np.nda
     return RefFrames(target.root_pos[k], target.root_quat[k], target.root_vel[k], target.root_pos[fut],
                      target.joint_pos[k], target.joint_rot[k], target.mask[k], np.asarray(nominal, float),
                      target.foot_contact[k])
+
+
+def reference_from_goal(goal: Goal, lead: np.ndarray, batch: int = 1) -> RefFrames:
+    """The RefFrames of one Goal (the frame every state of a Controller batch shares), repeated `batch` times."""
+    rep = lambda a: np.repeat(np.asarray(a, float)[None], batch, axis=0)  # noqa: E731
+    return RefFrames(rep(goal.root_pos), rep(goal.root_quat), rep(goal.root_vel), rep(goal.root_future[:N_FUTURE]),
+                     rep(goal.joint_pos), rep(goal.joint_rot), np.repeat(np.asarray(goal.mask, bool)[None], batch, axis=0),
+                     rep(goal.hinge_ref + lead * goal.hinge_vel), rep(goal.foot_contact))
 
 
 def terrain_ground(terrain: HeightGrid | None) -> Ground:
@@ -310,4 +325,4 @@ class ObsNormalizer:
 
 
 __all__ = ["BodyState", "Ground", "LAYOUT", "MASKED", "OBS_DIM", "ObsNormalizer", "RefFrames", "SLICES", "body_state",
-           "layout_signature", "observe", "reference_frames", "terrain_ground"]
+           "body_state_from_qpos", "layout_signature", "observe", "reference_frames", "reference_from_goal", "terrain_ground"]

@@ -1,0 +1,41 @@
+"""The policy behind the simulate stage's `Controller` interface: observation -> network -> PD targets.
+
+`PolicyController(sim, terrain, lead, normalizer, net)` maps a batch of states and one goal to
+ctrl = clip(nominal + net(normalize(observe(...)))). `net` is any callable on [B, OBS_DIM] float32
+arrays returning [B, 69] actions (a torch module wrapped, an onnxruntime session, ...).
+"""
+
+from __future__ import annotations
+
+from collections.abc import Callable
+
+import mujoco
+import numpy as np
+
+from pacerplus.pipeline.heightgrid import HeightGrid
+from pacerplus.policy.actions import ctrl_from_action
+from pacerplus.policy.observations import ObsNormalizer, body_state_from_qpos, observe, reference_from_goal, terrain_ground
+from pacerplus.stages.simulate.interface import Goal, Observation
+from pacerplus.stages.simulate.model import SimModel
+
+Net = Callable[[np.ndarray], np.ndarray]
+
+
+class PolicyController:
+    name = "policy"
+
+    def __init__(self, sim: SimModel, terrain: HeightGrid | None, lead: np.ndarray, normalizer: ObsNormalizer, net: Net):
+        self.sim, self.lead, self.normalizer, self.net = sim, np.asarray(lead, float), normalizer, net
+        self.ground = terrain_ground(terrain)
+        self._data = mujoco.MjData(sim.model)
+
+    def observation(self, obs: Observation, goal: Goal) -> np.ndarray:
+        """[B, OBS_DIM] raw (unnormalised) observations."""
+        body = body_state_from_qpos(self.sim, obs.qpos, obs.qvel, self._data)
+        return observe(body, reference_from_goal(goal, self.lead, obs.batch), self.ground)
+
+    def act(self, obs: Observation, goal: Goal) -> np.ndarray:
+        x = self.normalizer.normalize(self.observation(obs, goal)).astype(np.float32)
+        action = np.asarray(self.net(x), float).reshape(obs.batch, -1)
+        nominal = np.repeat((goal.hinge_ref + self.lead * goal.hinge_vel)[None], obs.batch, axis=0)
+        return ctrl_from_action(action, nominal, self.sim)
