@@ -14,6 +14,9 @@ ingest:
   boxes2d: auto        # 2D boxes: auto (camera_box via camera_to_lidar_box_association if present, else projected) | camera_box | projected | none
   min_box2d_px: 4.0    # projected 2D boxes narrower or shorter than this (px, after clipping to the image) are dropped
   count_lidar_points: true  # decode every range image to count LiDAR points per frame for lidar.json
+  max_box_size: 3.0    # pedestrian boxes with a side longer than this (m) are implausible: dropped and counted (segment.json implausible_boxes), as are non-finite ones
+  max_box_range: 150.0 # ... with a centre farther than this (m, xy) from the vehicle
+  max_box_speed: 12.0  # ... reached from the track's neighbouring boxes faster than this (m/s; one box 1 km off is dropped, not its track)
 
 terrain:
   cell_size: 0.05      # heightfield cell size (m)

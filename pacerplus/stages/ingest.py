@@ -29,6 +29,7 @@ from pacerplus.pipeline.errors import InputError
 from pacerplus.pipeline.names import UnsafeName, check_name, path_component
 from pacerplus.pipeline.paths import SCHEMA_DIR
 from pacerplus.pipeline.stage import StageContext
+from pacerplus.pipeline.waymo.plausibility import BoxLimits, count_problems, format_counts, row_problems, speed_outliers
 from pacerplus.pipeline.waymo.reader import LidarCalibration, SegmentReader, transforms
 from pacerplus.pipeline.waymo.schema import (
     CAMERA,
@@ -47,6 +48,8 @@ PER_PEDESTRIAN = False
 LOG = logging.getLogger(__name__)
 COLUMNS_SPEC = SCHEMA_DIR / "artefacts" / "ingest_tables.columns.json"
 WORLD_FRAME = "Waymo world frame of the segment minus origin_shift (z up, metres)"
+# Label components whose rows at a timestamp that is no frame are dropped and counted (segment.json).
+LABEL_COMPONENTS = ("lidar_box", "camera_box", "camera_hkp", "lidar_hkp")
 
 
 @dataclass(frozen=True)
@@ -56,10 +59,17 @@ class IngestConfig:
     boxes2d: str = "auto"  # auto | camera_box | projected | none
     min_box2d_px: float = 4.0
     count_lidar_points: bool = True
+    max_box_size: float = 3.0
+    max_box_range: float = 150.0
+    max_box_speed: float = 12.0
 
     @classmethod
     def from_section(cls, section: dict[str, Any]) -> IngestConfig:
         return cls(**section)
+
+    @property
+    def box_limits(self) -> BoxLimits:
+        return BoxLimits(self.max_box_size, self.max_box_range, self.max_box_speed)
 
 
 # ---- column specs --------------------------------------------------------------------------------
@@ -152,12 +162,31 @@ class FrameBase:
     def t(self) -> np.ndarray:
         return self.timestamps / 1e6
 
+    def match(self, stamps: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """Frame index of each timestamp [N] int32 (0 where none) and whether it is a frame [N] bool."""
+        stamps = np.asarray(stamps, np.int64)
+        idx = np.minimum(np.searchsorted(self.timestamps, stamps), len(self.timestamps) - 1)
+        ok = self.timestamps[idx] == stamps
+        return np.where(ok, idx, 0).astype(np.int32), ok
+
     def index_of(self, stamps: np.ndarray, path: str) -> np.ndarray:
-        idx = np.searchsorted(self.timestamps, stamps)
-        bad = (idx >= len(self.timestamps)) | (self.timestamps[np.minimum(idx, len(self.timestamps) - 1)] != stamps)
-        if bad.any():
-            raise InputError(f"{path}: {TIMESTAMP} {int(stamps[bad][0])} is not a frame of vehicle_pose")
-        return idx.astype(np.int32)
+        idx, ok = self.match(stamps)
+        if not ok.all():
+            raise InputError(f"{path}: {TIMESTAMP} {int(np.asarray(stamps)[~ok][0])} is not a frame of vehicle_pose")
+        return idx
+
+
+def in_frames(table: pa.Table, base: FrameBase, component: str, path: str, unmatched: dict[str, int]) -> pa.Table:
+    """The rows of a label table whose timestamp is a frame of vehicle_pose; the others are dropped,
+    counted in `unmatched[component]` and logged (one bad label timestamp never fails the segment)."""
+    stamps = table.column(TIMESTAMP).to_numpy()
+    _, ok = base.match(stamps) if len(stamps) else (None, np.ones(0, bool))
+    unmatched[component] = unmatched.get(component, 0) + int((~ok).sum())
+    if ok.all():
+        return table
+    LOG.warning("%s: %d row(s) dropped: their %s is not a frame of vehicle_pose (first: %d)", path,
+                int((~ok).sum()), TIMESTAMP, int(stamps[~ok][0]))
+    return table.filter(pa.array(ok))
 
 
 def frame_base(reader: SegmentReader, cfg: IngestConfig) -> FrameBase:
@@ -229,13 +258,18 @@ class Tracks:
     table: pa.Table  # tracks.parquet
     errors: dict[str, str]  # pedestrian -> bad-input message
     vehicle_boxes: dict[str, np.ndarray]  # pedestrian -> [n, 7] centre, size, heading (vehicle frame)
+    implausible: dict[str, dict[str, int]]  # pedestrian -> boxes dropped per problem (plausibility.BOX_PROBLEMS)
 
 
-def pedestrian_tracks(reader: SegmentReader, base: FrameBase) -> Tracks:
+def pedestrian_tracks(reader: SegmentReader, base: FrameBase, cfg: IngestConfig, unmatched: dict[str, int]) -> Tracks:
+    """Pedestrian boxes in the world frame. Implausible boxes (plausibility.py) are dropped and
+    counted per pedestrian; a pedestrian left with fewer than `min_track_frames` boxes by that is
+    an error naming the counts. Two boxes in one frame is an error."""
     spec = COMPONENTS["lidar_box"]
     path = str(reader.path("lidar_box"))
     boxes = reader.read("lidar_box")
     boxes = boxes.filter(pc.equal(boxes.column(spec.col("type")), TYPE_PEDESTRIAN))
+    boxes = in_frames(boxes, base, "lidar_box", path, unmatched)
     ids = np.array(boxes.column(LASER_OBJECT).to_pylist(), dtype=object)
     stamps = boxes.column(TIMESTAMP).to_numpy()
     num = lambda p: np.asarray(boxes.column(spec.col(p)).to_numpy(zero_copy_only=False), dtype=np.float64)  # noqa: E731
@@ -245,15 +279,36 @@ def pedestrian_tracks(reader: SegmentReader, base: FrameBase) -> Tracks:
     speed = np.stack([num(f"speed.{a}") for a in "xyz"], axis=1)  # nulls -> nan
     npts = np.asarray(boxes.column(spec.col("num_lidar_points_in_box")).fill_null(0).to_numpy(), dtype=np.int64)
     errors: dict[str, str] = {}
-    bad = ~np.isfinite(np.column_stack([center, size, heading])).all(axis=1) | (size <= 0).any(axis=1)
-    for i in np.flatnonzero(bad):
-        errors.setdefault(str(ids[i]), f"{path}: pedestrian {ids[i]}: non-finite or non-positive box "
-                                       f"(center/size/heading) at {TIMESTAMP} {int(stamps[i])}")
     frame = base.index_of(stamps, path) if len(stamps) else np.zeros(0, np.int32)
     order = np.lexsort((frame, ids.astype(str))) if len(ids) else np.zeros(0, np.int64)
     dup = (ids[order][1:] == ids[order][:-1]) & (frame[order][1:] == frame[order][:-1])
     for i in order[1:][dup]:
         errors.setdefault(str(ids[i]), f"{path}: pedestrian {ids[i]}: two boxes at {TIMESTAMP} {int(stamps[i])}")
+    problems = row_problems(center, size, heading, cfg.box_limits)
+    ok = problems == ""
+    center_all_w = to_world(np.where(ok[:, None], center, 0.0), base.world_from_vehicle[frame]) if len(ids) else np.zeros((0, 3))
+    implausible: dict[str, dict[str, int]] = {}
+    for pid in (np.unique(ids[order]) if len(ids) else []):
+        sel = order[ids[order] == pid]
+        fine = sel[ok[sel]]
+        problems[fine[speed_outliers(base.t[frame[fine]], center_all_w[fine], cfg.max_box_speed)]] = "speed"
+        counts = count_problems(problems[sel])
+        if not any(counts.values()):
+            continue
+        implausible[str(pid)] = counts
+        first = sel[problems[sel] != ""][0]
+        left = int((problems[sel] == "").sum())
+        what = {"non_finite": "non-finite or non-positive box (center/size/heading)",
+                "size": f"box side over ingest.max_box_size={cfg.max_box_size:g} m",
+                "range": f"box farther than ingest.max_box_range={cfg.max_box_range:g} m from the vehicle",
+                "speed": f"box reached faster than ingest.max_box_speed={cfg.max_box_speed:g} m/s"}[problems[first]]
+        msg = (f"{path}: pedestrian {pid}: {what} at {TIMESTAMP} {int(stamps[first])}; {len(sel) - left} of {len(sel)} "
+               f"boxes dropped as implausible ({format_counts(counts)})")
+        if left < cfg.min_track_frames:
+            errors.setdefault(str(pid), f"{msg}, {left} left, fewer than ingest.min_track_frames={cfg.min_track_frames}")
+        else:
+            LOG.warning("%s", msg)
+    bad = problems != ""
     keep = order[~bad[order]]
     ids, stamps, frame = ids[keep], stamps[keep], frame[keep]
     center, size, heading, speed, npts = center[keep], size[keep], heading[keep], speed[keep], npts[keep]
@@ -278,7 +333,7 @@ def pedestrian_tracks(reader: SegmentReader, base: FrameBase) -> Tracks:
         "heading_vehicle": heading, "num_lidar_points": npts,
     })
     vboxes = {str(pid): np.column_stack([center, size, heading])[ids == pid] for pid in np.unique(ids)}
-    return Tracks(table, errors, vboxes)
+    return Tracks(table, errors, vboxes, implausible)
 
 
 def _association(reader: SegmentReader) -> dict[tuple[int, int, str], str]:
@@ -294,7 +349,7 @@ def _association(reader: SegmentReader) -> dict[tuple[int, int, str], str]:
 
 
 def boxes2d_table(reader: SegmentReader, base: FrameBase, tracks: Tracks, cameras: list[dict[str, Any]],
-                  cfg: IngestConfig) -> tuple[pa.Table, str]:
+                  cfg: IngestConfig, unmatched: dict[str, int]) -> tuple[pa.Table, str]:
     assoc = _association(reader)
     mode = cfg.boxes2d
     if mode == "auto":
@@ -302,8 +357,8 @@ def boxes2d_table(reader: SegmentReader, base: FrameBase, tracks: Tracks, camera
     rows: dict[str, list] = {k: [] for k in table_schema("boxes2d.parquet").names}
     if mode == "camera_box":
         spec = COMPONENTS["camera_box"]
-        t = reader.read("camera_box")
         path = str(reader.path("camera_box"))
+        t = in_frames(reader.read("camera_box"), base, "camera_box", path, unmatched)
         stamps = t.column(TIMESTAMP).to_numpy()
         frames = base.index_of(stamps, path) if len(stamps) else np.zeros(0, np.int32)
         vals = {k: t.column(spec.col(k)).to_pylist() for k in ("box.center.x", "box.center.y", "box.size.x", "box.size.y")}
@@ -361,21 +416,22 @@ def _explode(t: pa.Table, prefix: str, fields: list[str]) -> dict[str, np.ndarra
     return out
 
 
-def _read_keypoints(reader: SegmentReader, component: str, list_field: str,
-                    fields: list[str]) -> tuple[pa.Table, str, dict[str, np.ndarray]]:
-    """A keypoint component's table, its path, and its repeated keypoint fields exploded per keypoint."""
-    t = reader.read_or_empty(component)
+def _read_keypoints(reader: SegmentReader, component: str, list_field: str, fields: list[str], base: FrameBase,
+                    unmatched: dict[str, int]) -> tuple[pa.Table, str, dict[str, np.ndarray]]:
+    """A keypoint component's table (rows at frames of vehicle_pose), its path, and its repeated
+    keypoint fields exploded per keypoint."""
     path = str(reader.path(component))
+    t = in_frames(reader.read_or_empty(component), base, component, path, unmatched)
     try:
         return t, path, _explode(t, COMPONENTS[component].col(list_field), fields)
     except InputError as exc:
         raise InputError(f"{path}: {exc}") from exc
 
 
-def hkp_camera_table(reader: SegmentReader, base: FrameBase) -> pa.Table:
+def hkp_camera_table(reader: SegmentReader, base: FrameBase, unmatched: dict[str, int]) -> pa.Table:
     t, path, kp = _read_keypoints(reader, "camera_hkp", "camera_keypoints[*]", [
         "keypoint_2d.location_px.x", "keypoint_2d.location_px.y", "keypoint_2d.visibility.is_occluded",
-        "keypoint_3d.location_m.x", "keypoint_3d.location_m.y", "keypoint_3d.location_m.z"])
+        "keypoint_3d.location_m.x", "keypoint_3d.location_m.y", "keypoint_3d.location_m.z"], base, unmatched)
     row = kp["row"]
     stamps = t.column(TIMESTAMP).to_numpy()[row]
     cams = t.column(CAMERA).to_numpy()[row]
@@ -397,10 +453,10 @@ def hkp_camera_table(reader: SegmentReader, base: FrameBase) -> pa.Table:
     return table.take(order)
 
 
-def hkp_lidar_table(reader: SegmentReader, base: FrameBase) -> pa.Table:
+def hkp_lidar_table(reader: SegmentReader, base: FrameBase, unmatched: dict[str, int]) -> pa.Table:
     t, path, kp = _read_keypoints(reader, "lidar_hkp", "lidar_keypoints[*]", [
         "keypoint_3d.location_m.x", "keypoint_3d.location_m.y", "keypoint_3d.location_m.z",
-        "keypoint_3d.visibility.is_occluded"])
+        "keypoint_3d.visibility.is_occluded"], base, unmatched)
     row = kp["row"]
     stamps = t.column(TIMESTAMP).to_numpy()[row]
     ids = np.array(t.column(LASER_OBJECT).to_pylist(), dtype=object)[row]
@@ -491,13 +547,14 @@ def run(ctx: StageContext) -> None:
     out = ctx.out_dir
     base = frame_base(reader, cfg)
     cameras = camera_calibrations(reader)
-    tracks = pedestrian_tracks(reader, base)
+    unmatched = {c: 0 for c in LABEL_COMPONENTS}
+    tracks = pedestrian_tracks(reader, base, cfg, unmatched)
     if cfg.boxes2d == "none":
         boxes2d, source = make_table("boxes2d.parquet", {k: [] for k in table_schema("boxes2d.parquet").names}), "none"
     else:
-        boxes2d, source = boxes2d_table(reader, base, tracks, cameras, cfg)
-    hkp_cam = hkp_camera_table(reader, base)
-    hkp_lidar = hkp_lidar_table(reader, base)
+        boxes2d, source = boxes2d_table(reader, base, tracks, cameras, cfg, unmatched)
+    hkp_cam = hkp_camera_table(reader, base, unmatched)
+    hkp_lidar = hkp_lidar_table(reader, base, unmatched)
     info = pedestrian_info(tracks.table, boxes2d, hkp_cam, hkp_lidar)
     dropped = {p: f"seen in {i['frames']} frames, fewer than ingest.min_track_frames={cfg.min_track_frames}"
                for p, i in info.items() if i["frames"] < cfg.min_track_frames and p not in tracks.errors}
@@ -523,6 +580,7 @@ def run(ctx: StageContext) -> None:
         "pedestrians": pedestrians, "pedestrian_dirs": {p: path_component(p) for p in pedestrians},
         "refused_pedestrians": refused, "pedestrian_info": info, "dropped_pedestrians": dropped,
         "pedestrian_errors": dict(sorted(tracks.errors.items())), "boxes2d_source": source,
+        "implausible_boxes": dict(sorted(tracks.implausible.items())), "rows_not_in_frames": unmatched,
     }
     for pid, msg in sorted(tracks.errors.items()):
         LOG.warning("%s", msg)
