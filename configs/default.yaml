@@ -49,6 +49,7 @@ terrain:
   mesh_stride: 1             # terrain.ply uses every n-th grid vertex (1 = full resolution) ...
   mesh_max_vertices: 1000000 # ... or a coarser stride, so that the mesh has at most this many vertices
   png_max_side: 2048         # height.png is downscaled to at most this many pixels per side
+  max_grid_cells: 40000000   # refuse (one line naming the path farthest out) a grid over the pedestrians' paths of more cells than this (40e6 = 320 MB per float64 layer, e.g. 400 m x 250 m at 5 cm)
 
 keypoints:
   model:                  # the 2D keypoint model (docs/stages/perception.md: how to plug another)

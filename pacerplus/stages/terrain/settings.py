@@ -40,6 +40,7 @@ class TerrainSettings:
     mesh_stride: int = 1
     mesh_max_vertices: int = 1_000_000
     png_max_side: int = 2048
+    max_grid_cells: int = 40_000_000
 
     @classmethod
     def from_config(cls, config: dict[str, Any]) -> "TerrainSettings":

@@ -14,6 +14,7 @@ from pacerplus.pipeline.heightgrid import HeightGrid
 from pacerplus.pipeline.stage import StageContext
 from pacerplus.stages.terrain.accumulate import accumulate
 from pacerplus.stages.terrain.build import corridor_samples, terrain_from_points
+from pacerplus.stages.terrain.extent import check_grid_extent
 from pacerplus.stages.terrain.export import mesh_stride, write_height_png, write_mesh_ply
 from pacerplus.stages.terrain.fallback import feet_height, flat_terrain
 from pacerplus.stages.terrain.inputs import PedestrianTracks, has_lidar, iter_sweeps, lidar_path, read_tracks
@@ -53,7 +54,10 @@ def run(ctx: StageContext) -> None:
     started = time.perf_counter()
     s = TerrainSettings.from_config(ctx.config)
     tracks = read_tracks(ctx.stage_dir("ingest"), only=list(ctx.config.get("run", {}).get("pedestrians", [])))
-    if has_lidar(ctx.log_dir, ctx.segment):
+    lidar = has_lidar(ctx.log_dir, ctx.segment)
+    pad = s.corridor_radius + s.grid_margin if lidar else s.fallback_size
+    check_grid_extent(tracks.paths, pad, s.cell_size, s.max_grid_cells, tracks.source)
+    if lidar:
         grid, summary = _lidar_terrain(ctx, tracks, s)
     else:
         grid, summary = _fallback_terrain(ctx, tracks, s)
