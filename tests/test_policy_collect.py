@@ -69,9 +69,11 @@ def test_shards_replay_to_their_next_states_with_their_ctrl(dataset: Path) -> No
         for i in executed:
             np.testing.assert_array_equal(lab.step(bs[i], ex[i], int(a["branch_frame"][i])), bs[i + 1])
         starts = np.flatnonzero(a["branch_step"] == 0)
-        for i in starts:  # a branch starts on the clean path, labelled with the clean ctrl
+        assert len(starts) > 0
+        for i in starts:  # a branch starts on the clean path, labelled with the clean ctrl where the main setting ran
             r = int(a["branch_frame"][i]) - k0
             np.testing.assert_array_equal(bs[i], states[r])
+            assert a["clean_setting"][r] == 0
             np.testing.assert_array_equal(a["branch_label"][i], ctrl[r])
         noise = ex[executed] - a["branch_label"][executed]
         assert 0.01 < noise.std() < 0.1  # sigma 0.05 on the hinges (ankles narrower, some clipped)

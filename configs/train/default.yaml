@@ -30,6 +30,6 @@ collect:
     ankle_scale: 0.3           # noise multiplier of the ankle hinges (as the search samples them)
   label:                       # the short search that labels a state (Labeller.label; DAgger reuses it)
     window: 6                  # control steps searched from the state (2 segments); the label is the first step's ctrl
-    beam: 4                    # beam states kept per segment
-    samples: 8                 # samples per beam state
+    beam: 2                    # beam states kept per segment
+    samples: 16                # samples per beam state (the first segment starts from the one state: its choice is among these)
     lookahead_steps: null      # lookahead control steps (null = the teacher's)

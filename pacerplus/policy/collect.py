@@ -79,12 +79,12 @@ def collect_item(item: CorpusItem, collect_cfg: dict[str, Any], section: dict[st
     states, ctrl = res.states[k0:], res.ctrl[k0:T - 1]
     frames = np.arange(k0, T - 1)
     fall = res.fall[k0:T - 1]
-    usable = (which[k0:T - 1] == 0) & ~fall & ~res.fall[k0 + 1:T]
+    usable = ~fall & ~res.fall[k0 + 1:T]  # branches leave from any searched row, in the main setting's physics
     br_cfg, lab_cfg = collect_cfg["branches"], collect_cfg["label"]
     labeller = Labeller(teacher, LabelConfig(int(lab_cfg["window"]), int(lab_cfg["beam"]), int(lab_cfg["samples"]),
                                              lab_cfg.get("lookahead_steps")), item.seed)
     try:
-        br = run_branches(labeller, states[:-1], ctrl, frames, usable, int(br_cfg["every"]), int(br_cfg["length"]),
+        br = run_branches(labeller, states[:-1], ctrl, frames, usable, which[k0:T - 1] == 0, int(br_cfg["every"]), int(br_cfg["length"]),
                           float(br_cfg["sigma"]), float(br_cfg["ankle_scale"]), item.seed)
     finally:
         labeller.close()
@@ -152,6 +152,8 @@ def collect(collect_cfg: dict[str, Any], out: Path, items: int | None = None, wo
     count = int(collect_cfg["items"] if items is None else items)
     check_out_dir(out, collect_cfg)
     section = teacher_section(collect_cfg)
+    for stale in (out / "shards").glob(".*.tmp"):  # a shard being written when a run was killed
+        stale.unlink(missing_ok=True)
     done = shard_ids(out)
     all_items = corpus_items(collect_cfg["corpus"], int(collect_cfg["seed"]), count)
     todo = [it for it in all_items if it.item_id not in done]

@@ -153,10 +153,13 @@ class Branches:
 
 
 def run_branches(labeller: Labeller, clean_states: np.ndarray, clean_ctrl: np.ndarray, clean_frames: np.ndarray,
-                 usable: np.ndarray, every: int, length: int, sigma: float, ankle_scale: float, seed: int) -> Branches:
-    """Branch off the clean path every `every` usable rows: `length` steps of (label + noise), each
-    reached state labelled. Row 0 of a branch is the clean-path state with the clean ctrl as label.
-    A branch stops early when its state has fallen (the fallen state is not kept)."""
+                 usable: np.ndarray, clean_is_label: np.ndarray, every: int, length: int, sigma: float, ankle_scale: float,
+                 seed: int) -> Branches:
+    """Branch off the clean path every `every` rows (where `usable`): `length` steps of (label + noise)
+    in the labeller's physics (the main setting), each reached state labelled. Row 0 of a branch is
+    the clean-path state, labelled with the clean ctrl where `clean_is_label` (the main setting
+    simulated that row), else by the labeller. A branch stops early when its state has fallen (the
+    fallen state is not kept)."""
     nu = clean_ctrl.shape[1]
     rows: dict[str, list] = {k: [] for k in ("state", "label", "exec_ctrl", "executed", "label_ok", "frame", "branch", "step")}
     scale = sigma * noise_scale(ankle_scale)
@@ -168,6 +171,9 @@ def run_branches(labeller: Labeller, clean_states: np.ndarray, clean_ctrl: np.nd
         for i in starts:
             rng = np.random.default_rng([int(seed), 2, int(clean_frames[i])])
             x, k, lab, ok = clean_states[i], int(clean_frames[i]), clean_ctrl[i], True
+            if not clean_is_label[i]:
+                got = labeller.label(x, k, key=1000 * n_branch + 999)
+                lab, ok = got.ctrl, got.ok
             for j in range(length + 1):
                 noisy = j < length
                 u = labeller.clip(lab + rng.standard_normal(nu) * scale) if noisy else lab
