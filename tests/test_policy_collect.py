@@ -109,3 +109,24 @@ def test_bad_config_is_one_line_error(tmp_path: Path, capsys) -> None:
     assert main(["train", "collect", "--config", str(SMOKE), "--out", str(tmp_path / "d"), "--items", "0"]) == 0
     assert main(["train", "collect", "--config", str(other), "--out", str(tmp_path / "d"), "--items", "0"]) == 3
     assert "another collect config" in capsys.readouterr().err
+
+
+def test_branches_from_rows_another_setting_searched_are_labelled_by_the_labeller(dataset: Path) -> None:
+    from pacerplus.policy.teacher import run_branches
+
+    a, meta = read_shard(dataset / "shards" / "s0-000000.npz")
+    ref = reference_from_arrays(a["ref_root_pos"], a["ref_local_quat"], a["ref_mask"], meta["item"]["terrain"])
+    teacher = build_teacher(ref, teacher_section(load_train_config(SMOKE)["collect"]))
+    cfg = LabelConfig(window=3, beam=2, samples=4, lookahead_steps=3)
+    lab = Labeller(teacher, cfg, seed=3)
+    F = len(a["clean_ctrl"])
+    frames = meta["start_frame"] + np.arange(F)
+    br = run_branches(lab, a["clean_state"][:-1], a["clean_ctrl"], frames, np.ones(F, bool), np.zeros(F, bool),
+                      every=10, length=1, sigma=0.05, ankle_scale=0.3, seed=3)
+    starts = np.flatnonzero(br.step == 0)
+    assert len(starts) >= 2 and br.labels == 2 * len(starts)  # row 0 and row 1 of each branch labelled
+    fresh = Labeller(teacher, cfg, seed=3)
+    for b, i in enumerate(starts):
+        np.testing.assert_array_equal(br.label[i], fresh.label(br.state[i], int(br.frame[i]), key=1000 * b + 999).ctrl)
+    lab.close()
+    fresh.close()
