@@ -4,7 +4,7 @@
 # come with those commands.
 collect:
   seed: 0                      # corpus seed: item i is rebuilt from (seed, i) alone, so ids are stable and --items grows the set
-  items: 480                   # corpus items (one shard each); ~7 s of motion each on average
+  items: 160                   # corpus items (one shard each, ~7 s of motion on average): ~1100 s of motion, ~7 CPU h at the costs measured 2026-12-19 (clean path 5-27 CPU s per simulated s, ~0.26 CPU s per labelled branch state)
   simulate: {}                 # overrides merged over configs/default.yaml's `simulate` section: the teacher is the product's search by default
   corpus:
     duration: [4.0, 10.0]      # s, length of each item's time window (uniform)
@@ -24,7 +24,7 @@ collect:
     perceived: 0.3             # share of items with perceived-style corruption: root jitter and drift, joint noise, a tilted pelvis, legs (and arms) wrong where the mask hides them
     masks: {all: 0.35, legs_hidden: 0.2, lower_hidden: 0.1, arm_hidden: 0.1, parts: 0.15, whole_hidden: 0.1}  # random mask kinds; hidden windows 0.5-4 s (whole body: 0.3-1.5 s)
   branches:                    # DART-style recoveries: noisy branches off the clean path, each state labelled by a short search
-    every: 15                  # control steps between branch starts along the clean path (0 = no branches)
+    every: 10                  # control steps between branch starts along the clean path (0 = no branches): 3 branches per simulated s
     length: 4                  # noisy control steps per branch (each reached state is labelled)
     sigma: 0.05                # std of the Gaussian noise added to the label's PD targets, all 69 hinges (rad)
     ankle_scale: 0.3           # noise multiplier of the ankle hinges (as the search samples them)
