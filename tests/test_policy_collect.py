@@ -130,3 +130,24 @@ def test_branches_from_rows_another_setting_searched_are_labelled_by_the_labelle
         np.testing.assert_array_equal(br.label[i], fresh.label(br.state[i], int(br.frame[i]), key=1000 * b + 999).ctrl)
     lab.close()
     fresh.close()
+
+
+def test_shard_rows_give_observations_and_actions_that_reproduce_the_labels(dataset: Path) -> None:
+    from pacerplus.policy.actions import action_lead, ctrl_from_action, nominal_ctrl
+    from pacerplus.policy.dataset import shard_rows
+    from pacerplus.policy.observations import OBS_DIM, SLICES
+
+    section = teacher_section(load_train_config(SMOKE)["collect"])
+    path = dataset / "shards" / "s0-000000.npz"
+    rows = shard_rows(path, section)
+    a, meta = read_shard(path)
+    n_clean = int((~a["clean_fall"]).sum())
+    assert rows.obs.shape == (n_clean + len(a["branch_label"]), OBS_DIM) and np.isfinite(rows.obs).all()
+    assert rows.branch.sum() == len(a["branch_label"]) and not rows.branch[:n_clean].any()
+    ref = reference_from_arrays(a["ref_root_pos"], a["ref_local_quat"], a["ref_mask"], meta["item"]["terrain"])
+    teacher = build_teacher(ref, section)
+    nominal = nominal_ctrl(teacher.target, rows.frame, action_lead(teacher.main.sim, section))
+    ctrl = ctrl_from_action(rows.action.astype(float), nominal, teacher.main.sim)
+    np.testing.assert_allclose(ctrl[:n_clean], a["clean_ctrl"][~a["clean_fall"]], atol=1e-5)  # float32 actions
+    np.testing.assert_allclose(rows.obs[:, SLICES["root_height"]].ravel(), a["clean_state"][:n_clean, 3][~a["clean_fall"]].tolist()
+                               + a["branch_state"][:, 3].tolist(), atol=1e-5)  # flat ground: height = qpos z
