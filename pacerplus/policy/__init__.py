@@ -10,7 +10,11 @@ Modules, one job each:
   corruption, random masks and windows), each item rebuilt from its seed and id;
 - `teacher`: the beam-search teacher and `Labeller.label(state, frame)`, the relabelling DAgger uses;
 - `collect`: the dataset collector behind `pacerplus train collect`;
-- `shards`: shard I/O (one atomic .npz per corpus item).
+- `shards`: shard I/O (one atomic .npz per corpus item);
+- `dataset`: shard rows -> (observation, action) training rows;
+- `controller`: `PolicyController`, a network behind the simulate stage's `Controller` interface.
+
+Format and layout: docs/stages/policy.md.
 
 Depends on `pacerplus.pipeline` and `pacerplus.stages.simulate`; only the CLI imports it.
 """
