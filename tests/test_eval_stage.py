@@ -218,7 +218,9 @@ def test_missing_simulation_leaves_the_row_out_of_the_tables(tmp_path):
     summary = read_json(out / "evaluate.json")
     assert summary["rows_left_out"] == ["physics_full"]
     assert "physics_full" in summary["pedestrians"]["ped_b"]["missing_rows"]
-    assert "Physics, full body" not in (out / "table.md").read_text()
+    table = (out / "table.md").read_text()
+    assert "| Physics, full body (no mask) |" not in table
+    assert "- Physics, full body (no mask) (`physics_full`): ped_b: no simulate/<ped>/full/sim.npz\n" in table  # and why
     assert ("ped_a", "physics_full", "all") in records(out)  # still in the per-pedestrian parquet
 
 

@@ -146,10 +146,23 @@ def build_tables(records: list[dict[str, Any]], rows: list[str]) -> list[Table]:
     return tables
 
 
-def to_markdown(tables: list[Table], title: str) -> str:
+def rows_left_out_note(left_out: list[str], missing: dict[str, dict[str, str]]) -> str:
+    """Markdown lines naming each wanted row the tables leave out and, per pedestrian, why
+    (`missing`: pedestrian -> row -> reason); '' when none is left out."""
+    if not left_out:
+        return ""
+    lines = ["Rows left out (a table row compares the same pedestrians, so a row some pedestrian lacks is not shown; "
+             "metrics.parquet keeps the others' values):"]
+    for row in left_out:
+        why = "; ".join(f"{ped}: {m[row]}" for ped, m in sorted(missing.items()) if row in m) or "not computed"
+        lines.append(f"- {ROW_LABELS.get(row, row)} (`{row}`): {why}")
+    return "\n".join(lines) + "\n"
+
+
+def to_markdown(tables: list[Table], title: str, empty: str = "No pedestrian could be scored.") -> str:
     out = [f"# {title}", ""]
     if not tables:
-        out += ["No pedestrian could be scored.", ""]
+        out += [empty, ""]
     for t in tables:
         out += [f"**{t.caption}**", ""]
         out.append("| " + " | ".join(t.header) + " |")

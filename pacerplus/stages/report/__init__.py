@@ -192,6 +192,19 @@ def _video(
     return encode_mp4(ctx.out_dir / "assets" / f"{path_component(ped)}_side_by_side.mp4", frames, FPS)
 
 
+def _skipped_frames(path: Path) -> str:
+    """'Keypoints: 3 of 70 camera frames skipped for bad images (decoder_warning 2, empty 1).', or ''."""
+    if not path.exists():
+        return ""
+    _, meta = read_npz(path)
+    bad = meta.get("frames_bad_image") or {}
+    n = sum(bad.values())
+    if not n:
+        return ""
+    counts = ", ".join(f"{k} {v}" for k, v in bad.items() if v)
+    return f"Keypoints: {n} of {meta.get('frames_with_box', n)} camera frames skipped for bad images ({counts})."
+
+
 def _log_times(ctx: StageContext) -> dict[int, float]:
     """timestamp_micros -> t (s) from ingest/frames.parquet (empty when ingest has not run)."""
     path = ctx.stage_dir("ingest") / "frames.parquet"
@@ -255,6 +268,9 @@ def run(ctx: StageContext) -> None:
             fig = plots.error_curves(curves["t"], row_curves, info["reference"])
             sec.images.append(("error over time", _figure_png(assets / f"{folder}_errors.png", fig)))
             written.append(f"assets/{folder}_errors.png")
+        skipped = _skipped_frames(ctx.stage_dir("keypoints", ped) / "keypoints.npz")
+        if skipped:
+            sec.notes.append(skipped)
         sec.thumbnails = _thumbnails(ctx.stage_dir("keypoints", ped), cfg.thumbnails, cfg.thumbnail_height)
         if not sec.thumbnails:
             sec.notes.append("No keypoint overlays (keypoints/<ped>/overlay_*.png) were found.")
@@ -284,7 +300,7 @@ def run(ctx: StageContext) -> None:
     for name in TABLE_FILES:
         write_bytes(ctx.out_dir / name, (eval_dir / name).read_bytes())
         downloads.append(name)
-    html = page(tables["title"], meta_line, tables["tables"], terrain_png, sections, downloads)
+    html = page(tables["title"], meta_line, tables["tables"], terrain_png, sections, downloads, tables.get("notes"))
     write_bytes(ctx.out_dir / "index.html", html.encode())
     write_json(ctx.out_dir / "report.json", {**prov, "segment": ctx.segment, "index": "index.html", "assets": sorted(written),
                                              "tables": downloads},

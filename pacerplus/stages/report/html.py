@@ -53,6 +53,7 @@ def page(
     terrain_png: bytes | None,
     peds: list[PedestrianSection],
     downloads: list[str] | None = None,
+    notes: list[str] | None = None,
 ) -> str:
     parts = [
         "<!DOCTYPE html>",
@@ -65,7 +66,8 @@ def page(
         f'<p class="meta">{escape(meta_line)}</p>',
         '<h2 id="tables">Tables</h2>',
     ]
-    parts += [table_html(t) for t in tables] or ["<p>No table: no pedestrian could be scored.</p>"]
+    parts += [table_html(t) for t in tables] or ([] if notes else ["<p>No table: no pedestrian could be scored.</p>"])
+    parts += [f"<p>{escape(n)}</p>" for n in notes or []]
     if downloads:
         links = ", ".join(f'<a href="{escape(d)}">{escape(d)}</a>' for d in downloads)
         parts.append(f'<p class="meta">The same tables as files: {links}.</p>')

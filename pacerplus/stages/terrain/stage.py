@@ -7,7 +7,9 @@ import time
 from dataclasses import asdict
 from typing import Any
 
-from pacerplus.pipeline.artefacts import provenance, write_json
+import numpy as np
+
+from pacerplus.pipeline.artefacts import provenance, read_json, read_parquet, write_json
 from pacerplus.pipeline.config import validate
 from pacerplus.pipeline.errors import InputError
 from pacerplus.pipeline.heightgrid import HeightGrid
@@ -49,18 +51,38 @@ def _fallback_terrain(ctx: StageContext, tracks: PedestrianTracks, s: TerrainSet
     return grid, {"source": "flat_fallback", "fallback_reason": reason, "fallback_height": z, "observed_fraction": 0.0}
 
 
+def _no_pedestrians(ctx: StageContext, s: TerrainSettings) -> tuple[PedestrianTracks, HeightGrid, dict[str, Any]] | None:
+    """A segment whose ingest lists no pedestrian is an empty result, not a failure: a flat
+    placeholder of fallback_size at the first ego position (nothing is simulated on it)."""
+    ingest = ctx.stage_dir("ingest")
+    segment = read_json(ingest / "segment.json")
+    if segment.get("pedestrians"):
+        return None
+    ego = read_parquet(ingest / "ego_poses.parquet", ["x", "y", "z"])
+    x, y, z = (float(ego.column(c)[0].as_py()) for c in ("x", "y", "z"))
+    reason = f"{ingest / 'segment.json'}: segment {ctx.segment} has no pedestrians"
+    LOG.warning("%s: terrain is a flat placeholder at the first ego position", reason)
+    tracks = PedestrianTracks({}, {}, np.asarray(segment["origin_shift"], float), str(ingest / "tracks.parquet"))
+    grid = HeightGrid.flat((x, y), s.fallback_size, s.cell_size, z)
+    grid = HeightGrid(grid.origin, grid.cell, grid.heights, np.zeros(grid.shape, bool))
+    return tracks, grid, {"source": "flat_fallback", "fallback_reason": reason, "fallback_height": z,
+                          "method": "flat placeholder at the first ego position (the segment has no pedestrians)",
+                          "observed_fraction": 0.0}
+
+
 def run(ctx: StageContext) -> None:
     """Build the segment's terrain from its LiDAR (or the flat fallback) and write the four artefacts."""
     started = time.perf_counter()
     s = TerrainSettings.from_config(ctx.config)
-    tracks = read_tracks(ctx.stage_dir("ingest"), only=list(ctx.config.get("run", {}).get("pedestrians", [])))
-    lidar = has_lidar(ctx.log_dir, ctx.segment)
-    pad = s.corridor_radius + s.grid_margin if lidar else s.fallback_size
-    check_grid_extent(tracks.paths, pad, s.cell_size, s.max_grid_cells, tracks.source)
-    if lidar:
-        grid, summary = _lidar_terrain(ctx, tracks, s)
+    empty = _no_pedestrians(ctx, s)
+    if empty is not None:
+        tracks, grid, summary = empty
     else:
-        grid, summary = _fallback_terrain(ctx, tracks, s)
+        tracks = read_tracks(ctx.stage_dir("ingest"), only=list(ctx.config.get("run", {}).get("pedestrians", [])))
+        lidar = has_lidar(ctx.log_dir, ctx.segment)
+        pad = s.corridor_radius + s.grid_margin if lidar else s.fallback_size
+        check_grid_extent(tracks.paths, pad, s.cell_size, s.max_grid_cells, tracks.source)
+        grid, summary = (_lidar_terrain if lidar else _fallback_terrain)(ctx, tracks, s)
     prov = provenance(ctx.config)
     grid_meta = {**prov, "segment": ctx.segment, "source": summary["source"], "world_frame": WORLD_FRAME,
                  "origin_shift": tracks.origin_shift.tolist()}
