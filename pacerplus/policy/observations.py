@@ -183,71 +183,68 @@ def _yaw(q: np.ndarray) -> np.ndarray:
     return np.arctan2(2 * (w * z + x * y), 1 - 2 * (y * y + z * z))  # heading of the body x axis
 
 
-def _matrix(q: np.ndarray) -> np.ndarray:
-    q = q / np.linalg.norm(q, axis=-1, keepdims=True)
-    w, x, y, z = (q[..., i] for i in range(4))
-    return np.stack([
-        np.stack([1 - 2 * (y * y + z * z), 2 * (x * y - w * z), 2 * (x * z + w * y)], -1),
-        np.stack([2 * (x * y + w * z), 1 - 2 * (x * x + z * z), 2 * (y * z - w * x)], -1),
-        np.stack([2 * (x * z - w * y), 2 * (y * z + w * x), 1 - 2 * (x * x + y * y)], -1),
-    ], -2)
+def _cols6(q: np.ndarray) -> np.ndarray:
+    """[..., 6] first two columns of the rotation matrices of unit quaternions [..., 4] (wxyz)."""
+    w, x, y, z = q[..., 0], q[..., 1], q[..., 2], q[..., 3]
+    out = np.empty(q.shape[:-1] + (6,))
+    out[..., 0] = 1 - 2 * (y * y + z * z)
+    out[..., 1] = 2 * (x * y + w * z)
+    out[..., 2] = 2 * (x * z - w * y)
+    out[..., 3] = 2 * (x * y - w * z)
+    out[..., 4] = 1 - 2 * (x * x + z * z)
+    out[..., 5] = 2 * (y * z + w * x)
+    return out
 
 
-def _heading_rot(yaw: np.ndarray) -> np.ndarray:
-    """[B, 3, 3] world -> heading frame (rotation by -yaw about z)."""
-    c, s = np.cos(yaw), np.sin(yaw)
-    o, z = np.ones_like(c), np.zeros_like(c)
-    return np.stack([np.stack([c, s, z], -1), np.stack([-s, c, z], -1), np.stack([z, z, o], -1)], -2)
-
-
-def _vec(Rh: np.ndarray, v: np.ndarray) -> np.ndarray:
-    """World vectors [B, ..., 3] in the heading frames Rh [B, 3, 3]."""
-    shape = v.shape
-    return np.einsum("bij,bnj->bni", Rh, v.reshape(shape[0], -1, 3)).reshape(shape)
-
-
-def _rot6(Rh: np.ndarray, q: np.ndarray) -> np.ndarray:
-    """World rotations [B, J, 4] in the heading frames, as 6D (first two matrix columns) [B, J, 6]."""
-    M = np.einsum("bij,bnjk->bnik", Rh, _matrix(q))
-    return np.concatenate([M[..., :, 0], M[..., :, 1]], axis=-1)
+def _to_heading(v: np.ndarray, c: np.ndarray, s: np.ndarray) -> np.ndarray:
+    """World vectors [B, N, 3k] (k triples per row) rotated by -yaw about z (c, s = cos, sin of yaw, [B, 1])."""
+    out = v.copy()
+    x, y = v[..., 0::3], v[..., 1::3]
+    out[..., 0::3] = c[..., None] * x + s[..., None] * y
+    out[..., 1::3] = c[..., None] * y - s[..., None] * x
+    return out
 
 
 def observe(body: BodyState, ref: RefFrames, ground: Ground) -> np.ndarray:
     """[B, OBS_DIM] observations (float64; see the module table)."""
     B = body.root_pos.shape[0]
     yaw = _yaw(body.root_quat)
-    Rh = _heading_rot(yaw)
+    c, s = np.cos(yaw)[:, None], np.sin(yaw)[:, None]
     root = body.root_pos
     g_root = ground(root[:, :2])
-    parts: dict[str, np.ndarray] = {}
-    parts["root_height"] = (root[:, 2] - g_root)[:, None]
-    parts["root_rot"] = _rot6(Rh, body.root_quat[:, None])[:, 0]
-    parts["body_pos"] = _vec(Rh, body.body_pos[:, 1:] - root[:, None])
-    parts["body_rot"] = _rot6(Rh, body.body_quat[:, 1:])
-    parts["body_vel"] = _vec(Rh, body.body_vel)
-    parts["body_angvel"] = _vec(Rh, body.body_angvel)
-    parts["hinge_pos"] = body.hinge
-    parts["hinge_vel"] = body.hinge_vel
-    fut = ref.root_future - root[:, None]
-    parts["future_root"] = _vec(Rh, fut)[..., :2]
-    parts["root_target"] = _vec(Rh, ref.root_pos - root)
-    parts["root_target_rot"] = _rot6(Rh, ref.root_quat[:, None])[:, 0]
-    parts["root_target_vel"] = _vec(Rh, ref.root_vel)
     m = np.asarray(ref.mask, float)
-    parts["ref_pos"] = _vec(Rh, ref.joint_pos - ref.root_pos[:, None]) * m[..., None]
-    parts["ref_pos_diff"] = _vec(Rh, ref.joint_pos - body.body_pos) * m[..., None]
-    parts["ref_rot"] = _rot6(Rh, ref.joint_rot) * m[..., None]
-    parts["mask"] = m
-    parts["nominal_offset"] = (ref.nominal - body.hinge + np.pi) % (2 * np.pi) - np.pi
-    ax = (np.arange(MAP_SIZE) - (MAP_SIZE - 1) / 2) * MAP_CELL
-    gx, gy = np.meshgrid(ax, ax, indexing="xy")  # [row = y, col = x]
-    c, s = np.cos(yaw)[:, None, None], np.sin(yaw)[:, None, None]
-    wx = root[:, 0, None, None] + c * gx - s * gy
-    wy = root[:, 1, None, None] + s * gx + c * gy
+    # every world vector in one batch: [B, 131, 3]
+    vecs = np.concatenate([
+        body.body_pos[:, 1:] - root[:, None], body.body_vel, body.body_angvel, ref.root_future - root[:, None],
+        (ref.root_pos - root)[:, None], ref.root_vel[:, None], ref.joint_pos - ref.root_pos[:, None],
+        ref.joint_pos - body.body_pos], axis=1)
+    vh = _to_heading(vecs, c, s)
+    # every rotation in one batch: [B, 49, 6] (a rotation's columns are vectors: rotate both)
+    quats = np.concatenate([body.root_quat[:, None], body.body_quat[:, 1:], ref.root_quat[:, None], ref.joint_rot], axis=1)
+    quats = quats / np.linalg.norm(quats, axis=-1, keepdims=True)
+    rh = _to_heading(_cols6(quats), c, s)
+    J = N_JOINTS
+    i = np.cumsum([0, J - 1, J, J, N_FUTURE, 1, 1, J, J])
+    parts: dict[str, np.ndarray] = {
+        "root_height": (root[:, 2] - g_root)[:, None], "root_rot": rh[:, 0], "body_pos": vh[:, i[0]:i[1]],
+        "body_rot": rh[:, 1:J], "body_vel": vh[:, i[1]:i[2]], "body_angvel": vh[:, i[2]:i[3]],
+        "hinge_pos": body.hinge, "hinge_vel": body.hinge_vel, "future_root": vh[:, i[3]:i[4], :2],
+        "root_target": vh[:, i[4]], "root_target_rot": rh[:, J], "root_target_vel": vh[:, i[5]],
+        "ref_pos": vh[:, i[6]:i[7]] * m[..., None], "ref_pos_diff": vh[:, i[7]:i[8]] * m[..., None],
+        "ref_rot": rh[:, J + 1:] * m[..., None], "mask": m,
+        "nominal_offset": (ref.nominal - body.hinge + np.pi) % (2 * np.pi) - np.pi,
+        "foot_contact": np.asarray(ref.foot_contact, float),
+    }
+    c3, s3 = c[:, :, None], s[:, :, None]
+    wx = root[:, 0, None, None] + c3 * _GX - s3 * _GY
+    wy = root[:, 1, None, None] + s3 * _GX + c3 * _GY
     hm = ground(np.stack([wx, wy], -1).reshape(-1, 2)).reshape(B, MAP_SIZE, MAP_SIZE)
     parts["height_map"] = hm - g_root[:, None, None]
-    parts["foot_contact"] = np.asarray(ref.foot_contact, float)
     return np.concatenate([parts[name].reshape(B, -1) for name, _ in LAYOUT], axis=1)
+
+
+_AX = (np.arange(MAP_SIZE) - (MAP_SIZE - 1) / 2) * MAP_CELL
+_GX, _GY = np.meshgrid(_AX, _AX, indexing="xy")  # height map grid in the heading frame [row = y, col = x]
 
 
 def layout_signature() -> list[list[Any]]:
