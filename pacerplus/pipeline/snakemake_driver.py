@@ -473,7 +473,7 @@ def run_workflow(opts: RunOptions, progress: Progress | None = None,
     ran = [s for s in segments if path_component(s) not in skip_segments]
     result.unknown_pedestrians = _unknown_pedestrians(opts, run_dir, ran)
     result.refused = [f"segment {seg!r} left out: {why}" for seg, why in segment_problems.items()]
-    result.refused += refused_pedestrians(run_dir, ran)
+    result.refused += refused_pedestrians(run_dir, segments)
     return result
 
 
@@ -484,7 +484,7 @@ def refused_pedestrians(run_dir: Path, segments: list[str]) -> list[str]:
         path = run_dir / path_component(seg) / "ingest" / "segment.json"
         if path.exists():
             for pid, why in read_json(path).get("refused_pedestrians", {}).items():
-                out.append(f"segment {seg}: pedestrian {pid!r} left out: {why}")
+                out.append(f"segment {seg}: {why}")
     return out
 
 
