@@ -1,4 +1,8 @@
-"""`pacerplus inspect LOG`: summary of a Waymo v2 log; one clear line per problem and exit 3 on a bad log."""
+"""`pacerplus inspect LOG [--check]`: summary of a Waymo v2 log; one clear line per problem and exit 3 on a bad log.
+
+`--check` also validates the values `run` relies on (pacerplus.pipeline.waymo.check) and prints
+the counts per problem and segment: exit 3 when an error-level problem is found, 0 with warnings.
+"""
 
 from __future__ import annotations
 
@@ -16,16 +20,46 @@ HELP = "summarise a Waymo v2 log (segments, frames, cameras, LiDAR, pedestrians)
 def add_arguments(p: argparse.ArgumentParser) -> None:
     p.add_argument("log", type=Path, help="log root folder (<root>/<component>/<segment>.parquet)")
     p.add_argument("--json", action="store_true", help="print the summary as JSON")
+    p.add_argument("--check", action="store_true",
+                   help="also check the values run relies on: every image decodes cleanly at the calibrated size, "
+                        "boxes are finite and plausible (ingest limits), timestamps are frames and in order")
+    p.add_argument("--config", type=Path, default=None, help="user config whose ingest limits --check applies")
 
 
 def run(args: argparse.Namespace) -> int:
     from pacerplus.pipeline.waymo.summary import format_summary, summarise_log
 
     summaries, problems = summarise_log(args.log)
+    checks = _check(args, summaries) if args.check else {}
     if args.json:
+        from pacerplus.pipeline.waymo.check import as_json
+
+        if args.check:
+            for s in summaries:
+                s["check"] = as_json(checks[s["segment"]])
         print(json.dumps(summaries, indent=2, sort_keys=True))
     else:
-        print("\n\n".join(format_summary(s) for s in summaries))
+        from pacerplus.pipeline.waymo.check import format_check
+
+        blocks = [format_summary(s) + ("\n" + format_check(s["segment"], checks[s["segment"]]) if args.check else "")
+                  for s in summaries]
+        print("\n\n".join(blocks))
     for why in problems.values():  # segments left out: the others are still summarised
         print(f"pacerplus inspect: error: {why}", file=sys.stderr)
-    return EXIT_INPUT if problems else 0
+    errors = {seg: [p for p in found if p.level == "error"] for seg, found in checks.items()}
+    for seg, found in sorted(errors.items()):
+        if found:
+            kinds = ", ".join(f"{p.component} {p.kind} {p.count}" for p in found)
+            print(f"pacerplus inspect: error: {args.log}: segment {seg}: --check found {kinds}", file=sys.stderr)
+    return EXIT_INPUT if problems or any(errors.values()) else 0
+
+
+def _check(args: argparse.Namespace, summaries: list[dict]) -> dict:
+    from pacerplus.pipeline.config import load_config
+    from pacerplus.pipeline.waymo.check import check_values
+    from pacerplus.pipeline.waymo.plausibility import BoxLimits
+    from pacerplus.pipeline.waymo.reader import SegmentReader
+
+    ingest = load_config(args.config)["ingest"]
+    limits = BoxLimits(ingest["max_box_size"], ingest["max_box_range"], ingest["max_box_speed"])
+    return {s["segment"]: check_values(SegmentReader(args.log, s["segment"]), limits) for s in summaries}
