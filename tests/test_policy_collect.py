@@ -151,3 +151,25 @@ def test_shard_rows_give_observations_and_actions_that_reproduce_the_labels(data
     np.testing.assert_allclose(ctrl[:n_clean], a["clean_ctrl"][~a["clean_fall"]], atol=1e-5)  # float32 actions
     np.testing.assert_allclose(rows.obs[:, SLICES["root_height"]].ravel(), a["clean_state"][:n_clean, 3][~a["clean_fall"]].tolist()
                                + a["branch_state"][:, 3].tolist(), atol=1e-5)  # flat ground: height = qpos z
+
+
+def test_an_item_that_raises_is_reported_and_retried_next_run(tmp_path: Path, capsys, monkeypatch) -> None:
+    import pacerplus.policy.collect as collect_mod
+
+    real = collect_mod.collect_item
+
+    def flaky(item, cfg, section):
+        if item.item_id == "s0-000000":
+            raise FloatingPointError("injected for the test\nsecond line")
+        return real(item, cfg, section)
+
+    out = tmp_path / "d"
+    monkeypatch.setattr(collect_mod, "collect_item", flaky)
+    assert main(["train", "collect", "--config", str(SMOKE), "--out", str(out)]) == 1
+    text = capsys.readouterr()
+    assert "1 failed (retried by the next run): s0-000000: FloatingPointError: injected for the test" in text.out
+    assert "second line" not in text.out + text.err
+    assert shard_ids(out) == {"s0-000001"}
+    monkeypatch.setattr(collect_mod, "collect_item", real)
+    assert main(["train", "collect", "--config", str(SMOKE), "--out", str(out)]) == 0
+    assert shard_ids(out) == {"s0-000000", "s0-000001"}

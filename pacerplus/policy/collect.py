@@ -14,7 +14,7 @@ import json
 import multiprocessing as mp
 import time
 from collections.abc import Callable
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
@@ -109,9 +109,13 @@ def collect_item(item: CorpusItem, collect_cfg: dict[str, Any], section: dict[st
     return arrays, meta, cost
 
 
-def _work(item_dict: dict[str, Any], collect_cfg: dict[str, Any], section: dict[str, Any], out: str) -> ItemCost:
+def _work(item_dict: dict[str, Any], collect_cfg: dict[str, Any], section: dict[str, Any], out: str) -> ItemCost | str:
+    """Collect and write one item's shard; its cost, or a one-line error (the item is retried by the next run)."""
     item = CorpusItem.from_dict(item_dict)
-    arrays, meta, cost = collect_item(item, collect_cfg, section)
+    try:
+        arrays, meta, cost = collect_item(item, collect_cfg, section)
+    except Exception as exc:  # noqa: BLE001 - one bad item must not stop a long collection
+        return f"{item.item_id}: {type(exc).__name__}: {exc}".splitlines()[0]
     write_shard(shard_path(Path(out), item.item_id), arrays, meta)
     return cost
 
@@ -121,6 +125,7 @@ class Summary:
     todo: int
     skipped: int
     costs: list[ItemCost]
+    failed: list[str] = field(default_factory=list)  # one-line errors of items that raised (no shard written)
 
     def totals(self) -> dict[str, float]:
         sim = sum(c.sim_s for c in self.costs)
@@ -146,7 +151,7 @@ def check_out_dir(out: Path, collect_cfg: dict[str, Any]) -> None:
 
 def collect(collect_cfg: dict[str, Any], out: Path, items: int | None = None, workers: int = 1,
             on_start: Callable[[list[CorpusItem]], None] | None = None,
-            on_done: Callable[[CorpusItem, ItemCost], None] | None = None) -> Summary:
+            on_done: Callable[[CorpusItem, ItemCost | str], None] | None = None) -> Summary:
     """Collect shards for items 0..items-1 (default: the config's count) into `out`, skipping finished ones."""
     out = Path(out)
     count = int(collect_cfg["items"] if items is None else items)
@@ -159,22 +164,22 @@ def collect(collect_cfg: dict[str, Any], out: Path, items: int | None = None, wo
     todo = [it for it in all_items if it.item_id not in done]
     if on_start:
         on_start(todo)
-    costs: list[ItemCost] = []
+    summary = Summary(len(todo), len(all_items) - len(todo), [])
+
+    def done_one(it: CorpusItem, result: ItemCost | str) -> None:
+        (summary.failed if isinstance(result, str) else summary.costs).append(result)
+        if on_done:
+            on_done(it, result)
+
     if workers <= 1:
         for it in todo:
-            cost = _work(it.to_dict(), collect_cfg, section, str(out))
-            costs.append(cost)
-            if on_done:
-                on_done(it, cost)
+            done_one(it, _work(it.to_dict(), collect_cfg, section, str(out)))
     else:
         with cf.ProcessPoolExecutor(max_workers=workers, mp_context=mp.get_context("spawn")) as pool:
             futures = {pool.submit(_work, it.to_dict(), collect_cfg, section, str(out)): it for it in todo}
             for fut in cf.as_completed(futures):
-                cost = fut.result()
-                costs.append(cost)
-                if on_done:
-                    on_done(futures[fut], cost)
-    return Summary(len(todo), len(all_items) - len(todo), costs)
+                done_one(futures[fut], fut.result())
+    return summary
 
 
 def dataset_totals(out: Path) -> dict[str, float]:

@@ -43,13 +43,14 @@ def run_collect(args: argparse.Namespace) -> int:
     with _Progress() as progress:
         summary = collect(cfg, args.out, items=args.items, workers=args.workers, on_start=progress.start, on_done=progress.done)
     tot = summary.totals()
-    print(f"collect: {len(summary.costs)} item(s) written, {summary.skipped} already there, under {args.out}")
+    print(f"collect: {len(summary.costs)} item(s) written, {summary.skipped} already there, under {args.out}"
+          + (f"; {len(summary.failed)} failed (retried by the next run): {summary.failed[0]}" if summary.failed else ""))
     if summary.costs:
         print(_cost_line(tot))
     all_tot = dataset_totals(args.out)
     print(f"dataset: {all_tot['shards']} shards, {all_tot['sim_s']:.0f} simulated s, {all_tot['clean_rows']} clean-path rows, "
           f"{all_tot['branch_rows']} branch rows")
-    return 0
+    return 1 if summary.failed else 0
 
 
 def _cost_line(tot: dict) -> str:
@@ -90,6 +91,14 @@ class _Progress:
     def done(self, item, cost) -> None:
         self.n += 1
         self.done_s += item.window[1]
+        if isinstance(cost, str):  # the item raised: no shard, retried by the next run
+            msg = f"[{self.n}/{self.count}] failed: {cost}"
+            if self.bar is not None:
+                self.bar.console.print(msg)
+                self.bar.update(self.task, advance=item.window[1])
+            else:
+                print(msg, file=sys.stderr, flush=True)
+            return
         for k in self.tot:
             self.tot[k] += getattr(cost, k)
         sim = max(self.tot["sim_s"], 1e-9)
