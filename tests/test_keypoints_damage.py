@@ -89,3 +89,26 @@ def test_every_frame_bad_exits_3_from_the_stage_command(tmp_path, capsys):
     assert rc == EXIT_INPUT
     assert "pedestrian ped_00: only 0 of 6 camera frames have a good image (bad: undecodable 6;" in err[-1]
     assert not (root / "run" / SEG / "keypoints" / "ped_00" / "keypoints.npz").exists()
+
+
+def test_a_pedestrian_outside_the_damaged_frames_is_byte_identical(tmp_path):
+    """ped_01 appears from frame 1 on: damage in frame 0 leaves its keypoints.npz as it was."""
+    from pacerplus.stages.report import _skipped_frames
+
+    config = load_config(overrides=KP)
+    out = {}
+    for name, damaged in (("clean", None), ("damaged", {0: "corrupt"})):
+        root = tmp_path / name
+        write_test_log(root / "log", segment=SEG, n_frames=6, n_pedestrians=2, image_size=(320, 240), seed=3,
+                       damaged_images=damaged)
+        run_stage(StageContext("ingest", config, root / "log", root / "run", SEG))
+        for ped in ("ped_00", "ped_01"):
+            run_stage(StageContext("keypoints", config, root / "log", root / "run", SEG, pedestrian=ped))
+        out[name] = root / "run" / SEG / "keypoints"
+    assert (out["damaged"] / "ped_01" / "keypoints.npz").read_bytes() == (out["clean"] / "ped_01" / "keypoints.npz").read_bytes()
+    _, meta = read_npz(out["damaged"] / "ped_00" / "keypoints.npz")
+    assert meta["frames_bad_image"]["decoder_warning"] == 1
+    # ... and the report's pedestrian section says so.
+    assert _skipped_frames(out["damaged"] / "ped_00" / "keypoints.npz") == (
+        f"Keypoints: 1 of {meta['frames_with_box']} camera frames skipped for bad images (decoder_warning 1).")
+    assert _skipped_frames(out["clean"] / "ped_00" / "keypoints.npz") == ""
