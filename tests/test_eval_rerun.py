@@ -1,5 +1,8 @@
-"""Optional rerun export: terrain, LiDAR, boxes and skeletons of a run in one .rrd file."""
+"""Optional rerun export: terrain, LiDAR, boxes and skeletons of a run in one .rrd file.
 
+The mesh and bone helpers and the missing-package error need no rerun-sdk; only the export itself does."""
+
+import importlib.util
 import subprocess
 import sys
 
@@ -14,7 +17,7 @@ from pacerplus.stages.report.rerun_export import bone_strips, terrain_mesh
 from pacerplus.pipeline.heightgrid import HeightGrid
 from test_eval_stage import SEG, T0, evaluate, make_run
 
-rr = pytest.importorskip("rerun")
+HAVE_RERUN = importlib.util.find_spec("rerun") is not None
 
 
 def test_terrain_mesh_and_bones_shapes():
@@ -25,7 +28,7 @@ def test_terrain_mesh_and_bones_shapes():
     assert bone_strips(np.arange(72, dtype=float).reshape(24, 3)).shape == (23, 2, 3)
 
 
-def test_report_exports_a_rerun_recording(tmp_path, capsys):
+def _run_with_log(tmp_path):
     log, run = make_run(tmp_path)
     test_log = write_test_log(log, segment=SEG, n_frames=3, n_pedestrians=1, seed=1)
     write_json(run / SEG / "ingest" / "segment.json", {"pedestrians": ["ped_a"], "origin_shift": [0.0, 0.0, 0.0]})
@@ -34,6 +37,22 @@ def test_report_exports_a_rerun_recording(tmp_path, capsys):
         "t": t, "laser_object_id": ["ped_a"] * 3, "center_x": [0.0, 0.1, 0.2], "center_y": [0.0] * 3,
         "center_z": [0.9] * 3, "length": [0.5] * 3, "width": [0.5] * 3, "height": [1.8] * 3, "heading": [0.0] * 3}))
     evaluate(log, run)
+    return log, run, test_log
+
+
+@pytest.mark.skipif(HAVE_RERUN, reason="rerun-sdk is installed")
+def test_without_rerun_sdk_the_export_is_a_one_line_error(tmp_path, capsys):
+    log, run, _ = _run_with_log(tmp_path)
+    out = tmp_path / "run.rrd"
+    assert main(["report", str(run), "--rerun", str(out), "--log", str(log)]) != 0
+    err = capsys.readouterr().err.strip().splitlines()
+    assert len(err) == 1 and "rerun-sdk" in err[0] and "Traceback" not in err[0]
+    assert not out.exists()
+
+
+@pytest.mark.skipif(not HAVE_RERUN, reason="rerun-sdk not installed (extra viz)")
+def test_report_exports_a_rerun_recording(tmp_path, capsys):
+    log, run, test_log = _run_with_log(tmp_path)
     out = tmp_path / "run.rrd"
     assert main(["report", str(run), "--rerun", str(out), "--log", str(log)]) == 0
     said = capsys.readouterr().out

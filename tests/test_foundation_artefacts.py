@@ -70,11 +70,15 @@ def test_heightgrid_round_trip_and_bilinear(tmp_path: Path) -> None:
     assert back.height_at(np.array([x, -1.0])) == pytest.approx(0.5 + 0.015, abs=1e-5)
 
 
+# sha256 of the project's shared reference skeleton (shared/reference/smpl24_skeleton.yaml), pinned
+# here so that the check runs everywhere without a folder outside the repository
+SHARED_SKELETON_SHA256 = "d90cb7091c02537c164acd596f2090bdbf346ad2e518cec1d49f1b90367f8c57"
+
+
 def test_packaged_skeleton_matches_shared_reference() -> None:
-    shared = Path(__file__).resolve().parents[2] / "shared" / "reference" / "smpl24_skeleton.yaml"
-    if not shared.exists():
-        pytest.skip("no ../shared/reference beside this checkout")
-    assert SKELETON_YAML.read_bytes() == shared.read_bytes()
+    import hashlib
+
+    assert hashlib.sha256(SKELETON_YAML.read_bytes()).hexdigest() == SHARED_SKELETON_SHA256
 
 
 def test_artefacts_get_ordinary_file_permissions(tmp_path: Path) -> None:

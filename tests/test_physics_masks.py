@@ -120,6 +120,11 @@ def test_stage_writes_mask_and_png_deterministically(tmp_path: Path) -> None:
     assert not arrays["mask"][:16, joint_names().index("R_Elbow")].any()
     png = (out / "mask.png").read_bytes()
     assert png[:8] == b"\x89PNG\r\n\x1a\n"
+    import imageio.v3 as iio
+
+    img = iio.imread(png)  # decodes: two 10 x 7 in heat maps, not a blank canvas
+    assert img.ndim == 3 and img.shape[0] > 300 and img.shape[1] > 500
+    assert img[..., :3].std() > 20 and len(np.unique(img[..., :3].reshape(-1, 3), axis=0)) > 50
     first = (out / "mask.npz").read_bytes()
     run_stage(ctx)
     assert (out / "mask.npz").read_bytes() == first

@@ -63,7 +63,7 @@ def test_reader_sees_expected_counts(tiny_log: Path) -> None:
 
 
 def test_lidar_points_land_on_ray_hits_and_surfaces(tiny_log: Path) -> None:
-    """The reader's range-image conversion puts the points back where the rays hit (< 2 cm)."""
+    """The reader's range-image conversion puts the points back where the rays hit (< 5 um)."""
     (scenario,) = preset_scenarios("tiny", 0)
     reader = SegmentReader(tiny_log, SEGMENT)
     clouds = dict(iter_point_clouds(reader, world=True))
@@ -83,7 +83,7 @@ def test_lidar_points_land_on_ray_hits_and_surfaces(tiny_log: Path) -> None:
         points = clouds[T0_MICROS + k * 100_000][1]
         assert points.shape == (int(hit.sum()), 3) and len(points) > 10_000
         err = np.linalg.norm(points - scan.hits_world[hit], axis=1)
-        assert err.max() < 0.02
+        assert err.max() < 5e-6  # measured 1.9 um (float32 ranges)
         on_terrain = scene.geom_owner[scan.geom[hit]] == OWNER_TERRAIN
         gz = terrain_height(scenario.terrain, points[on_terrain, 0], points[on_terrain, 1])
         # Points on terrain lie on its height function (kerb faces excluded: vertical there).

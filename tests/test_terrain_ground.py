@@ -31,12 +31,12 @@ def built(request: pytest.FixtureRequest) -> tuple[scenes.Scene, TerrainResult]:
     return _build(request.param)
 
 
-def test_height_error_on_observed_cells_is_under_3cm(built) -> None:
+def test_height_error_on_observed_cells_is_a_few_mm(built) -> None:
     scene, result = built
     acc = evaluate(result.grid, scene.truth)
     assert acc.observed_cells > 10_000
-    assert acc.mean_abs_error < 0.03
-    assert acc.p95_abs_error < 0.03
+    assert acc.mean_abs_error < 0.003  # measured 1.07 (flat), 1.08 (curb), 1.18 mm (slope)
+    assert acc.p95_abs_error < 0.007  # measured 2.6, 2.7, 3.0 mm
 
 
 def test_every_cell_is_near_truth_including_filled_ones(built) -> None:
@@ -61,7 +61,7 @@ def test_curb_is_recovered_as_a_step_not_a_ramp() -> None:
     acc = evaluate(result.grid, scene.truth)
     assert acc.curb_true_height == pytest.approx(scenes.CURB_HEIGHT)
     assert acc.curb_edges > 100
-    assert acc.curb_error < 0.03
+    assert acc.curb_error < 0.004  # measured 1.6 mm
     # Sharpness: one cell (5 cm) either side of the edge already shows the full 15 cm.
     edges = step_edges(scene.truth)
     edges = edges[np.abs(edges[:, 0]) < 4.0]

@@ -52,6 +52,11 @@ def test_stage_writes_its_artefacts(ingested: tuple[Path, Path]) -> None:
     _, npz_meta = read_npz(out / "heightgrid.npz")
     validate(npz_meta, "artefacts/terrain_heightgrid.schema.json", "heightgrid.npz")
     assert (out / "height.png").read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
+    import imageio.v3 as iio
+
+    img = iio.imread(out / "height.png")  # decodes to a picture with content, not a blank canvas
+    assert img.ndim == 3 and min(img.shape[:2]) > 100
+    assert img[..., :3].std() > 10 and len(np.unique(img[..., :3].reshape(-1, 3), axis=0)) > 20
     assert (out / "terrain.ply").read_bytes().startswith(b"ply\nformat binary_little_endian")
     for pid in segment["pedestrians"]:  # every pedestrian's path lies on the grid
         assert pid in meta["ground_points_per_pedestrian"]

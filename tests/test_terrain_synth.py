@@ -34,17 +34,19 @@ def _terrain_vs_truth(tmp: Path, preset: str, scenario: str) -> tuple[HeightGrid
     return grid, HeightGrid.load(log / "ground_truth" / seg / "terrain.npz"), meta
 
 
-def _check(grid: HeightGrid, truth: HeightGrid, meta: dict, curb: bool) -> None:
+def _check(grid: HeightGrid, truth: HeightGrid, meta: dict, curb: bool, bounds: tuple[float, float, float] = (0.03, 0.03, 0.03)) -> None:
+    """Mean, 95th-percentile and curb errors under `bounds` (m)."""
     assert meta["source"] == "lidar"
     acc = evaluate(grid, truth)
     assert acc.observed_cells > 1000
-    assert acc.mean_abs_error < 0.03 and acc.p95_abs_error < 0.03
+    assert acc.mean_abs_error < bounds[0] and acc.p95_abs_error < bounds[1]
     if curb:
-        assert acc.curb_edges > 50 and acc.curb_error < 0.03
+        assert acc.curb_edges > 50 and acc.curb_error < bounds[2]
 
 
 def test_tiny_curb_log(tmp_path: Path) -> None:
-    _check(*_terrain_vs_truth(tmp_path, "tiny", "tiny"), curb=True)
+    # measured: mean 0.048 mm, p95 5e-8 m (float noise: 1 um allowed), curb 0.66 mm
+    _check(*_terrain_vs_truth(tmp_path, "tiny", "tiny"), curb=True, bounds=(0.00015, 1e-6, 0.002))
 
 
 @pytest.mark.slow
