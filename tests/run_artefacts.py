@@ -5,6 +5,7 @@ from __future__ import annotations
 import json
 from pathlib import Path
 
+import numpy as np
 import pyarrow.parquet as pq
 
 
@@ -20,12 +21,18 @@ def run_artefacts(run_dir: Path) -> dict[str, bytes]:
 
 
 def normalised_bytes(path: Path) -> bytes:
-    """File bytes, with the config hash taken out of JSON and Parquet provenance: other engineers
+    """File bytes, with the config hash taken out of JSON, .npz and Parquet provenance: other engineers
     edit configs/default.yaml while tests run, which changes the hash but nothing else."""
     if path.suffix == ".json":
         data = json.loads(path.read_text())
         data.pop("config_hash", None)
         return json.dumps(data, sort_keys=True).encode()
+    if path.suffix == ".npz":
+        with np.load(path, allow_pickle=False) as z:
+            meta = json.loads(str(z["__meta__"])) if "__meta__" in z.files else {}
+            meta.pop("config_hash", None)
+            arrays = [(k, str(z[k].dtype), z[k].shape, z[k].tobytes()) for k in sorted(z.files) if k != "__meta__"]
+        return repr((arrays, json.dumps(meta, sort_keys=True))).encode()
     if path.suffix == ".parquet":
         table = pq.read_table(path)
         meta = json.loads((table.schema.metadata or {}).get(b"pacerplus", b"{}"))
