@@ -32,6 +32,7 @@ from pacerplus.pipeline.artefacts import (
 )
 from pacerplus.pipeline.errors import InputError
 from pacerplus.pipeline.names import path_component
+from pacerplus.pipeline.waymo.images import format_counts, problem_counts
 from pacerplus.pipeline.heightgrid import HeightGrid
 from pacerplus.pipeline.humanoid import qpos_from_frame
 from pacerplus.pipeline.motion.clip import MotionClip
@@ -201,7 +202,7 @@ def _skipped_frames(path: Path) -> str:
     n = sum(bad.values())
     if not n:
         return ""
-    counts = ", ".join(f"{k} {v}" for k, v in bad.items() if v)
+    counts = format_counts(problem_counts(bad))
     return f"Keypoints: {n} of {meta.get('frames_with_box', n)} camera frames skipped for bad images ({counts})."
 
 
