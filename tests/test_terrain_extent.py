@@ -75,3 +75,21 @@ def test_check_grid_extent():
                                          r"\(3 m x 2 m at terrain.cell_size=0.05 m\), more than "
                                          r"terrain.max_grid_cells=2000; the path farthest out is pedestrian b "):
         check_grid_extent(paths, 0.5, 0.05, 2000, "tracks")
+
+
+def test_a_label_row_at_no_frame_leaves_the_lidar_terrain_as_it_was(tmp_path):
+    grids = {}
+    for name in ("clean", "off_frame"):
+        root = tmp_path / name
+        write_test_log(root, segment=SEG, n_frames=10, n_pedestrians=2, seed=4)
+        if name == "off_frame":  # the parked car's box in frame 3 one microsecond off
+            path = root / "lidar_box" / f"{SEG}.parquet"
+            table = pq.read_table(path)
+            col = "key.frame_timestamp_micros"
+            stamps = table.column(col).to_pylist()
+            i = [j for j, p in enumerate(table.column("key.laser_object_id").to_pylist()) if p == "car_00"][3]
+            stamps[i] += 1
+            pq.write_table(table.set_column(table.schema.get_field_index(col), col, pa.array(stamps, pa.int64())), path)
+        grids[name] = _terrain(root, tmp_path / f"run_{name}")
+    assert grids["off_frame"].origin == grids["clean"].origin
+    np.testing.assert_array_equal(grids["off_frame"].heights, grids["clean"].heights)

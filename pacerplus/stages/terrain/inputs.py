@@ -105,8 +105,8 @@ def boxes_by_frame(reader: SegmentReader, poses: dict[int, np.ndarray], origin_s
     out: dict[int, Boxes] = {}
     for ts in np.unique(stamps):
         pose = poses.get(int(ts))
-        if pose is None:
-            raise InputError(f"{reader.path('vehicle_pose')}: no pose for lidar_box frame {int(ts)}")
+        if pose is None:  # a label row at no frame: ingest drops and counts it (rows_not_in_frames)
+            continue
         v = vals[stamps == ts]
         v = v[np.isfinite(v).all(axis=1)]
         yaw = Rotation.from_matrix(pose[:3, :3]).as_euler("ZYX")[0]
