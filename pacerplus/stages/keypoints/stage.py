@@ -9,7 +9,10 @@ through the model in batches, and results are mapped back to image pixels.
 Output: keypoints/<ped>/keypoints.npz (docs/INTERFACES.md; frames without a usable box have
 camera -1, conf 0 and NaN coordinates) and overlay_<frame>.png for a sample of frames.
 A pedestrian with no usable box in any frame is an InputError naming it (its job fails; the run's
-other pedestrians go on).
+other pedestrians go on). Every needed image is checked (`pacerplus.pipeline.waymo.images`:
+missing, empty, undecodable, decoded with a libjpeg warning, not the calibrated size): a bad
+frame is skipped (camera -1) and counted in the metadata's `frames_bad_image`; the pedestrian
+fails only when fewer than `keypoints.min_good_share` of its frames with a box remain.
 """
 
 from __future__ import annotations
