@@ -45,6 +45,14 @@ def test_each_damage_is_recognised():
             "tiny": "wrong_size"}
     assert {k: decode_checked(damage_image(jpeg, k), (96, 64)).problem for k in want} == want
     assert decode_checked(jpeg, (320, 240)).detail == "96x64 image, calibration says 320x240"
+    # A PNG whose colour profile libpng warns about is fine: such notes say nothing about the pixels.
+    import struct
+    import zlib
+
+    png = cv2.imencode(".png", np.full((64, 96, 3), 90, np.uint8))[1].tobytes()
+    data = b"x\x00\x00" + zlib.compress(b"not a profile")
+    iccp = struct.pack(">I", len(data)) + b"iCCP" + data + struct.pack(">I", zlib.crc32(b"iCCP" + data))
+    assert decode_checked(png[:33] + iccp + png[33:], (96, 64)).problem is None
 
 
 def test_bad_frames_are_skipped_and_counted(clean, tmp_path):

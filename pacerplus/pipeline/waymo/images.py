@@ -21,6 +21,8 @@ import numpy as np
 
 # Why a camera frame is unusable, in the order messages list them.
 IMAGE_PROBLEMS = ("missing", "empty", "undecodable", "decoder_warning", "wrong_size")
+# Decoder messages that say nothing about the pixels (colour-profile notes, an unknown header version).
+BENIGN = ("libpng warning: iCCP:", "libpng warning: sRGB:", "Warning: unknown JFIF revision")
 _LOCK = threading.Lock()
 
 
@@ -66,7 +68,8 @@ def decode_checked(data: bytes | None, size: tuple[int, int] | None = None) -> D
             bgr = cv2.imdecode(np.frombuffer(data, np.uint8), cv2.IMREAD_COLOR)
         except cv2.error as exc:
             bgr, messages[:0] = None, [str(exc).strip().splitlines()[-1]]
-    warning = " ".join(" ".join(messages).split())
+    lines = [ln.strip() for m in messages for ln in m.splitlines() if ln.strip()]
+    warning = " ".join(ln for ln in lines if not ln.startswith(BENIGN))
     if bgr is None:
         return DecodedImage(None, "undecodable", f"not a decodable JPEG/PNG ({len(data)} bytes)")
     if warning:
