@@ -4,7 +4,7 @@
 # come with those commands.
 collect:
   seed: 0                      # corpus seed: item i is rebuilt from (seed, i) alone, so ids are stable and --items grows the set
-  items: 160                   # corpus items (one shard each, ~7 s of motion on average): ~1100 s of motion, ~7 CPU h at the costs measured 2026-12-19 (clean path 5-27 CPU s per simulated s, ~0.26 CPU s per labelled branch state)
+  items: 160                   # corpus items (one shard each, ~7 s of motion on average): ~1140 s of motion, ~4-5 CPU h at the costs of the first 8 items (2026-12-19: clean path 12.7 CPU s per simulated s, 4.2-27.7; branches 2.9, 0.24 CPU s per labelled state); grow with --items
   simulate: {}                 # overrides merged over configs/default.yaml's `simulate` section: the teacher is the product's search by default
   corpus:
     duration: [4.0, 10.0]      # s, length of each item's time window (uniform)
