@@ -59,6 +59,7 @@ def test_shards_replay_to_their_next_states_with_their_ctrl(dataset: Path) -> No
         k0 = meta["start_frame"]
         states, ctrl = a["clean_state"], a["clean_ctrl"]
         assert states.shape[1] == meta["nstate"] and len(ctrl) == meta["num_frames"] - 1 - k0
+        assert meta["teacher_section"] == section
         rows = [i for i in range(len(ctrl)) if a["clean_setting"][i] == 0 and not a["clean_fall"][i]]
         assert len(rows) > 0.9 * len(ctrl)
         for i in rows:

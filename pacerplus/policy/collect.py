@@ -102,7 +102,7 @@ def collect_item(item: CorpusItem, collect_cfg: dict[str, Any], section: dict[st
         "item": item.to_dict(), "num_frames": int(T), "start_frame": int(k0), "fps": float(teacher.target.fps),
         "nstate": int(sim.nstate), "nu": int(sim.model.nu), "physics_timestep": sim.timestep,
         "state_spec": "mjSTATE_FULLPHYSICS", "collect": {k: v for k, v in collect_cfg.items() if k != "items"},
-        "fingerprint": fingerprint(collect_cfg), "falls": res.falls, "windows": res.windows,
+        "fingerprint": fingerprint(collect_cfg), "teacher_section": section, "falls": res.falls, "windows": res.windows,
         "cost": {"sim_s": sim_s, "clean_cpu_s": cost.clean_cpu_s, "branch_cpu_s": cost.branch_cpu_s,
                  "labels": br.labels, "clean_rows": cost.clean_rows, "branch_rows": cost.branch_rows},
     }
