@@ -12,7 +12,8 @@ import sys
 from types import ModuleType
 
 from pacerplus import __version__
-from pacerplus.pipeline.errors import PacerError
+from pacerplus.pipeline.errors import EXIT_ENVIRONMENT, EXIT_SIGINT, PacerError
+from pacerplus.pipeline.run_process import WRITE_ERRNOS, Interrupted, folder_problem
 
 # Sub-command modules, in the order `--help` lists them.
 COMMAND_MODULES: tuple[str, ...] = (
@@ -60,14 +61,23 @@ def main(argv: list[str] | None = None) -> int:
         level=logging.DEBUG if args.verbose else logging.INFO,
         format="%(levelname)s %(name)s: %(message)s",
     )
+    logging.getLogger("OpenGL").setLevel(logging.WARNING)  # PyOpenGL's import-time notes are not ours
     try:
         return int(args._run(args) or 0)
     except PacerError as exc:
         print(f"pacerplus {args.command}: error: {exc}", file=sys.stderr)
         return exc.exit_code
+    except Interrupted as exc:
+        print(f"pacerplus {args.command}: interrupted ({exc}): every job was stopped; rerun to resume", file=sys.stderr)
+        return exc.exit_code
     except KeyboardInterrupt:
-        print("pacerplus: interrupted", file=sys.stderr)
-        return 130
+        print(f"pacerplus {args.command}: interrupted", file=sys.stderr)
+        return EXIT_SIGINT
+    except OSError as exc:
+        if exc.errno not in WRITE_ERRNOS:
+            raise
+        print(f"pacerplus {args.command}: error: {folder_problem(exc)}", file=sys.stderr)
+        return EXIT_ENVIRONMENT
 
 
 if __name__ == "__main__":

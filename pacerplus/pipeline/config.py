@@ -51,13 +51,38 @@ def validate(instance: Any, schema_name: str, source: str) -> None:
     _raise_first_error(validator, instance, source)
 
 
-def _read_yaml(path: Path) -> dict[str, Any]:
-    if not path.exists():
-        raise ConfigError(f"{path}: config file not found")
+MAX_CONFIG_BYTES = 1 << 20  # a config file is a few kB; anything near this is not one
+
+
+class _NoAliasLoader(yaml.SafeLoader):
+    """yaml.SafeLoader that refuses anchors and aliases (`&a`, `*a`): a config needs none, and a
+    few hundred bytes of nested aliases expand to gigabytes (the "billion laughs")."""
+
+    def compose_node(self, parent: Any, index: Any) -> Any:  # noqa: ANN401 - PyYAML's signature
+        if self.check_event(yaml.AliasEvent):
+            event = self.peek_event()
+            raise ConfigError(f"line {event.start_mark.line + 1}: YAML aliases (*{event.anchor}) are not allowed in config files")
+        return super().compose_node(parent, index)
+
+
+def load_yaml_file(path: str | Path, what: str = "config file") -> Any:
+    """A user's YAML file (config, mask edits, motion spec): safe tags only, no aliases, at most
+    MAX_CONFIG_BYTES; every problem a ConfigError naming the file."""
+    path = Path(path)
+    if not path.is_file():
+        raise ConfigError(f"{path}: {what} not found")
+    if path.stat().st_size > MAX_CONFIG_BYTES:
+        raise ConfigError(f"{path}: {path.stat().st_size} bytes, more than a {what}'s limit of {MAX_CONFIG_BYTES}")
     try:
-        data = yaml.safe_load(path.read_text()) or {}
+        return yaml.load(path.read_text(), Loader=_NoAliasLoader)
+    except ConfigError as exc:
+        raise ConfigError(f"{path}: {exc}") from None
     except yaml.YAMLError as exc:
         raise ConfigError(f"{path}: not valid YAML: {exc}") from exc
+
+
+def _read_yaml(path: Path) -> dict[str, Any]:
+    data = load_yaml_file(path) or {}
     if not isinstance(data, dict):
         raise ConfigError(f"{path}: expected a mapping at the top level, got {type(data).__name__}")
     return data
@@ -119,7 +144,8 @@ def _raise_first_error(validator: Any, instance: Any, source: str) -> None:
         extra = sorted(set(err.instance) - set(err.schema.get("properties", {})))
         key = ".".join([*map(str, err.absolute_path), extra[0]]) if extra else key
         raise ConfigError(f"{source}: unknown key '{key}'")
-    raise ConfigError(f"{source}: key '{key}': {err.message}")
+    why = err.schema.get("description") if err.validator in ("maximum", "minimum", "maxItems", "maxLength") else None
+    raise ConfigError(f"{source}: key '{key}': {err.message}" + (f" ({why})" if why else ""))
 
 
 def _without_required(schema: Any) -> Any:

@@ -13,7 +13,6 @@ from __future__ import annotations
 
 import os
 import re
-import subprocess
 import sys
 import time
 from collections.abc import Callable
@@ -22,14 +21,14 @@ from pathlib import Path
 
 from pacerplus.pipeline.artefacts import read_json
 from pacerplus.pipeline.config import load_config
-from pacerplus.pipeline.errors import EnvironmentProblem, PacerError, UsageError
+from pacerplus.pipeline.errors import UsageError
 from pacerplus.pipeline.paths import CONFIG_DIR, SNAKEFILE
-from pacerplus.pipeline.stage import STAGES
+from pacerplus.pipeline.run_process import WRITE_ERRNOS, Interrupted, ProcessTree, RunFolderLock, folder_problem
+from pacerplus.pipeline.stage import STAGES, preflight
 from pacerplus.pipeline.names import path_component
 from pacerplus.pipeline.waymo.reader import scan_segments
 
 PROFILES_DIR = CONFIG_DIR / "profiles"
-DRIVER_PID = "pacerplus-driver.pid"
 AGGREGATE_STAGES = ("evaluate", "report")  # per-segment stages over all pedestrians
 
 
@@ -238,12 +237,27 @@ class OutputFollower:
 def error_line(log: Path | None) -> str:
     """The stage's one-line error from a job log (the last 'error:' line, else the last line)."""
     if log is None or not log.exists():
-        return "failed (no log)"
+        return "failed (no log)" + _disk_note(log)
     lines = [ln.strip() for ln in log.read_text(errors="replace").splitlines() if ln.strip()]
     for ln in reversed(lines):
         if "error:" in ln:
             return ln
-    return lines[-1] if lines else "failed (empty log)"
+    return lines[-1] if lines else "failed (empty log)" + _disk_note(log)
+
+
+LOW_DISK_BYTES = 1 << 20
+
+
+def _disk_note(log: Path | None) -> str:
+    """Why a job may have left no log: its file system is (nearly) full."""
+    if log is None:
+        return ""
+    folder = next((p for p in [log, *log.parents] if p.exists()), None)
+    if folder is None:
+        return ""
+    st = os.statvfs(folder)
+    free = st.f_bavail * st.f_frsize
+    return f"; {folder}: no space left on device ({free // 1024} kB free)" if free < LOW_DISK_BYTES else ""
 
 
 # ---- progress display ----------------------------------------------------------------------------
@@ -359,40 +373,16 @@ def _where(job: Job) -> str:
 
 # ---- running -------------------------------------------------------------------------------------
 
-def _pid_alive(pid: int) -> bool:
-    try:
-        os.kill(pid, 0)
-    except ProcessLookupError:
-        return False
-    except PermissionError:
-        return True
-    return True
-
-
-def clear_stale_lock(run_dir: Path) -> bool:
-    """Unlock RUN when a previous driver was killed (its pid is gone) and left Snakemake's lock."""
-    locks = run_dir / ".snakemake" / "locks"
-    if not locks.is_dir() or not any(locks.iterdir()):
-        return False
-    pid_file = run_dir / ".snakemake" / DRIVER_PID
-    if pid_file.exists():
-        try:
-            if _pid_alive(int(pid_file.read_text().strip())):
-                raise PacerError(f"{run_dir}: another `pacerplus run` (pid {pid_file.read_text().strip()}) is using it")
-        except ValueError:
-            pass
-    for lock in locks.iterdir():
-        lock.unlink()
-    return True
-
-
-def _stream(cmd: list[str], follower: OutputFollower, progress: Progress, raw_log: Path) -> int:
+def _stream(cmd: list[str], follower: OutputFollower, progress: Progress, raw_log: Path,
+            lock: RunFolderLock) -> int:
+    """Run Snakemake in a process group of its own, following its output; SIGTERM / SIGINT end the
+    whole group and raise Interrupted."""
     env = dict(os.environ, PYTHONUNBUFFERED="1")
     env.setdefault("MUJOCO_GL", "osmesa")  # stages render headless (report videos)
     env.setdefault("PYOPENGL_PLATFORM", env["MUJOCO_GL"])
     raw_log.parent.mkdir(parents=True, exist_ok=True)
-    with open(raw_log, "a", buffering=1) as raw, subprocess.Popen(cmd, stdout=subprocess.PIPE, stderr=subprocess.STDOUT,
-                                                     text=True, env=env, bufsize=1) as proc:
+    tree = ProcessTree(cmd, env, on_start=lock.record_snakemake)
+    with open(raw_log, "a", buffering=1) as raw, tree as proc:
         assert proc.stdout is not None
         for line in proc.stdout:
             raw.write(line)
@@ -404,18 +394,25 @@ def _stream(cmd: list[str], follower: OutputFollower, progress: Progress, raw_lo
                 job = follower.failed[-1]
             progress.update(event, follower, job)
         follower.close()
-        return proc.wait()
+        rc = proc.wait()
+    lock.record_snakemake(None)
+    if tree.signum is not None:
+        raise Interrupted(tree.signum)
+    return rc
 
 
 def check_inputs(opts: RunOptions) -> tuple[list[str], dict[str, str]]:
     """Fail early, in one line, on a bad config file, profile, stage name or log layout; returns
     the segments to run and, per segment left out (incomplete, or a name that cannot name a folder), why."""
-    load_config(opts.config_file)
+    config = load_config(opts.config_file)
     profile_dir(opts.profile)
     for name, value in (("--until", opts.until), ("--force", opts.force)):
         if value is not None and value not in STAGES and value != "ingest_pedestrian":
             raise UsageError(f"{name} {value}: not a stage (stages: {', '.join(STAGES)})")
-    return scan_segments(opts.log)
+    found = scan_segments(opts.log)
+    until = opts.until or _last_available_stage()
+    preflight(config, STAGES[: STAGES.index(until) + 1])
+    return found
 
 
 MAX_PASSES = 4
@@ -427,10 +424,21 @@ def run_workflow(opts: RunOptions, progress: Progress | None = None,
     rest finishes (Snakemake stops scheduling around a failed checkpoint even with --keep-going)."""
     segments, segment_problems = check_inputs(opts)
     run_dir = opts.out.resolve()
-    run_dir.mkdir(parents=True, exist_ok=True)
-    clear_stale_lock(run_dir)
-    (run_dir / ".snakemake").mkdir(exist_ok=True)
-    (run_dir / ".snakemake" / DRIVER_PID).write_text(str(os.getpid()))
+    try:
+        run_dir.mkdir(parents=True, exist_ok=True)
+    except OSError as exc:
+        raise folder_problem(exc, run_dir) from None
+    with RunFolderLock(run_dir) as lock:
+        try:
+            return _run_locked(opts, segments, segment_problems, run_dir, lock, progress, on_pass)
+        except OSError as exc:
+            if exc.errno in WRITE_ERRNOS:
+                raise folder_problem(exc, run_dir) from None
+            raise
+
+
+def _run_locked(opts: RunOptions, segments: list[str], segment_problems: dict[str, str], run_dir: Path,
+                lock: RunFolderLock, progress: Progress | None, on_pass: Callable[[int], None] | None) -> RunResult:
     progress = progress or Progress()
     until = opts.until or _last_available_stage()
     progress.plan = lambda: planned_jobs(run_dir, segments, until, opts.pedestrians)
@@ -448,7 +456,7 @@ def run_workflow(opts: RunOptions, progress: Progress | None = None,
                 on_pass(n)
             follower = OutputFollower(run_dir)
             cmd = snakemake_command(opts, exclude=sorted(skip_pedestrians), skip_segments=sorted(skip_segments))
-            rc = _stream(cmd, follower, progress, raw_log)
+            rc = _stream(cmd, follower, progress, raw_log, lock)
             new = follower.failures()
             failures += new
             if opts.dry_run or not new:
@@ -465,7 +473,6 @@ def run_workflow(opts: RunOptions, progress: Progress | None = None,
                 break
     finally:
         progress.stop()
-        (run_dir / ".snakemake" / DRIVER_PID).unlink(missing_ok=True)
     if failures and rc == 0:
         rc = 1
     result = RunResult(rc, [] if opts.dry_run else failures, follower.done, follower.total, segments=segments)

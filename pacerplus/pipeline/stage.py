@@ -56,6 +56,21 @@ class StageContext:
         return int(self.config["run"]["seed"])
 
 
+# Checks a stage declares to run before any job starts (module:function taking the config): they
+# refuse, in one line, a config the machine cannot take (e.g. a search too large for its memory).
+PREFLIGHT: dict[str, str] = {
+    "simulate": "pacerplus.stages.simulate.budget:check",
+}
+
+
+def preflight(config: dict[str, Any], stages: tuple[str, ...] = STAGES) -> None:
+    """Run the declared checks of `stages`."""
+    for name in stages:
+        if name in PREFLIGHT:
+            module, func = PREFLIGHT[name].split(":")
+            getattr(importlib.import_module(module), func)(config)
+
+
 def stage_module(name: str) -> ModuleType:
     if name not in STAGES:
         raise UsageError(f"unknown stage '{name}' (stages: {', '.join(STAGES)})")
@@ -66,6 +81,7 @@ def run_stage(ctx: StageContext) -> None:
     mod = stage_module(ctx.name)
     if getattr(mod, "PER_PEDESTRIAN", False) and ctx.pedestrian is None:
         raise UsageError(f"stage '{ctx.name}' runs per pedestrian: give --pedestrian")
+    preflight(ctx.config, (ctx.name,))
     out = ctx.out_dir
     out.mkdir(parents=True, exist_ok=True)
     for stale in out.glob(".*.tmp"):  # left by a killed job (artefacts are written to .NAME.tmp, then renamed)

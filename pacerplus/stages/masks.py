@@ -27,7 +27,7 @@ import numpy as np
 import yaml
 
 from pacerplus.pipeline.artefacts import provenance, read_npz, save_figure, write_npz
-from pacerplus.pipeline.config import validate
+from pacerplus.pipeline.config import load_yaml_file, validate
 from pacerplus.pipeline.errors import InputError
 from pacerplus.pipeline.paths import SKELETON_YAML
 from pacerplus.pipeline.stage import StageContext
@@ -109,7 +109,7 @@ def load_edits_file(path: str | Path) -> tuple[MaskEdit, ...]:
     path = Path(path)
     if not path.exists():
         raise InputError(f"{path}: mask edit file not found")
-    data = yaml.safe_load(path.read_text()) or []
+    data = load_yaml_file(path, "mask edit file") or []
     if isinstance(data, dict):
         data = data.get("edits", [])
     if not isinstance(data, list):

@@ -8,6 +8,7 @@ from pacerplus.pipeline.artefacts import read_json
 from pacerplus.pipeline.config import config_hash, load_config
 from pacerplus.pipeline.stage import STAGES
 from pacerplus.pipeline.names import name_of, path_component
+from pacerplus.pipeline.resources import job_threads
 from pacerplus.pipeline.waymo.reader import list_segments
 from pacerplus.pipeline.waymo.schema import COMPONENTS
 
@@ -133,6 +134,6 @@ def final_targets(wildcards):
 
 
 def threads_for(stage):
-    """Threads a stage's job uses: its section's `threads` knob when set (> 0), else run.threads."""
-    own = (SETTINGS.get(stage) or {}).get("threads", 0)
-    return int(own or SETTINGS["run"].get("threads", 1))
+    """Threads a stage's job uses: its section's `threads` knob when set (> 0), else run.threads,
+    at most this machine's cores."""
+    return job_threads(SETTINGS, stage)

@@ -24,10 +24,10 @@ from pathlib import Path
 from typing import Any
 
 import numpy as np
-import yaml
 from scipy.ndimage import gaussian_filter1d, minimum_filter1d
 from scipy.spatial.transform import Rotation
 
+from pacerplus.pipeline.config import load_yaml_file
 from pacerplus.pipeline.errors import InputError
 from pacerplus.pipeline.heightgrid import HeightGrid
 from pacerplus.pipeline.motion.clip import MotionClip
@@ -134,10 +134,7 @@ class PedestrianSpec:
         path = Path(path)
         if not path.exists():
             raise InputError(f"{path}: file not found")
-        try:
-            data = yaml.safe_load(path.read_text())
-        except yaml.YAMLError as exc:
-            raise InputError(f"{path}: not valid YAML ({exc})") from exc
+        data = load_yaml_file(path, "motion spec")
         if not isinstance(data, dict):
             raise InputError(f"{path}: expected a mapping with 'path', 'speed', 'gestures', ...")
         return cls.from_dict(data, str(path))

@@ -7,6 +7,7 @@ from typing import Any
 
 import numpy as np
 
+from pacerplus.pipeline.resources import job_threads
 from pacerplus.stages.keypoints.adapters import KeypointModel, ModelConfig, load_model
 from pacerplus.stages.keypoints.crops import Crop, crop_for_box, extract
 from pacerplus.stages.keypoints.landmarks import JointMapping, joint_mapping
@@ -28,7 +29,7 @@ class KeypointsConfig:
     @classmethod
     def from_config(cls, config: dict[str, Any]) -> "KeypointsConfig":
         k = config["keypoints"]
-        threads = int(k["threads"]) or int(config.get("run", {}).get("threads", 1))
+        threads = job_threads(config, "keypoints")
         return cls(
             model=ModelConfig.from_dict(k["model"]),
             threads=threads,

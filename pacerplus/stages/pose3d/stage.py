@@ -19,6 +19,7 @@ import cv2
 import numpy as np
 import pyarrow.compute as pc
 
+from pacerplus.pipeline.resources import job_threads
 from pacerplus.pipeline.artefacts import provenance, read_json, read_npz, read_parquet, write_npz
 from pacerplus.pipeline.config import validate
 from pacerplus.pipeline.errors import InputError
@@ -67,7 +68,7 @@ class Pose3DConfig:
             iterations=int(p["iterations"]),
             min_confidence=float(p["min_confidence"]),
             heading=str(p["heading"]),
-            threads=int(p["threads"]) or int(config.get("run", {}).get("threads", 1)),
+            threads=job_threads(config, "pose3d"),
             hmr=HMRConfig.from_dict(p["hmr"]),
             reprojection=float(p["reprojection"]),
         )

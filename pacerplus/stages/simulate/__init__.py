@@ -27,6 +27,7 @@ from scipy.ndimage import gaussian_filter1d
 from pacerplus.pipeline.artefacts import provenance, read_npz, write_npz
 from pacerplus.pipeline.config import deep_merge, validate
 from pacerplus.pipeline.errors import InputError
+from pacerplus.pipeline.resources import job_threads
 from pacerplus.pipeline.heightgrid import HeightGrid
 from pacerplus.pipeline.motion.clip import MotionClip
 from pacerplus.pipeline.skeleton import SKELETON
@@ -171,7 +172,7 @@ def run(ctx: StageContext) -> None:
     hg_path = ctx.stage_dir("terrain") / "heightgrid.npz"
     terrain = HeightGrid.load(hg_path) if hg_path.exists() else None
     k0 = start_frame(mask)
-    threads = int(ctx.config["run"]["threads"]) if section["threads"] == 0 else int(section["threads"])
+    threads = job_threads(ctx.config, "simulate")
     for variant in section["variants"]:
         res, arrays, settings = run_variant(reference, mask, variant, section, terrain, ctx.seed, threads, k0)
         meta = {**provenance(ctx.config, ctx.seed), "pedestrian": ped, "fps": 30.0, "t0": reference.t0,

@@ -1,0 +1,59 @@
+"""The beam search's memory, estimated from the config before a job starts.
+
+Per 0.1 s segment the search holds every sample's states and PD targets for the segment's control
+steps, the rollout's per-physics-step states and sensors, and the kept beams of the whole clip.
+`check(config)` refuses (EnvironmentProblem, exit 4) a `simulate` section whose estimate for a
+clip of `PLANNED_SECONDS` is over half of the memory available, naming the knobs to lower.
+"""
+
+from __future__ import annotations
+
+from functools import lru_cache
+from typing import Any
+
+import mujoco
+
+from pacerplus.pipeline.errors import EnvironmentProblem
+from pacerplus.pipeline.resources import available_memory, gib
+
+PLANNED_SECONDS = 60.0  # clip length the estimate is made for (a Waymo segment is 20 s)
+SAFETY = 3.0  # temporaries (observations, costs, copies) on top of the arrays counted
+BYTES = 8  # float64
+
+
+@lru_cache(maxsize=1)
+def _model_sizes() -> tuple[int, int, int]:
+    """(full physics state size, actuators, sensors) of the humanoid on flat ground."""
+    from pacerplus.stages.simulate.model import build_sim_model
+
+    m = build_sim_model(None, 1 / 60, 1.0).model
+    return mujoco.mj_stateSize(m, mujoco.mjtState.mjSTATE_FULLPHYSICS), m.nu, m.nsensordata
+
+
+def search_bytes(section: dict[str, Any], seconds: float = PLANNED_SECONDS) -> float:
+    """Estimated peak bytes of one search of a `simulate` config section over `seconds` of clip."""
+    nstate, nu, nsens = _model_sizes()
+    s = section["search"]
+    substeps = max(1, round(1 / (30.0 * float(section["timestep"]))))
+    batch = int(s["beam"]) * int(s["samples"]) * 2  # a backtracked segment is redone with twice the samples
+    steps = int(s["segment_steps"])
+    per_segment = batch * (steps * (nstate + nu) + substeps * (nstate + nu + nsens) + 4 * nstate)
+    kept = int(seconds * 30) * int(s["beam"]) * (nstate + nu)
+    return SAFETY * BYTES * (per_segment + kept)
+
+
+def check(config: dict[str, Any]) -> None:
+    """Refuse a search (and each fallback) that would not fit in half the available memory."""
+    from pacerplus.stages.simulate import fallback_sections
+
+    section = config["simulate"]
+    free = available_memory()
+    if free is None:
+        return
+    for name, sec in [("simulate", section)] + [(f"simulate.fallback[{i}]", f) for i, f in enumerate(fallback_sections(section))]:
+        need = search_bytes(sec)
+        if need > free / 2:
+            s = sec["search"]
+            raise EnvironmentProblem(
+                f"{name}.search: beam {s['beam']} x samples {s['samples']} needs ~{gib(need)} per job, more than "
+                f"half of the {gib(free)} available: lower simulate.search.samples or simulate.search.beam")
