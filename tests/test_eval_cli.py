@@ -34,5 +34,5 @@ def test_report_of_two_segments_writes_a_run_summary(tmp_path, capsys):
 
 def test_report_without_evaluation_is_one_clear_error(tmp_path, capsys):
     (tmp_path / "run").mkdir()
-    assert main(["report", str(tmp_path / "run")]) == 2
+    assert main(["report", str(tmp_path / "run")]) == 3  # a missing artefact is bad input
     assert "evaluate/metrics.parquet" in capsys.readouterr().err

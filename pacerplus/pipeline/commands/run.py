@@ -5,6 +5,7 @@ from __future__ import annotations
 import argparse
 from pathlib import Path
 
+from pacerplus.pipeline.damage import segment_damage
 from pacerplus.pipeline.names import path_component
 from pacerplus.pipeline.stage import STAGES
 
@@ -69,6 +70,9 @@ def _print_outputs(run_dir: Path, segments: list[str]) -> None:
         report = run_dir / seg / "report" / "index.html"
         if report.exists():
             print(f"report: {report.resolve()}")
+        damage = segment_damage(run_dir / seg)
+        if damage:
+            print(damage)
         elif not table.exists() and (run_dir / seg).is_dir():
             print(f"{name}: artefacts under {(run_dir / seg).resolve()}")
         elif not table.exists():
