@@ -29,7 +29,7 @@ def foot_points(clip):
 
 
 def foot_sliding_mm(clip, height=lambda xy: np.zeros(xy.shape[:-1])):
-    """FS of CONVENTIONS.md (mm/frame): horizontal step of feet within 2 cm of the terrain at t and t+1."""
+    """FS of docs/CONVENTIONS.md (mm/frame): horizontal step of feet within 2 cm of the terrain at t and t+1."""
     pts = foot_points(clip)
     contact = pts[..., 2] - height(pts[..., :2]) <= 0.02
     events = contact[:-1] & contact[1:]

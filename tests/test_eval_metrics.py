@@ -1,4 +1,4 @@
-"""Each metric of CONVENTIONS.md against a hand-computed value on a hand-made motion."""
+"""Each metric of docs/CONVENTIONS.md against a hand-computed value on a hand-made motion."""
 
 import numpy as np
 import pytest

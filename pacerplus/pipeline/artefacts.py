@@ -1,4 +1,4 @@
-"""Atomic, provenance-stamped artefact writing (CONVENTIONS.md, 'Artefacts').
+"""Atomic, provenance-stamped artefact writing (docs/CONVENTIONS.md, 'Artefacts').
 
 Every writer goes to a temporary name in the destination folder, then renames, so a killed run
 never leaves a half-written file under the final name.

@@ -136,7 +136,7 @@ def box_corners(center: np.ndarray, size: np.ndarray, heading: np.ndarray) -> np
 
 def project_boxes(corners_vehicle: np.ndarray, camera: dict[str, Any], min_px: float) -> tuple[np.ndarray, np.ndarray]:
     """Axis-aligned image boxes [N, 4] (u0, v0, u1, v1) of box corners seen by a pinhole camera
-    (CONVENTIONS.md projection, no distortion), clipped to the image; and which are kept [N]."""
+    (docs/CONVENTIONS.md projection, no distortion), clipped to the image; and which are kept [N]."""
     ext = np.asarray(camera["vehicle_from_camera"], dtype=np.float64)
     f_u, f_v, c_u, c_v = camera["intrinsic_vector"][:4]
     cam = np.einsum("nkj,ji->nki", corners_vehicle - ext[:3, 3], ext[:3, :3])

@@ -44,7 +44,7 @@ def joint_names() -> tuple[str, ...]:
 
 
 def body_parts() -> dict[str, tuple[str, ...]]:
-    """Body-part presets of CONVENTIONS.md ('Body parts used by masks and reports')."""
+    """Body-part presets of docs/CONVENTIONS.md ('Body parts used by masks and reports')."""
     names = joint_names()
     lower = tuple(n for n in names if n == "Pelvis" or n.split("_")[-1] in ("Hip", "Knee", "Ankle", "Toe"))
     upper = tuple(n for n in names if n not in lower)

@@ -1,4 +1,4 @@
-"""The metrics of CONVENTIONS.md ("Metrics") as small pure numpy functions.
+"""The metrics of docs/CONVENTIONS.md ("Metrics") as small pure numpy functions.
 
 Inputs are world-frame joint positions `[T, J, 3]` in metres at one frame rate (30 Hz in the
 pipeline); results are in SI units (m, m/frame, m/frame^2). Tables convert to millimetres.

@@ -3,7 +3,7 @@
 BlazePose's world landmarks are hip-centred metres in the crop's view: x image right, y image
 down, z away from the camera. A crop looks along the ray through the box centre, not the optical
 axis, so the vectors are first turned from the optical axis onto that ray, then by the camera's
-extrinsic and the ego pose into the world (CONVENTIONS.md: Waymo camera frame x forward, y left,
+extrinsic and the ego pose into the world (docs/CONVENTIONS.md: Waymo camera frame x forward, y left,
 z up; pinhole u = c_u - f_u y / x, v = c_v - f_v z / x).
 """
 
