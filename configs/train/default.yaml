@@ -1,7 +1,7 @@
 # Training the tracking policy (issue 24). Every `pacerplus train` sub-command reads this file; a
 # user file (--config) is merged over it and the result is validated against
-# data_schemas/train.schema.json. Sections: collect (the teacher dataset); fit, dagger and export
-# come with those commands.
+# data_schemas/train.schema.json. Sections: collect (the teacher dataset), fit (behaviour cloning); dagger
+# comes with its command.
 collect:
   seed: 0                      # corpus seed: item i is rebuilt from (seed, i) alone, so ids are stable and --items grows the set
   items: 160                   # corpus items (one shard each, ~7 s of motion on average): ~1140 s of motion, ~4-5 CPU h at the costs of the first 8 items (2026-12-19: clean path 12.7 CPU s per simulated s, 4.2-27.7; branches 2.9, 0.24 CPU s per labelled state); grow with --items
@@ -33,3 +33,15 @@ collect:
     beam: 2                    # beam states kept per segment
     samples: 16                # samples per beam state (the first segment starts from the one state: its choice is among these)
     lookahead_steps: null      # lookahead control steps (null = the teacher's)
+fit:                           # behaviour cloning (`pacerplus train fit`): an MLP regressing the teacher's labels (actions, standardised per hinge) on the observations
+  seed: 0                      # initial weights, batch order and the held-out split
+  val_fraction: 0.15           # share of corpus items held out whole (by a hash of seed and id; at least one item)
+  use_fallback_rows: true      # also learn from rows a fallback setting (lighter legs) searched; rows whose label search failed and fall-recovery rows are always dropped
+  hidden: [512, 512, 512]      # hidden layer widths
+  activation: relu             # relu | elu | tanh
+  epochs: 60
+  batch_size: 256
+  lr: 1.0e-3                   # Adam step size at the first epoch ...
+  lr_final: 1.0e-4             # ... decayed exponentially to this at the last
+  weight_decay: 0.0
+  threads: 1                   # torch CPU threads (one: the machine's second core stays free)

@@ -12,3 +12,4 @@ collect:
     perceived: 0.5
   branches: {every: 10, length: 2}
   label: {window: 3, beam: 2, samples: 2, lookahead_steps: 3}
+fit: {hidden: [32, 32], epochs: 3, batch_size: 64, val_fraction: 0.5}

@@ -21,7 +21,7 @@ from typing import Any
 import numpy as np
 
 from pacerplus.pipeline.artefacts import read_json, write_json
-from pacerplus.pipeline.config import deep_merge, load_config, validate
+from pacerplus.pipeline.config import deep_merge, load_config, load_yaml_file, validate
 from pacerplus.pipeline.errors import ConfigError
 from pacerplus.pipeline.paths import CONFIG_DIR
 from pacerplus.policy.corpus import CorpusItem, build_reference, corpus_items
@@ -34,14 +34,19 @@ TRAIN_SCHEMA = "train.schema.json"
 
 def load_train_config(path: str | Path | None = None) -> dict[str, Any]:
     """configs/train/default.yaml with the user's file merged over it, validated."""
-    from pacerplus.pipeline.config import _read_yaml
-
-    config = _read_yaml(TRAIN_DEFAULT)
+    config = _read_mapping(TRAIN_DEFAULT)
     validate(config, TRAIN_SCHEMA, str(TRAIN_DEFAULT))
     if path is not None:
-        config = deep_merge(config, _read_yaml(Path(path)))
+        config = deep_merge(config, _read_mapping(Path(path)))
         validate(config, TRAIN_SCHEMA, str(path))
     return config
+
+
+def _read_mapping(path: Path) -> dict[str, Any]:
+    data = load_yaml_file(path, "training config") or {}
+    if not isinstance(data, dict):
+        raise ConfigError(f"{path}: expected a mapping at the top level, got {type(data).__name__}")
+    return data
 
 
 def teacher_section(collect_cfg: dict[str, Any]) -> dict[str, Any]:

@@ -2,18 +2,22 @@
 
 `PolicyController(sim, terrain, lead, normalizer, net)` maps a batch of states and one goal to
 ctrl = clip(nominal + net(normalize(observe(...)))). `net` is any callable on [B, OBS_DIM] float32
-arrays returning [B, 69] actions (a torch module wrapped, an onnxruntime session, ...).
+arrays returning [B, 69] actions (a torch module wrapped, `runtime.OnnxPolicy`, ...); with
+`normalizer` None the net takes raw observations (the exported ONNX file folds the normaliser in).
 """
 
 from __future__ import annotations
 
 from collections.abc import Callable
+from pathlib import Path
+from typing import Any
 
 import mujoco
 import numpy as np
 
 from pacerplus.pipeline.heightgrid import HeightGrid
-from pacerplus.policy.actions import ctrl_from_action
+from pacerplus.pipeline.paths import REPO_DIR
+from pacerplus.policy.actions import action_lead, ctrl_from_action
 from pacerplus.policy.observations import ObsNormalizer, body_state_from_qpos, observe, reference_from_goal, terrain_ground
 from pacerplus.stages.simulate.interface import Goal, Observation
 from pacerplus.stages.simulate.model import SimModel
@@ -21,10 +25,24 @@ from pacerplus.stages.simulate.model import SimModel
 Net = Callable[[np.ndarray], np.ndarray]
 
 
+def model_path(section: dict[str, Any]) -> Path:
+    """The ONNX file a `simulate` section's `policy.model` names (relative paths: from the repository root)."""
+    p = Path(str((section.get("policy") or {}).get("model", "")))
+    return p if p.is_absolute() else REPO_DIR / p
+
+
+def policy_from_section(section: dict[str, Any], sim: SimModel, terrain: HeightGrid | None) -> "PolicyController":
+    """`controller: policy`: the section's ONNX policy (normaliser folded in) behind the Controller interface."""
+    from pacerplus.policy.runtime import OnnxPolicy
+
+    net = OnnxPolicy(model_path(section), int((section.get("policy") or {}).get("threads", 1)))
+    return PolicyController(sim, terrain, action_lead(sim, section), None, net)
+
+
 class PolicyController:
     name = "policy"
 
-    def __init__(self, sim: SimModel, terrain: HeightGrid | None, lead: np.ndarray, normalizer: ObsNormalizer, net: Net):
+    def __init__(self, sim: SimModel, terrain: HeightGrid | None, lead: np.ndarray, normalizer: ObsNormalizer | None, net: Net):
         self.sim, self.lead, self.normalizer, self.net = sim, np.asarray(lead, float), normalizer, net
         self.ground = terrain_ground(terrain)
         self._data = mujoco.MjData(sim.model)
@@ -35,7 +53,8 @@ class PolicyController:
         return observe(body, reference_from_goal(goal, self.lead, obs.batch), self.ground)
 
     def act(self, obs: Observation, goal: Goal) -> np.ndarray:
-        x = self.normalizer.normalize(self.observation(obs, goal)).astype(np.float32)
+        x = self.observation(obs, goal)
+        x = (x if self.normalizer is None else self.normalizer.normalize(x)).astype(np.float32)
         action = np.asarray(self.net(x), float).reshape(obs.batch, -1)
         nominal = np.repeat((goal.hinge_ref + self.lead * goal.hinge_vel)[None], obs.batch, axis=0)
         return ctrl_from_action(action, nominal, self.sim)

@@ -1,6 +1,10 @@
-"""`pacerplus train collect --config FILE --out DIR [--items N] [--workers W]`: the tracking policy's teacher dataset.
+"""`pacerplus train collect|fit|export`: the tracking policy's teacher dataset, behaviour cloning, ONNX export.
 
-Sub-commands (issue 24): `collect` now; `fit`, `dagger` and `export` come with the later steps.
+    pacerplus train collect --config FILE --out DIR [--items N] [--workers W]
+    pacerplus train fit --config FILE --data DIR --out MODEL_DIR [--cache DIR]
+    pacerplus train export --model MODEL_DIR --out FILE.onnx
+
+Sub-commands (issue 24): `dagger` comes with the next step.
 """
 
 from __future__ import annotations
@@ -13,7 +17,7 @@ from pathlib import Path
 from pacerplus.pipeline.errors import UsageError
 
 NAME = "train"
-HELP = "train the tracking policy: collect the teacher dataset (fit, dagger, export to come)"
+HELP = "train the tracking policy: collect the teacher dataset, fit the network, export it to ONNX"
 
 
 def add_arguments(p: argparse.ArgumentParser) -> None:
@@ -26,6 +30,20 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
     c.add_argument("--items", type=int, default=None, help="corpus items to cover (default: the config's collect.items)")
     c.add_argument("--workers", type=int, default=1, help="worker processes (default 1)")
     c.set_defaults(_train=run_collect)
+    f = sub.add_parser("fit", help="behaviour cloning: fit the MLP on the teacher shards (resumes from its checkpoint)",
+                       description="Fit the policy MLP on the teacher shards (observation rows cached per shard; whole items "
+                                   "held out; a checkpoint per epoch, so a rerun of a killed fit resumes).")
+    f.add_argument("--config", type=Path, default=None, help="training config merged over configs/train/default.yaml")
+    f.add_argument("--data", type=Path, required=True, help="dataset folder written by `train collect`")
+    f.add_argument("--out", type=Path, required=True, help="model folder (checkpoint, model.pt, curves, summary)")
+    f.add_argument("--cache", type=Path, default=None, help="observation cache folder (default: obs_cache beside --out)")
+    f.set_defaults(_train=run_fit)
+    e = sub.add_parser("export", help="export a fitted model to ONNX (normaliser folded in) and check it against torch",
+                       description="Export MODEL_DIR/model.pt to one ONNX file for onnxruntime (the observation normaliser "
+                                   "folded into the graph, the layout signature in its metadata).")
+    e.add_argument("--model", type=Path, required=True, help="model folder written by `train fit`")
+    e.add_argument("--out", type=Path, required=True, help="the .onnx file to write")
+    e.set_defaults(_train=run_export)
 
 
 def run(args: argparse.Namespace) -> int:
@@ -51,6 +69,39 @@ def run_collect(args: argparse.Namespace) -> int:
     print(f"dataset: {all_tot['shards']} shards, {all_tot['sim_s']:.0f} simulated s, {all_tot['clean_rows']} clean-path rows, "
           f"{all_tot['branch_rows']} branch rows")
     return 1 if summary.failed else 0
+
+
+def run_fit(args: argparse.Namespace) -> int:
+    from pacerplus.policy.collect import load_train_config
+    from pacerplus.policy.fit import fit
+
+    cfg = load_train_config(args.config)["fit"]
+
+    def on_data(d) -> None:
+        print(f"fit: {len(d.train_items)} training item(s) ({len(d.train.action)} rows: {int((~d.train.branch).sum())} clean, "
+              f"{int(d.train.branch.sum())} branch), {len(d.val_items)} held out ({len(d.val.action)} rows), "
+              f"{d.sim_s:.0f} simulated s; dropped {d.counts['dropped_label_failed']} failed labels, "
+              f"{d.counts['dropped_fall_recovery']} fall-recovery rows; {d.cached} shard(s) from the cache", file=sys.stderr, flush=True)
+
+    def on_epoch(r: dict) -> None:
+        print(f"epoch {r['epoch']}/{cfg['epochs']}: train {r['train_loss']:.4f}, held out {r['val_loss']:.4f} "
+              f"(RMSE {r['val_rmse_rad']:.4f} rad), lr {r['lr']:.2e}, {r['wall_s']:.1f} s", file=sys.stderr, flush=True)
+
+    res = fit(cfg, args.data, args.out, args.cache, on_epoch=on_epoch, on_data=on_data)
+    fin = res.summary["final"]
+    print(f"fit: {res.summary['epochs']} epochs ({res.epochs_run} this run) on {res.summary['rows']['train']} rows; "
+          f"final train {fin['train_loss']:.4f}, held out {fin['val_loss']:.4f} (RMSE {fin['val_rmse_rad']:.4f} rad); "
+          f"model, curves and summary under {args.out}")
+    return 0
+
+
+def run_export(args: argparse.Namespace) -> int:
+    from pacerplus.policy.export import export
+
+    rep = export(args.model, args.out)
+    print(f"export: {rep['path']} ({rep['bytes'] / 1e6:.2f} MB, {rep['parameters']} parameters, normaliser folded in); "
+          f"onnxruntime vs torch max |diff| {rep['max_abs_diff']:.2e}")
+    return 0
 
 
 def _cost_line(tot: dict) -> str:
