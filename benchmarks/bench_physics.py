@@ -11,6 +11,12 @@ reference the controller gets is the same clip: no perception noise).
     python benchmarks/bench_physics.py --quick            # ~4 s clips, the config's search budget
     python benchmarks/bench_physics.py --beam 8 --samples 8  # the budget before 2026-12-18
     python benchmarks/bench_physics.py --leg-armature 0.3   # heavier legs: ~3x less foot sliding on these clean clips
+    python benchmarks/bench_physics.py --quick --controller search policy  # the learned policy's rows beside the search's
+
+`--controller policy` runs `simulate.controller: policy` (the ONNX network alone, one rollout, no
+search; `--policy-model` picks the file) and adds a table of where its CPU time goes (observation
+building, network, physics, fall checks). `search` = the config's search as it is; pd / balance /
+speed / stance = the search around that feedback controller.
 """
 
 from __future__ import annotations
@@ -18,6 +24,8 @@ from __future__ import annotations
 import argparse
 import os
 import time
+from collections import defaultdict
+from contextlib import contextmanager
 
 import numpy as np
 import yaml
@@ -150,7 +158,10 @@ def main() -> None:
     ap.add_argument("--beam", type=int, default=None)
     ap.add_argument("--samples", type=int, default=None)
     ap.add_argument("--lookahead", type=int, default=None, help="lookahead control steps")
-    ap.add_argument("--controller", default=None, choices=["pd", "balance", "speed", "stance"])
+    ap.add_argument("--controller", nargs="+", default=None, choices=["pd", "balance", "speed", "stance", "search", "policy"],
+                    help="one row set per controller: search (the config's), a feedback controller inside the search, "
+                         "or policy (the learned network alone); several = side by side on the same cases and seeds")
+    ap.add_argument("--policy-model", default=None, help="the ONNX policy for --controller policy (default: simulate.policy.model)")
     ap.add_argument("--leg-armature", type=float, default=None, help="hinge armature of the legs (kg m^2), e.g. 0.3")
     ap.add_argument("--sigma", type=float, default=None, help="std of the sampled PD-target offsets (rad)")
     ap.add_argument("--no-feedforward", action="store_true", help="PD around rest velocity (no reference-rate feedforward)")
@@ -172,8 +183,12 @@ def main() -> None:
     search = {k: v for k, v in (("beam", args.beam), ("samples", args.samples), ("lookahead_steps", args.lookahead),
                                 ("sigma", args.sigma)) if v is not None}
     over: dict = {"simulate": {"search": search}}
-    if args.controller:
-        over["simulate"]["controller"] = args.controller
+    controllers = args.controller or ["search"]
+    inner = [c for c in controllers if c not in ("search", "policy")]
+    if len(inner) > 1:
+        ap.error("give at most one feedback controller (pd | balance | speed | stance) with --controller")
+    if inner:
+        over["simulate"]["controller"] = inner[0]
     if args.leg_armature is not None:
         over["simulate"]["leg_armature"] = args.leg_armature
     if args.no_feedforward:
@@ -183,6 +198,14 @@ def main() -> None:
     if args.trajectory_smoothing is not None or "trajectory_smoothing" not in user_simulate(args.config):
         over["simulate"]["trajectory_smoothing"] = args.trajectory_smoothing or 0.0
     section = load_config(args.config, overrides=over)["simulate"]
+    sections = {c: section for c in controllers if c != "policy"}
+    if "policy" in controllers:
+        pol = {"controller": "policy", **({"policy": {"model": args.policy_model}} if args.policy_model else {})}
+        sections["policy"] = load_config(args.config, overrides={"simulate": {**over["simulate"], **pol}})["simulate"]
+        from pacerplus.stages.simulate.budget import check_policy_model
+
+        check_policy_model(sections["policy"])
+        print(f"# policy: {sections['policy']['policy']['model']} (one rollout, no search; falls reset like the search's)")
     s = section["search"]
     print(f"# bench_physics: {duration:.0f} s clips, controller={section['controller']} (speed feedback {section.get('speed_feedback')}), beam={s['beam']} x samples={s['samples']}, "
           f"segment={s['segment_steps']} + lookahead={s['lookahead_steps']} steps @30 Hz, sigma={s['sigma']}, physics dt={section['timestep']:.5f} s ({section['integrator']}), "
@@ -199,6 +222,7 @@ def main() -> None:
     spread: dict[str, list[tuple[int, float, float, float]]] = {}
     splits: dict[str, dict[str, float]] = {}
     timings: dict[str, dict[str, float]] = {}
+    costs: dict[str, dict[str, float]] = {}
     for name in names:
         spec, terrain, mask_kind = todo[name]
         gt = generate(spec, terrain)
@@ -208,15 +232,19 @@ def main() -> None:
         lin = linear_interpolation_baseline(gt, mask)
         lin_inf = 1000.0 * metrics.mpjpe(lin.joint_positions()[k0:], gt.joint_positions()[k0:], ~mask[k0:])
         sim_s = gt.duration - k0 / 30.0
-        for seed in args.seed:
+        for seed, ctrl_name in ((sd, c) for sd in args.seed for c in sections):
             t_wall = time.time()
-            res, arrays, _ = run_variant(gt, mask, variant, section, terrain, seed, args.threads, k0)
+            with _profiled(ctrl_name == "policy") as prof:
+                res, arrays, _ = run_variant(gt, mask, variant, sections[ctrl_name], terrain, seed, args.threads, k0)
             wall = time.time() - t_wall
             ev = evaluate(arrays["qpos"], gt, mask, terrain, k0)
             label = name if len(args.seed) == 1 else f"{name}/s{seed}"
+            label = label if len(sections) == 1 else f"{label} ({ctrl_name})"
+            if prof is not None:
+                costs[label] = {k: v / sim_s for k, v in {**prof, "total": res.cpu_seconds}.items()}
             row = (label, f"{len(res.falls)}", f"{ev['traj_m']:.2f}", f"{ev['final_m']:.2f}", f"{ev['mpjpe_tr']:.0f}", f"{ev['gmpjpe_tr']:.0f}",
                    _f(ev["mpjpe_inf"]), _f(lin_inf), _f(ev["gmpjpe_inf"]), f"{ev['fs']:.1f}", f"{ev['fl']:.1f}", f"{ev['accel']:.1f}",
-                   f"{res.cpu_seconds / sim_s:.1f}", f"{wall:.0f}")
+                   f"{res.cpu_seconds / sim_s:.{3 if ctrl_name == 'policy' else 1}f}", f"{wall:.0f}")
             print("| " + " | ".join(row) + " |", flush=True)
             spread.setdefault(name, []).append((len(res.falls), ev["traj_m"], ev["fs"], res.cpu_seconds / sim_s))
             if args.fs_split:
@@ -229,6 +257,52 @@ def main() -> None:
         print_fs_split(splits)
     if timings:
         print_gait_timing(timings)
+    if costs:
+        print_policy_costs(costs)
+
+
+@contextmanager
+def _profiled(on: bool):
+    """CPU seconds of the policy rollout's parts (observation, network, physics step, fall check), by wrapping them."""
+    if not on:
+        yield None
+        return
+    from pacerplus.policy.controller import PolicyController
+    from pacerplus.policy.runtime import OnnxPolicy
+    from pacerplus.stages.simulate.search import BeamSearch
+
+    spent: dict[str, float] = defaultdict(float)
+    parts = [(PolicyController, "observation", "observation"), (OnnxPolicy, "__call__", "network"),
+             (BeamSearch, "step", "physics"), (BeamSearch, "is_fallen", "fall_check")]
+    saved = [(cls, attr, getattr(cls, attr)) for cls, attr, _ in parts]
+
+    def timed(fn, key):
+        def wrapper(*a, **kw):
+            t = time.process_time()
+            try:
+                return fn(*a, **kw)
+            finally:
+                spent[key] += time.process_time() - t
+        return wrapper
+
+    for (cls, attr, key), (_, _, fn) in zip(parts, saved):
+        setattr(cls, attr, timed(fn, key))
+    try:
+        yield spent
+    finally:
+        for cls, attr, fn in saved:
+            setattr(cls, attr, fn)
+
+
+def print_policy_costs(costs: dict[str, dict[str, float]]) -> None:
+    """Where the policy rollout's CPU time goes (CPU s per simulated s; 'rest' = goals, ctrl, bookkeeping)."""
+    print("\n# policy cost (CPU s per simulated s): observation building | network (onnxruntime) | physics (MuJoCo steps) | "
+          "fall check | rest; total = the rollout's process time")
+    print("| case | observation | network | physics | fall_check | rest | total |")
+    print("|---|---|---|---|---|---|---|")
+    for label, c in costs.items():
+        parts = [c.get(k, 0.0) for k in ("observation", "network", "physics", "fall_check")]
+        print(f"| {label} | " + " | ".join(f"{x:.4f}" for x in parts) + f" | {c['total'] - sum(parts):.4f} | {c['total']:.4f} |")
 
 
 def gait_timing(qpos: np.ndarray, gt: MotionClip, terrain: HeightGrid | None, k0: int) -> dict[str, float]:

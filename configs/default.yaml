@@ -94,7 +94,8 @@ masks:
   edits_file: null           # optional YAML file with more edits (same form), applied after `edits`
 
 simulate:
-  controller: speed          # feedback controller inside the beam search: speed (reference PD + speed feedback faded in from 1.8 to 2.2 m/s: the plain PD at walking speeds; a 2.5 m/s run keeps its pace, traj 3.2 -> 0.3 m) | pd (reference PD) | balance (PD + tuned balance feedback; experimental) | stance
+  controller: speed          # feedback controller inside the beam search: speed (reference PD + speed feedback faded in from 1.8 to 2.2 m/s: the plain PD at walking speeds; a 2.5 m/s run keeps its pace, traj 3.2 -> 0.3 m) | pd (reference PD) | balance (PD + tuned balance feedback; experimental) | stance | policy (the learned tracker alone, no search: see `policy`)
+  policy: {model: models/policy/policy.onnx, threads: 1}  # controller policy: the ONNX network (`pacerplus train export`; relative to the repository root) and its onnxruntime threads
   speed_feedback: {scale: 4.0, from_speed: 1.8, full_speed: 2.2, outputs: [swing_hip], position_rate: 5.0, stance_ankle_position: 0.818}  # controller speed, faded in from_speed -> full_speed (m/s): scale x the tuned velocity column on these targets (stance_hip, swing_hip, stance_ankle), fed velocity error + position_rate (1/s) x position error; stance_ankle_position (rad/m, the tuned gain's size) x the forward position error on the stance ankle (push-off). 10 s run, seeds 0/1/2: traj 0.12/0.10/0.10 m, 4.9-8.1 CPU s/s (velocity alone: 0.26/0.54/0.25 m, 9-13 CPU s/s, the whole backtrack budget)
   velocity_feedforward: true  # PD around the reference hinge rate (target += kd/kp * rate): removes the actuators' 0.1 s lag (kinematic-root test: MPJPE 44 -> 6 mm)
   trajectory_smoothing: 0.2  # s: Gaussian low-pass of the goal root xy (the box track jitters at 10 Hz; demo masked MPJPE 228 -> 201 mm, G-MPJPE 516 -> 432, Traj 0.37 -> 0.30 m); 0 = off

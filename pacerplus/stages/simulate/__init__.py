@@ -36,7 +36,7 @@ from pacerplus.stages.simulate.controllers import build_controller
 from pacerplus.stages.simulate.model import ContactOptions, build_sim_model, integrator_name
 from pacerplus.stages.simulate.prior import infill
 from pacerplus.stages.simulate.recorder import check_no_applied_force, record
-from pacerplus.stages.simulate.runner import Setting, SimResult, simulate
+from pacerplus.stages.simulate.runner import Setting, SimResult, simulate, simulate_policy
 from pacerplus.stages.simulate.search import CostWeights, SearchConfig
 from pacerplus.stages.simulate.target import build_target
 
@@ -138,8 +138,14 @@ def run_variant(reference: MotionClip, mask: np.ndarray, variant: str, section: 
     fallbacks = [setting(fb, terrain, threads) for fb in fallback_sections(section)]
     controller = build_controller(section)
     lead, hold = section.get("fallback_lead", 2.0), section.get("fallback_hold", 2.0)
-    res = simulate(sim, target, controller, cfg, terrain, seed, start_frame=k0, reset_delay=float(section["reset_delay"]),
-                   fallbacks=fallbacks, fallback_lead=lead, fallback_hold=hold)
+    if section["controller"] == "policy":  # the learned tracker alone (issue 24): one rollout, no search
+        from pacerplus.policy.controller import policy_from_section
+
+        res = simulate_policy(sim, target, policy_from_section(section, sim, terrain), controller, cfg, terrain, k0,
+                              float(section["reset_delay"]))
+    else:
+        res = simulate(sim, target, controller, cfg, terrain, seed, start_frame=k0, reset_delay=float(section["reset_delay"]),
+                       fallbacks=fallbacks, fallback_lead=lead, fallback_hold=hold)
     rec = record(sim, res.states, res.ctrl)
     torque = rec.torque.copy()
     for piece in res.windows:  # frames a fallback simulated: its own gains give the torques
@@ -160,6 +166,8 @@ def run_variant(reference: MotionClip, mask: np.ndarray, variant: str, section: 
         "falls": res.falls, "n_falls": len(res.falls), "env_steps": int(res.env_steps), "backtracks": int(res.backtracks),
         "external_force": float(res.applied_force), "reset_frames": [int(k) for k in res.resets], "root_actuators": 0,
     }
+    if section["controller"] == "policy":
+        settings["policy"] = dict(section["policy"])
     return res, arrays, settings
 
 

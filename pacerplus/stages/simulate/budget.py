@@ -4,6 +4,7 @@ Per 0.1 s segment the search holds every sample's states and PD targets for the 
 steps, the rollout's per-physics-step states and sensors, and the kept beams of the whole clip.
 `check(config)` refuses (EnvironmentProblem, exit 4) a `simulate` section whose estimate for a
 clip of `PLANNED_SECONDS` is over half of the memory available, naming the knobs to lower.
+With `controller: policy` (no search) it checks instead that the policy's ONNX file exists.
 """
 
 from __future__ import annotations
@@ -47,6 +48,9 @@ def check(config: dict[str, Any]) -> None:
     from pacerplus.stages.simulate import fallback_sections
 
     section = config["simulate"]
+    if section["controller"] == "policy":  # no search: the policy's model must exist
+        check_policy_model(section)
+        return
     free = available_memory()
     if free is None:
         return
@@ -57,3 +61,14 @@ def check(config: dict[str, Any]) -> None:
             raise EnvironmentProblem(
                 f"{name}.search: beam {s['beam']} x samples {s['samples']} needs ~{gib(need)} per job, more than "
                 f"half of the {gib(free)} available: lower simulate.search.samples or simulate.search.beam")
+
+
+def check_policy_model(section: dict[str, Any]) -> None:
+    """Refuse (InputError, exit 3: one line) `controller: policy` without its model file."""
+    from pacerplus.pipeline.errors import InputError
+    from pacerplus.policy.controller import model_path
+
+    path = model_path(section)
+    if not path.is_file():
+        raise InputError(f"simulate.policy.model: {path}: policy model not found (controller: policy needs an ONNX file "
+                         f"from `pacerplus train export`)")

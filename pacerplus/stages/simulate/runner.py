@@ -12,6 +12,7 @@ before a fall is recorded; see `simulate`.
 
 from __future__ import annotations
 
+import dataclasses
 import time
 from collections.abc import Sequence
 from dataclasses import dataclass, field
@@ -71,6 +72,31 @@ def reference_state(sim: SimModel, target: TrackingTarget, k: int, terrain: Heig
     state = np.empty(mujoco.mj_stateSize(m, mujoco.mjtState.mjSTATE_FULLPHYSICS))
     mujoco.mj_getState(m, d, state, mujoco.mjtState.mjSTATE_FULLPHYSICS)
     return state
+
+
+def _recover(search: BeamSearch, sim: SimModel, target: TrackingTarget, terrain: HeightGrid | None, d: mujoco.MjData,
+             states: np.ndarray, ctrl: np.ndarray, fall: np.ndarray, k: int, n_delay: int, falls: list[dict],
+             resets: list[int]) -> int:
+    """After a fall at frame k: record it, go on under the search's plain controller for `n_delay` control
+    steps (frames flagged `fall`), then reset to the reference state (`sim`'s model); the frame reached."""
+    T = target.num_frames
+    mujoco.mj_setState(search.sim.model, d, states[k], mujoco.mjtState.mjSTATE_FULLPHYSICS)
+    mujoco.mj_forward(search.sim.model, d)
+    reason = fall_reason(search.sim, d, search.ground_z(d.qpos[None, :2])[0], search.cfg.fall_height) or "cost"
+    falls.append({"frame": int(k), "t": float(target.t[k]), "reason": reason})
+    x = states[k][None]
+    for _ in range(min(n_delay, T - 1 - k)):
+        fall[k] = True
+        u = search.targets(x, k, np.zeros(len(search.hinges)))
+        x, _ = search.step(x, u, k)
+        ctrl[k] = u[0]
+        k += 1
+        states[k] = x[0]
+    fall[k] = True
+    if k < T - 1:
+        states[k] = reference_state(sim, target, k, terrain)
+        resets.append(int(k))
+    return k
 
 
 def simulate(sim: SimModel, target: TrackingTarget, controller: Controller, cfg: SearchConfig,
@@ -144,24 +170,7 @@ def simulate(sim: SimModel, target: TrackingTarget, controller: Controller, cfg:
             if k >= T - 1 or through:
                 continue  # done, or the fallback got past the fall: the main setting takes over again
             # a fall: record it, go on under the plain controller for a while, then reset
-            search = searches[used]
-            mujoco.mj_setState(search.sim.model, d, states[k], mujoco.mjtState.mjSTATE_FULLPHYSICS)
-            mujoco.mj_forward(search.sim.model, d)
-            reason = fall_reason(search.sim, d, search.ground_z(d.qpos[None, :2])[0], search.cfg.fall_height) or "cost"
-            falls.append({"frame": int(k), "t": float(target.t[k]), "reason": reason})
-            x = states[k][None]
-            for _ in range(min(n_delay, T - 1 - k)):
-                fall[k] = True
-                u = search.targets(x, k, np.zeros(len(search.hinges)))
-                x, _ = search.step(x, u, k)
-                ctrl[k] = u[0]
-                k += 1
-                states[k] = x[0]
-            fall[k] = True
-            if k < T - 1:
-                states[k] = reference_state(sim, target, k, terrain)
-                resets.append(int(k))
-            window_start = k
+            k = window_start = _recover(searches[used], sim, target, terrain, d, states, ctrl, fall, k, n_delay, falls, resets)
     finally:
         for search in searches:
             search.close()
@@ -169,3 +178,51 @@ def simulate(sim: SimModel, target: TrackingTarget, controller: Controller, cfg:
     return SimResult(states, ctrl, fall, start_frame, falls, time.process_time() - t_cpu,
                      sum(s.stats.rollouts for s in searches), sum(s.stats.backtracks for s in searches), pieces, attempts,
                      resets, max(s.stats.applied_force for s in searches))
+
+
+def simulate_policy(sim: SimModel, target: TrackingTarget, policy: Controller, plain: Controller, cfg: SearchConfig,
+                    terrain: HeightGrid | None, start_frame: int = 0, reset_delay: float = 0.5) -> SimResult:
+    """`controller: policy`: one rollout, the policy's PD targets at every 30 Hz frame, no search.
+
+    `policy.act` returns the whole ctrl (nominal targets included); the physics step, the fall test
+    (checked after every frame) and the fall handling (`plain` + the velocity lead for `reset_delay`,
+    then the reference reset) are the search path's. Deterministic: nothing is sampled.
+    """
+    t_cpu = time.process_time()
+    T = target.num_frames
+    helper = BeamSearch(sim, target, plain, dataclasses.replace(cfg, threads=1), terrain, np.random.default_rng(0))
+    states = np.empty((T, sim.nstate))
+    ctrl = np.zeros((T, sim.model.nu))
+    fall = np.zeros(T, bool)
+    falls: list[dict] = []
+    k = start_frame
+    resets = [int(start_frame)]
+    states[: k + 1] = reference_state(sim, target, k, terrain)
+    ctrl[: k + 1] = target.hinge[k]
+    n_delay = max(1, int(round(reset_delay * target.fps)))
+    d = mujoco.MjData(sim.model)
+    try:
+        while k < T - 1:
+            x = states[k][None]
+            u = policy.act(helper.observe(x), helper.goal(k))
+            x, _ = helper.step(x, u, k)
+            ctrl[k] = u[0]
+            k += 1
+            states[k] = x[0]
+            if _fallen(helper, d, states[k]):
+                k = _recover(helper, sim, target, terrain, d, states, ctrl, fall, k, n_delay, falls, resets)
+    finally:
+        helper.close()
+    ctrl[T - 1] = ctrl[T - 2] if T > 1 else ctrl[T - 1]
+    pieces = [{"start": int(start_frame), "end": int(T - 1), "setting": 0}] if T - 1 > start_frame else []
+    return SimResult(states, ctrl, fall, start_frame, falls, time.process_time() - t_cpu, helper.stats.rollouts, 0, pieces, 0,
+                     resets, helper.stats.applied_force)
+
+
+def _fallen(search: BeamSearch, d: mujoco.MjData, state: np.ndarray) -> bool:
+    """`BeamSearch.is_fallen` with only what its test reads computed: kinematics and the contacts (not a full mj_forward)."""
+    m = search.sim.model
+    mujoco.mj_setState(m, d, state, mujoco.mjtState.mjSTATE_FULLPHYSICS)
+    mujoco.mj_kinematics(m, d)
+    mujoco.mj_collision(m, d)
+    return fall_reason(search.sim, d, search.ground_z(d.qpos[None, :2])[0], search.cfg.fall_height) is not None

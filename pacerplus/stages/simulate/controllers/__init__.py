@@ -15,6 +15,8 @@ CONTROLLERS = {"pd": ReferencePD, "balance": BalancePD, "speed": SpeedPD, "stanc
 def build_controller(section: dict[str, Any]) -> Controller:
     """The controller a `simulate` config section names, with its settings."""
     name = section["controller"]
+    if name == "policy":  # the learned tracker drives (runner.simulate_policy); the plain PD is what its fall handling runs
+        return ReferencePD()
     if name == "speed" and section.get("speed_feedback"):
         fb = section["speed_feedback"]
         return SpeedPD(float(fb["scale"]), (float(fb["from_speed"]), float(fb["full_speed"])), tuple(fb["outputs"]),
