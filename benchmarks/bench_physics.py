@@ -263,17 +263,19 @@ def main() -> None:
 
 @contextmanager
 def _profiled(on: bool):
-    """CPU seconds of the policy rollout's parts (observation, network, physics step, fall check), by wrapping them."""
+    """CPU seconds of the policy rollout's parts (observation, network, MuJoCo steps, fall check), by wrapping them."""
     if not on:
         yield None
         return
+    import mujoco
+
     from pacerplus.policy.controller import PolicyController
     from pacerplus.policy.runtime import OnnxPolicy
-    from pacerplus.stages.simulate.search import BeamSearch
+    from pacerplus.stages.simulate import runner
 
     spent: dict[str, float] = defaultdict(float)
     parts = [(PolicyController, "observation", "observation"), (OnnxPolicy, "__call__", "network"),
-             (BeamSearch, "step", "physics"), (BeamSearch, "is_fallen", "fall_check")]
+             (mujoco, "mj_step", "physics"), (runner, "_fallen", "fall_check")]
     saved = [(cls, attr, getattr(cls, attr)) for cls, attr, _ in parts]
 
     def timed(fn, key):

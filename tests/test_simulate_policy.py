@@ -109,3 +109,42 @@ print(arrays["qpos"].shape[0] == clip.num_frames, "torch" in sys.modules)
 """
     out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True).stdout.split()
     assert out == ["True", "False"]
+
+
+def test_the_rollouts_goals_and_fall_test_are_the_searchs(tmp_path: Path) -> None:
+    """simulate_policy builds all goals at once and tests falls on contact arrays: the same as target.goal and fall_reason."""
+    import mujoco
+
+    from pacerplus.pipeline.heightgrid import HeightGrid
+    from pacerplus.stages.simulate import setting
+    from pacerplus.stages.simulate.runner import _fallen, target_goals
+    from pacerplus.stages.simulate.search import fall_reason
+    from pacerplus.stages.simulate.target import build_target
+
+    xs = np.arange(-2.0, 12.0, 0.05)
+    terrain = HeightGrid(origin=(-2.0, -3.0), cell=0.05, heights=np.where(xs > 1.0, 0.1, 0.0)[None].repeat(120, 0))
+    clip = generate(PedestrianSpec(path=[(0.0, 0.0), (3.0, 0.0), (3.0, 5.0)], speed=1.3, duration=3.0), terrain)
+    target = build_target(clip, np.ones((clip.num_frames, 24), bool), terrain)
+    for k, g in enumerate(target_goals(target, terrain)):
+        ref = target.goal(k, terrain)
+        for field in ("root_future", "root_pos", "joint_pos", "hinge_ref", "mask", "height_map", "foot_contact", "com"):
+            assert np.array_equal(getattr(g, field), getattr(ref, field)), (k, field)
+    sim = setting(load_config()["simulate"], terrain, 1).sim
+    d = mujoco.MjData(sim.model)
+    is_ground, is_foot = np.zeros(sim.model.ngeom + 1, bool), np.zeros(sim.model.ngeom + 1, bool)
+    is_ground[sim.ground_geom_ids], is_foot[sim.foot_geom_ids] = True, True
+    rng = np.random.default_rng(0)
+    seen = set()
+    for _ in range(60):  # random poses near and in the ground: pelvis low, body contacts, feet only
+        d.qpos[:] = 0
+        d.qpos[3] = 1
+        d.qpos[:3] = rng.uniform([-1, -1, 0.3], [3, 1, 1.1])
+        d.qpos[3:7] = rng.standard_normal(4)
+        d.qpos[3:7] /= np.linalg.norm(d.qpos[3:7])
+        d.qpos[7:] = rng.uniform(-0.5, 0.5, 69)
+        mujoco.mj_forward(sim.model, d)
+        gz = float(terrain.height_at(d.qpos[None, :2])[0])
+        want = fall_reason(sim, d, gz, 0.5)
+        seen.add(want)
+        assert _fallen(sim.model, d, gz, 0.5, is_ground, is_foot) == (want is not None)
+    assert {"pelvis_low", "body_contact", None} <= seen

@@ -21,8 +21,10 @@ import mujoco
 import numpy as np
 
 from pacerplus.pipeline.heightgrid import HeightGrid
-from pacerplus.stages.simulate.interface import Controller
+from pacerplus.pipeline.rotations import yaw_of
+from pacerplus.stages.simulate.interface import Controller, Goal
 from pacerplus.stages.simulate.model import SimModel, qpos_from_pose
+from pacerplus.stages.simulate.recorder import applied_force
 from pacerplus.stages.simulate.search import BeamSearch, SearchConfig, fall_reason
 from pacerplus.stages.simulate.target import TrackingTarget
 
@@ -184,15 +186,19 @@ def simulate_policy(sim: SimModel, target: TrackingTarget, policy: Controller, p
                     terrain: HeightGrid | None, start_frame: int = 0, reset_delay: float = 0.5) -> SimResult:
     """`controller: policy`: one rollout, the policy's PD targets at every 30 Hz frame, no search.
 
-    `policy.act` returns the whole ctrl (nominal targets included); the physics step, the fall test
-    (checked after every frame) and the fall handling (`plain` + the velocity lead for `reset_delay`,
-    then the reference reset) are the search path's. Deterministic: nothing is sampled.
+    `policy.act` returns the whole ctrl (nominal targets included). Plain `mj_step`s on one MjData
+    (the targets held over the frame, or ramped as the search's step does with `target_ramp`); the
+    fall test after every frame is the search's (`fall_reason`, on kinematics and contacts); the
+    fall handling is the search path's (`_recover`: `plain` + the velocity lead for `reset_delay`,
+    then the reference reset). Deterministic: nothing is sampled.
     """
     t_cpu = time.process_time()
     T = target.num_frames
+    m = sim.model
     helper = BeamSearch(sim, target, plain, dataclasses.replace(cfg, threads=1), terrain, np.random.default_rng(0))
+    goals = target_goals(target, terrain)
     states = np.empty((T, sim.nstate))
-    ctrl = np.zeros((T, sim.model.nu))
+    ctrl = np.zeros((T, m.nu))
     fall = np.zeros(T, bool)
     falls: list[dict] = []
     k = start_frame
@@ -200,29 +206,71 @@ def simulate_policy(sim: SimModel, target: TrackingTarget, policy: Controller, p
     states[: k + 1] = reference_state(sim, target, k, terrain)
     ctrl[: k + 1] = target.hinge[k]
     n_delay = max(1, int(round(reset_delay * target.fps)))
-    d = mujoco.MjData(sim.model)
+    d, d_recover = mujoco.MjData(m), mujoco.MjData(m)
+    kind = mujoco.mjtState.mjSTATE_FULLPHYSICS
+    is_ground, is_foot = np.zeros(m.ngeom + 1, bool), np.zeros(m.ngeom + 1, bool)  # by geom id (index -1: none)
+    is_ground[sim.ground_geom_ids], is_foot[sim.foot_geom_ids] = True, True
+    applied, steps = 0.0, 0
+    mujoco.mj_setState(m, d, states[k], kind)
+    obs = helper.observe(states[k][None])
     try:
         while k < T - 1:
-            x = states[k][None]
-            u = policy.act(helper.observe(x), helper.goal(k))
-            x, _ = helper.step(x, u, k)
-            ctrl[k] = u[0]
+            u = policy.act(obs, goals[k])[0]
+            ramp = helper.ramp[:, None] * helper.reference_step(k)[None] if cfg.target_ramp else None
+            for i in range(helper.substeps):
+                d.ctrl[:] = u if ramp is None else helper.clip(u + ramp[i])
+                mujoco.mj_step(m, d)
+            steps += helper.substeps
+            applied = max(applied, applied_force([d]))
+            ctrl[k] = u
             k += 1
-            states[k] = x[0]
-            if _fallen(helper, d, states[k]):
-                k = _recover(helper, sim, target, terrain, d, states, ctrl, fall, k, n_delay, falls, resets)
+            mujoco.mj_getState(m, d, states[k], kind)
+            obs = helper.observe(states[k][None])
+            if _fallen(m, d, float(obs.ground_z[0]), cfg.fall_height, is_ground, is_foot):
+                k = _recover(helper, sim, target, terrain, d_recover, states, ctrl, fall, k, n_delay, falls, resets)
+                mujoco.mj_setState(m, d, states[k], kind)
+                obs = helper.observe(states[k][None])
     finally:
         helper.close()
     ctrl[T - 1] = ctrl[T - 2] if T > 1 else ctrl[T - 1]
     pieces = [{"start": int(start_frame), "end": int(T - 1), "setting": 0}] if T - 1 > start_frame else []
-    return SimResult(states, ctrl, fall, start_frame, falls, time.process_time() - t_cpu, helper.stats.rollouts, 0, pieces, 0,
-                     resets, helper.stats.applied_force)
+    return SimResult(states, ctrl, fall, start_frame, falls, time.process_time() - t_cpu, steps + helper.stats.rollouts, 0, pieces,
+                     0, resets, max(applied, helper.stats.applied_force))
 
 
-def _fallen(search: BeamSearch, d: mujoco.MjData, state: np.ndarray) -> bool:
-    """`BeamSearch.is_fallen` with only what its test reads computed: kinematics and the contacts (not a full mj_forward)."""
-    m = search.sim.model
-    mujoco.mj_setState(m, d, state, mujoco.mjtState.mjSTATE_FULLPHYSICS)
+def target_goals(target: TrackingTarget, terrain: HeightGrid | None) -> list[Goal]:
+    """`target.goal(k, terrain)` for every frame k, the heading and height maps computed for all frames at once."""
+    T = target.num_frames
+    yaw = yaw_of(target.root_quat)
+    size, cell = 11, 0.1
+    if terrain is None:
+        maps = np.zeros((T, size, size))
+    else:
+        ax = (np.arange(size) - (size - 1) / 2) * cell
+        gx, gy = np.meshgrid(ax, ax, indexing="xy")
+        c, s = np.cos(yaw)[:, None, None], np.sin(yaw)[:, None, None]
+        cx, cy = target.root_pos[:, 0, None, None], target.root_pos[:, 1, None, None]
+        maps = terrain.height_at(np.stack([cx + c * gx - s * gy, cy + s * gx + c * gy], axis=-1))
+    fut = np.clip(np.arange(T)[:, None] + np.round(np.arange(1, 11) * 0.5 * target.fps).astype(int)[None], 0, T - 1)
+    return [Goal(frame=k, t=float(target.t[k]), root_future=target.root_pos[fut[k]], root_pos=target.root_pos[k],
+                 root_quat=target.root_quat[k], root_vel=target.root_vel[k], joint_pos=target.joint_pos[k],
+                 joint_rot=target.joint_rot[k], joint_vel=target.joint_vel[k], hinge_ref=target.hinge[k],
+                 hinge_vel=target.hinge_vel[k], mask=target.mask[k], height_map=maps[k], foot_contact=target.foot_contact[k],
+                 map_cell=cell, com=target.com[k]) for k in range(T)]
+
+
+def _fallen(m: mujoco.MjModel, d: mujoco.MjData, ground_z: float, fall_height: float, is_ground: np.ndarray,
+            is_foot: np.ndarray) -> bool:
+    """`fall_reason(...) is not None` for the state in `d`, computing only what it reads (kinematics and contacts,
+    not a full mj_forward), over the contacts as arrays (`is_ground`, `is_foot`: [ngeom + 1] flags by geom id,
+    the last entry False for "no geom")."""
+    if d.qpos[2] - ground_z < fall_height:
+        return True
     mujoco.mj_kinematics(m, d)
     mujoco.mj_collision(m, d)
-    return fall_reason(search.sim, d, search.ground_z(d.qpos[None, :2])[0], search.cfg.fall_height) is not None
+    n = d.ncon
+    if n == 0:
+        return False
+    g1, g2, dist = d.contact.geom1[:n], d.contact.geom2[:n], d.contact.dist[:n]
+    other = np.where(is_ground[g1], g2, np.where(is_ground[g2], g1, -1))
+    return bool(np.any((other >= 0) & ~is_foot[other] & (dist < -0.002)))
