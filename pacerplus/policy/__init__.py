@@ -12,9 +12,13 @@ Modules, one job each:
 - `collect`: the dataset collector behind `pacerplus train collect`;
 - `shards`: shard I/O (one atomic .npz per corpus item);
 - `dataset`: shard rows -> (observation, action) training rows;
-- `controller`: `PolicyController`, a network behind the simulate stage's `Controller` interface.
+- `controller`: `PolicyController`, a network behind the simulate stage's `Controller` interface;
+- `fitdata`: shard rows cached per shard (keyed by the shard's bytes and the layout), the held-out split;
+- `net`: the torch MLP (normaliser and action scale as buffers); `fit`: behaviour cloning (`train fit`);
+- `export`: the ONNX export (`train export`); `runtime`: `OnnxPolicy`, the model run by onnxruntime.
 
 Format and layout: docs/stages/policy.md.
 
-Depends on `pacerplus.pipeline` and `pacerplus.stages.simulate`; only the CLI imports it.
+Depends on `pacerplus.pipeline` and `pacerplus.stages.simulate`; the CLI imports it, and the simulate
+stage imports `controller` and `runtime` (never torch) only when `simulate.controller` is `policy`.
 """
