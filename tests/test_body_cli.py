@@ -33,12 +33,12 @@ def test_generate_convert_roundtrip(tmp_path):
     assert np.abs(MotionClip.load(tmp_path / "c.npz").joint_positions() - jp).max() < 1e-6
 
 
-def test_bad_input_is_one_line_exit_2(tmp_path, capsys):
+def test_bad_input_is_one_line_exit_3(tmp_path, capsys):
     (tmp_path / "spec.yaml").write_text("speed: 1.0\n")
-    assert main(["motion", "generate", str(tmp_path / "spec.yaml"), "-o", str(tmp_path / "g.npz")]) == 2
+    assert main(["motion", "generate", str(tmp_path / "spec.yaml"), "-o", str(tmp_path / "g.npz")]) == 3
     err = capsys.readouterr().err
     assert "spec.yaml" in err and "path" in err
-    assert main(["motion", "convert", str(tmp_path / "missing.bvh"), "-o", str(tmp_path / "x.npz")]) == 2
+    assert main(["motion", "convert", str(tmp_path / "missing.bvh"), "-o", str(tmp_path / "x.npz")]) == 3
 
 
 def test_show_renders_png_and_mp4(tmp_path):

@@ -11,7 +11,7 @@ import numpy as np
 
 from pacerplus.pipeline.artefacts import provenance, write_json, write_png
 from pacerplus.pipeline.config import load_config
-from pacerplus.pipeline.errors import InputError
+from pacerplus.pipeline.errors import InputError, UsageError
 from pacerplus.pipeline.skeleton import SKELETON
 
 NAME = "keypoints"
@@ -29,9 +29,9 @@ def parse_box(text: str) -> np.ndarray:
     try:
         box = np.array([float(v) for v in text.split(",")])
     except ValueError as exc:
-        raise InputError(f"--box: expected X0,Y0,X1,Y1 numbers, got '{text}'") from exc
+        raise UsageError(f"--box: expected X0,Y0,X1,Y1 numbers, got '{text}'") from exc
     if box.shape != (4,) or box[2] <= box[0] or box[3] <= box[1]:
-        raise InputError(f"--box: expected X0,Y0,X1,Y1 with X1 > X0 and Y1 > Y0, got '{text}'")
+        raise UsageError(f"--box: expected X0,Y0,X1,Y1 with X1 > X0 and Y1 > Y0, got '{text}'")
     return box
 
 
