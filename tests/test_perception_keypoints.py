@@ -182,7 +182,7 @@ def test_keypoints_command_writes_json_and_overlay(tmp_path: Path) -> None:
     overlay = cv2.imread(str(out / "overlay.png"))
     assert overlay.shape == (512, 512, 3)
     assert main(["keypoints", str(image), "--box", "5,5,1", "--out", str(out)]) == 2
-    assert main(["keypoints", str(tmp_path / "none.png"), "--out", str(out)]) == 2
+    assert main(["keypoints", str(tmp_path / "none.png"), "--out", str(out)]) == 3  # a missing image is bad input
 
 
 def test_shipped_lite_model_loads_with_its_notice_checksum() -> None:
