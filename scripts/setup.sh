@@ -1,6 +1,6 @@
 #!/usr/bin/env bash
 # Set up pacerplus on a fresh Debian machine: system packages, a virtual environment,
-# torch==2.13.0 (CPU build) first, then the project with its test extras.
+# torch==2.13.0 (CPU build) first, then the project with its test and cluster extras.
 # Idempotent: skips whatever is already there.
 set -euo pipefail
 VENV="${1:-.venv}"
@@ -29,5 +29,5 @@ PY="$VENV/bin/python"
 "$PY" -m pip install -q --upgrade pip
 # torch first, at the one version whose CPU build is on this machine's disk.
 "$PY" -c "import torch" 2>/dev/null || "$PY" -m pip install -q "torch==2.13.0"
-"$PY" -m pip install -q -e ".[test]"
+"$PY" -m pip install -q -e ".[test,cluster]"  # cluster: the SLURM / Kubernetes executor plugins the profiles name
 echo "setup: done ($("$PY" -c 'import pacerplus; print(pacerplus.__version__)'))"
