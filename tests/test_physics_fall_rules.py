@@ -124,3 +124,37 @@ def test_a_hand_pressing_the_ground_is_a_fall_a_foot_is_not() -> None:
         assert _reason(ground, np.array([0.0, 0.0, 1.0 + STAND - 0.01])) is None
     finally:
         ground.close()
+
+
+def test_the_fall_height_itself_is_not_low() -> None:
+    search = _search(HeightGrid.flat((0.0, 0.0), 4.0, 0.1, z=0.0))
+    try:  # the legs are in the ground there: whatever it is, it is not a low pelvis
+        assert _reason(search, np.array([0.0, 0.0, 0.5])) != "pelvis_low"
+        assert _reason(search, np.array([0.0, 0.0, np.nextafter(0.5, 0.0)])) == "pelvis_low"
+    finally:
+        search.close()
+
+
+def test_feet_pressing_a_heightfield_are_no_fall() -> None:
+    """On a heightfield MuJoCo lists the body geom first in a contact (on the flat plane, the ground):
+    the rule must find the non-ground geom either way."""
+    search = _search(_pillar_grid(np.array([2.0, 2.0]), 1.5))  # terrain at 1.0, a pillar far away
+    try:
+        assert _lowest_contact(search, np.array([0.0, 0.0, 1.0 + STAND - 0.01]), set(search.sim.foot_body_ids.tolist())) < -0.005
+        assert _reason(search, np.array([0.0, 0.0, 1.0 + STAND - 0.01])) is None
+    finally:
+        search.close()
+
+
+def test_a_body_lying_on_the_flat_ground_is_a_fall_with_the_pelvis_up() -> None:
+    """On its side with the raised arm pointing down into the plane, pelvis 0.55 m up: a body contact."""
+    lq = LQ.copy()
+    lq[0] = [np.cos(np.pi / 4), np.sin(np.pi / 4), 0.0, 0.0]  # 90 deg about x: the right side (-y) faces down
+    search = _search(HeightGrid.flat((0.0, 0.0), 4.0, 0.1, z=0.0))
+    try:
+        d = mujoco.MjData(search.sim.model)
+        d.qpos[:] = qpos_from_pose(np.array([0.0, 0.0, 0.55]), lq)
+        mujoco.mj_forward(search.sim.model, d)
+        assert fall_reason(search.sim, d, 0.0, 0.5) == "body_contact"
+    finally:
+        search.close()
