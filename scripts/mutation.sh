@@ -4,11 +4,14 @@
 #   .venv/bin/python -m pip install mutmut)
 # Mutates a copy of the committed tree (git archive HEAD) in OUT_DIR, so neither the working tree
 # nor pyproject.toml is touched; writes OUT_DIR/summary.txt (killed / survived / ... per module).
-# See docs/testing.md.
+# REUSE=1 goes on in an existing OUT_DIR (same tests), keeping the verdicts it has. See docs/testing.md.
 set -euo pipefail
 REPO="$(cd "$(dirname "$0")/.." && pwd)"
 OUT="$1"; shift
 [ "$#" -gt 0 ] || { echo "mutation.sh: name the test files to run against the mutants" >&2; exit 2; }
+if [ "${REUSE:-0}" = 1 ] && [ -f "$OUT/setup.cfg" ]; then
+  echo "mutation.sh: going on in $OUT (results so far kept)"
+else
 rm -rf "$OUT" && mkdir -p "$OUT"
 git -C "$REPO" archive HEAD pacerplus tests configs data_schemas data pyproject.toml | tar -x -C "$OUT"
 {
@@ -23,29 +26,34 @@ git -C "$REPO" archive HEAD pacerplus tests configs data_schemas data pyproject.
   for t in "$@"; do echo "    $t"; done
   echo "pytest_add_cli_args = -p no:cacheprovider -q"
 } > "$OUT/setup.cfg"
-# search.py: only the fall rules and the stepping (the cost terms are tuned, not specified)
+fi
 PATTERNS=(
-  "pacerplus.stages.evaluate.metrics.*"
-  "pacerplus.stages.masks.*"
-  "pacerplus.pipeline.waymo.range_image.*"
-  "pacerplus.stages.simulate.search.x_fall_reason__mutmut_*"
-  "pacerplus.stages.simulate.search.x_bilinear_height__mutmut_*"
-  "pacerplus.stages.simulate.search.xǁBeamSearchǁstep__mutmut_*"
-  "pacerplus.stages.simulate.search.xǁBeamSearchǁis_fallen__mutmut_*"
-  "pacerplus.stages.simulate.search.xǁBeamSearchǁrun__mutmut_*"
-  "pacerplus.stages.simulate.search.xǁBeamSearchǁ_backtrack__mutmut_*"
+  "pacerplus.stages.evaluate.metrics.x_*"
+  "pacerplus.pipeline.waymo.range_image.x_*"
 )
+# masks: the rules (not the heat-map figure or the stage's file handling)
+for f in hysteresis runs apply_run_lengths apply_edits compute_mask parse_edit load_edits_file; do
+  PATTERNS+=("pacerplus.stages.masks.x_${f}__mutmut_*")
+done
+# search.py: the fall rules, the stepping and the path kept (the cost terms are tuned, not specified;
+# `run`, the backtracking loop, is too slow to mutate here: ~140 mutants x the simulate tests)
+for f in x_fall_reason x_bilinear_height "xǁBeamSearchǁstep" "xǁBeamSearchǁis_fallen" "xǁBeamSearchǁ_backtrack"; do
+  PATTERNS+=("pacerplus.stages.simulate.search.${f}__mutmut_*")
+done
+if [ -n "${MUTMUT_PATTERNS:-}" ]; then read -r -a PATTERNS <<< "$MUTMUT_PATTERNS"; fi  # a subset, e.g. one module
 cd "$OUT"
-export MUJOCO_GL=osmesa PYOPENGL_PLATFORM=osmesa OMP_NUM_THREADS=1
+printf '%s\n' "${PATTERNS[@]}" > patterns.txt
+export MUJOCO_GL=osmesa PYOPENGL_PLATFORM=osmesa OMP_NUM_THREADS=1 HYPOTHESIS_PROFILE=mutation
 nice -n 10 "$REPO/.venv/bin/mutmut" run --max-children "${MUTMUT_CHILDREN:-2}" "${PATTERNS[@]}" > run.log 2>&1 || true
 "$REPO/.venv/bin/mutmut" results --all true > results.txt 2>&1 || true
 "$REPO/.venv/bin/python" - <<'PY' > summary.txt
-import collections, re
+import collections, fnmatch, re
+patterns = open("patterns.txt").read().split()
 counts = collections.defaultdict(collections.Counter)
 for line in open("results.txt"):
-    m = re.match(r"\s*(pacerplus\.[\w.]+?)\.x.*__mutmut_\d+: (.+)$", line.strip())
-    if m:
-        counts[m.group(1)][m.group(2).strip()] += 1
+    m = re.match(r"\s*((pacerplus\.[\w.]+?)\.x\S*__mutmut_\d+): (.+)$", line.strip())
+    if m and any(fnmatch.fnmatchcase(m.group(1), p) for p in patterns):
+        counts[m.group(2)][m.group(3).strip()] += 1
 total = collections.Counter()
 for mod, c in sorted(counts.items()):
     total.update(c)
