@@ -41,14 +41,19 @@ def folder_problem(exc: OSError, path: Path | str | None = None) -> EnvironmentP
     return EnvironmentProblem(f"{where}: cannot write: {why}{hint}")
 
 
-def _pid_alive(pid: int) -> bool:
+def _alive(signal_zero, target: int) -> bool:  # noqa: ANN001 - os.kill or os.killpg
+    """Whether a process (os.kill) or process group (os.killpg) exists: signal 0 sends nothing."""
     try:
-        os.kill(pid, 0)
+        signal_zero(target, 0)
     except ProcessLookupError:
         return False
     except PermissionError:
         return True
     return True
+
+
+def _pid_alive(pid: int) -> bool:
+    return _alive(os.kill, pid)
 
 
 def _is_snakemake(pid: int) -> bool:
@@ -192,10 +197,4 @@ def _signal_group(pgid: int, sig: int) -> None:
 
 
 def _group_alive(pgid: int) -> bool:
-    try:
-        os.killpg(pgid, 0)
-    except ProcessLookupError:
-        return False
-    except PermissionError:
-        return True
-    return True
+    return _alive(os.killpg, pgid)
