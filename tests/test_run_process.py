@@ -158,3 +158,17 @@ def test_a_full_disk_is_named_per_job_and_the_run_resumes_once_space_is_freed(lo
         assert run_artefacts(full / "run") == run_artefacts(tmp_path / "clean")
     finally:
         subprocess.run(["umount", str(full)], check=True)
+
+
+def test_the_same_settings_from_another_config_file_rerun_nothing(log, tmp_path) -> None:
+    first, second = tmp_path / "a.yaml", tmp_path / "elsewhere" / "b.yaml"
+    second.parent.mkdir()
+    for path in (first, second):
+        path.write_text("masks: {threshold_on: 0.5}\n")
+    run_dir = tmp_path / "run"
+    done = _run(log, "--out", run_dir, "--until", "ingest", "--config", first)
+    assert done.returncode == 0, done.stderr
+    again = _run(log, "--out", run_dir, "--until", "ingest", "--config", second)
+    assert again.returncode == 0 and "nothing to run" in again.stderr, again.stderr
+    changed = _run(log, "--out", run_dir, "--until", "ingest", "--config", first, "--dry-run")
+    assert changed.returncode == 0 and "nothing to run" in changed.stderr, changed.stderr

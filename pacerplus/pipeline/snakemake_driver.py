@@ -16,10 +16,10 @@ import re
 import sys
 import time
 from collections.abc import Callable
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 from pathlib import Path
 
-from pacerplus.pipeline.artefacts import read_json
+from pacerplus.pipeline.artefacts import read_json, write_bytes
 from pacerplus.pipeline.config import load_config
 from pacerplus.pipeline.errors import UsageError
 from pacerplus.pipeline.paths import CONFIG_DIR, SNAKEFILE
@@ -437,8 +437,23 @@ def run_workflow(opts: RunOptions, progress: Progress | None = None,
             raise
 
 
+RUN_CONFIG = "pacerplus-config.yaml"
+
+
+def run_config_copy(config_file: Path | None, run_dir: Path) -> Path:
+    """The user's config copied to RUN/.snakemake/pacerplus-config.yaml (an empty mapping without
+    one): every job's command names this one path, so the same settings from another file (or
+    another path to it) rerun nothing; what a changed section reruns is decided by its settings hash."""
+    copy = run_dir / ".snakemake" / RUN_CONFIG
+    data = config_file.read_bytes() if config_file is not None else b"{}\n"
+    if not copy.exists() or copy.read_bytes() != data:
+        write_bytes(copy, data)
+    return copy
+
+
 def _run_locked(opts: RunOptions, segments: list[str], segment_problems: dict[str, str], run_dir: Path,
                 lock: RunFolderLock, progress: Progress | None, on_pass: Callable[[int], None] | None) -> RunResult:
+    opts = replace(opts, config_file=run_config_copy(opts.config_file, run_dir))
     progress = progress or Progress()
     until = opts.until or _last_available_stage()
     progress.plan = lambda: planned_jobs(run_dir, segments, until, opts.pedestrians)
