@@ -11,11 +11,11 @@ import mujoco
 import numpy as np
 import torch
 
-from pacerplus.pipeline.humanoid import build_humanoid, set_state_from_frame, standing_qpos
-from pacerplus.pipeline.motion.bvh import bvh_text
-from pacerplus.pipeline.motion.procedural import PedestrianSpec, generate
-from pacerplus.pipeline.rotations import to_scipy
-from pacerplus.pipeline.skeleton import SKELETON, fk_numpy, fk_torch, foot_lowest_points
+from pacerplus.body.humanoid import build_humanoid, set_state_from_frame, standing_qpos
+from pacerplus.motion.bvh import bvh_text
+from pacerplus.motion.procedural import PedestrianSpec, generate
+from pacerplus.core.rotations import to_scipy
+from pacerplus.body.skeleton import SKELETON, fk_numpy, fk_torch, foot_lowest_points
 
 
 def timed(fn, repeat: int = 3) -> tuple[float, object]:

@@ -22,13 +22,14 @@ os.environ.setdefault("MUJOCO_GL", "osmesa")
 
 import numpy as np  # noqa: E402
 
-from pacerplus.pipeline.artefacts import write_npz  # noqa: E402
-from pacerplus.pipeline.config import load_config  # noqa: E402
-from pacerplus.pipeline.heightgrid import HeightGrid  # noqa: E402
-from pacerplus.pipeline.humanoid import qpos_from_frame  # noqa: E402
-from pacerplus.pipeline.motion.clip import MotionClip  # noqa: E402
-from pacerplus.pipeline.skeleton import SKELETON  # noqa: E402
-from pacerplus.pipeline.stage import StageContext, run_stage  # noqa: E402
+from pacerplus.core.artefacts import write_npz  # noqa: E402
+from pacerplus.core.config import load_config  # noqa: E402
+from pacerplus.core.heightgrid import HeightGrid  # noqa: E402
+from pacerplus.body.humanoid import qpos_from_frame  # noqa: E402
+from pacerplus.motion.clip import MotionClip  # noqa: E402
+from pacerplus.body.skeleton import SKELETON  # noqa: E402
+from pacerplus.core.stage import StageContext
+from pacerplus.pipeline.registry import run_stage  # noqa: E402
 
 SEG = "bench_segment"
 

@@ -26,11 +26,11 @@ from pathlib import Path
 import cv2
 import numpy as np
 
-from pacerplus.pipeline.artefacts import read_json
-from pacerplus.pipeline.stage import STAGES
-from pacerplus.pipeline.waymo import range_image as ri
-from pacerplus.pipeline.waymo import writer as w
-from pacerplus.pipeline.waymo.reader import SegmentReader, iter_point_clouds
+from pacerplus.core.artefacts import read_json
+from pacerplus.pipeline.registry import STAGES
+from pacerplus.io.waymo import range_image as ri
+from pacerplus.io.waymo import writer as w
+from pacerplus.io.waymo.reader import SegmentReader, iter_point_clouds
 
 
 def _rss_mb() -> float:

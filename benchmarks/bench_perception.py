@@ -24,12 +24,13 @@ import numpy as np
 os.environ.setdefault("MUJOCO_GL", "osmesa")
 os.environ.setdefault("PYOPENGL_PLATFORM", "osmesa")
 
-from pacerplus.pipeline.artefacts import read_json, read_npz, read_parquet  # noqa: E402
-from pacerplus.pipeline.config import load_config  # noqa: E402
-from pacerplus.pipeline.motion.clip import MotionClip  # noqa: E402
-from pacerplus.pipeline.stage import StageContext, run_stage  # noqa: E402
-from pacerplus.pipeline.waymo.reader import list_segments  # noqa: E402
-from pacerplus.pipeline.waymo.schema import CAMERA_NAMES  # noqa: E402
+from pacerplus.core.artefacts import read_json, read_npz, read_parquet  # noqa: E402
+from pacerplus.core.config import load_config  # noqa: E402
+from pacerplus.motion.clip import MotionClip  # noqa: E402
+from pacerplus.core.stage import StageContext
+from pacerplus.pipeline.registry import run_stage  # noqa: E402
+from pacerplus.io.waymo.reader import list_segments  # noqa: E402
+from pacerplus.io.waymo.schema import CAMERA_NAMES  # noqa: E402
 from pacerplus.stages.keypoints.facing import project  # noqa: E402
 from pacerplus.stages.keypoints.predict import KeypointEstimator, KeypointsConfig  # noqa: E402
 

@@ -32,13 +32,13 @@ import yaml
 
 os.environ.setdefault("OMP_NUM_THREADS", "1")
 
-from pacerplus.pipeline.config import load_config  # noqa: E402
-from pacerplus.pipeline.heightgrid import HeightGrid  # noqa: E402
-from pacerplus.pipeline.humanoid import frame_from_qpos  # noqa: E402
-from pacerplus.pipeline.motion.clip import MotionClip  # noqa: E402
-from pacerplus.pipeline.motion.gestures import Gesture  # noqa: E402
-from pacerplus.pipeline.motion.procedural import PedestrianSpec, Stop, Style, generate  # noqa: E402
-from pacerplus.pipeline.skeleton import SKELETON, fk_numpy  # noqa: E402
+from pacerplus.core.config import load_config  # noqa: E402
+from pacerplus.core.heightgrid import HeightGrid  # noqa: E402
+from pacerplus.body.humanoid import frame_from_qpos  # noqa: E402
+from pacerplus.motion.clip import MotionClip  # noqa: E402
+from pacerplus.motion.gestures import Gesture  # noqa: E402
+from pacerplus.motion.procedural import PedestrianSpec, Stop, Style, generate  # noqa: E402
+from pacerplus.body.skeleton import SKELETON, fk_numpy  # noqa: E402
 from pacerplus.stages.evaluate import metrics  # noqa: E402
 from pacerplus.stages.evaluate.feet import foot_points_and_ground  # noqa: E402
 from pacerplus.stages.simulate import run_variant, start_frame  # noqa: E402

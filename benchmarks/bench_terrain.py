@@ -24,10 +24,11 @@ os.environ.setdefault("OMP_NUM_THREADS", "1")
 
 import numpy as np  # noqa: E402
 
-from pacerplus.pipeline.artefacts import read_json  # noqa: E402
-from pacerplus.pipeline.config import load_config  # noqa: E402
-from pacerplus.pipeline.heightgrid import HeightGrid  # noqa: E402
-from pacerplus.pipeline.stage import StageContext, run_stage  # noqa: E402
+from pacerplus.core.artefacts import read_json  # noqa: E402
+from pacerplus.core.config import load_config  # noqa: E402
+from pacerplus.core.heightgrid import HeightGrid  # noqa: E402
+from pacerplus.core.stage import StageContext
+from pacerplus.pipeline.registry import run_stage  # noqa: E402
 from pacerplus.stages.terrain import scenes  # noqa: E402
 from pacerplus.stages.terrain.accumulate import inside_boxes  # noqa: E402
 from pacerplus.stages.terrain.accuracy import Accuracy, evaluate  # noqa: E402

@@ -19,7 +19,7 @@ git -C "$REPO" archive HEAD pacerplus tests configs data_schemas data pyproject.
   echo "source_paths = pacerplus"
   echo "only_mutate ="
   for m in pacerplus/stages/evaluate/metrics.py pacerplus/stages/masks.py \
-           pacerplus/pipeline/waymo/range_image.py pacerplus/stages/simulate/search.py; do echo "    $m"; done
+           pacerplus/io/waymo/range_image.py pacerplus/stages/simulate/search.py; do echo "    $m"; done
   echo "also_copy ="
   for d in configs data_schemas data; do echo "    $d"; done
   echo "pytest_add_cli_args_test_selection ="
@@ -29,7 +29,7 @@ git -C "$REPO" archive HEAD pacerplus tests configs data_schemas data pyproject.
 fi
 PATTERNS=(
   "pacerplus.stages.evaluate.metrics.x_*"
-  "pacerplus.pipeline.waymo.range_image.x_*"
+  "pacerplus.io.waymo.range_image.x_*"
 )
 # masks: the rules (not the heat-map figure or the stage's file handling)
 for f in hysteresis runs apply_run_lengths apply_edits compute_mask parse_edit load_edits_file; do

@@ -3,8 +3,8 @@
 import numpy as np
 
 from pacerplus.pipeline.cli import main
-from pacerplus.pipeline.motion.clip import MotionClip
-from pacerplus.pipeline.skeleton import SKELETON
+from pacerplus.motion.clip import MotionClip
+from pacerplus.body.skeleton import SKELETON
 
 SPEC = """path: [[0, 0], [2, 0]]
 speed: 1.2

@@ -4,9 +4,9 @@ import numpy as np
 import pytest
 from scipy.spatial.transform import Rotation
 
-from pacerplus.pipeline.errors import InputError
-from pacerplus.pipeline.motion.clip import MotionClip
-from pacerplus.pipeline.rotations import from_scipy, yaw_of, yaw_quat
+from pacerplus.core.errors import InputError
+from pacerplus.motion.clip import MotionClip
+from pacerplus.core.rotations import from_scipy, yaw_of, yaw_quat
 
 
 def turning_clip(T=31, fps=30.0, yaw_rate=0.6, speed=1.2, seed=0) -> MotionClip:
@@ -35,7 +35,7 @@ def test_save_load_roundtrip_and_bytes_deterministic(tmp_path):
 
 
 def test_load_rejects_bad_file(tmp_path):
-    from pacerplus.pipeline.artefacts import write_npz
+    from pacerplus.core.artefacts import write_npz
 
     write_npz(tmp_path / "bad.npz", meta={"fps": 30}, root_pos=np.zeros((3, 3)))
     with pytest.raises(InputError, match="local_quat"):

@@ -5,8 +5,8 @@ import numpy as np
 import pytest
 from scipy.spatial.transform import Rotation
 
-from pacerplus.pipeline.heightgrid import HeightGrid
-from pacerplus.pipeline.humanoid import (
+from pacerplus.core.heightgrid import HeightGrid
+from pacerplus.body.humanoid import (
     Colors,
     add_humanoid,
     build_humanoid,
@@ -20,9 +20,9 @@ from pacerplus.pipeline.humanoid import (
     standing_qpos,
     total_mass,
 )
-from pacerplus.pipeline.motion.clip import MotionClip
-from pacerplus.pipeline.rotations import from_scipy
-from pacerplus.pipeline.skeleton import SKELETON, centre_of_mass, fk_numpy
+from pacerplus.motion.clip import MotionClip
+from pacerplus.core.rotations import from_scipy
+from pacerplus.body.skeleton import SKELETON, centre_of_mass, fk_numpy
 
 
 def random_clip(T=4, seed=0) -> MotionClip:

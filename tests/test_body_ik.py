@@ -3,7 +3,7 @@
 import numpy as np
 from scipy.spatial.transform import Rotation
 
-from pacerplus.pipeline.motion.ik import ARMS, LEGS, solve_two_bone, solve_two_bone_batch
+from pacerplus.motion.ik import ARMS, LEGS, solve_two_bone, solve_two_bone_batch
 
 
 def test_leg_reaches_target_with_knee_forward():

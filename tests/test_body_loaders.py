@@ -7,13 +7,13 @@ import numpy as np
 import pytest
 from scipy.spatial.transform import Rotation
 
-from pacerplus.pipeline.errors import InputError
-from pacerplus.pipeline.motion.amass import load_amass, write_amass
-from pacerplus.pipeline.motion.bvh import load_bvh, write_bvh
-from pacerplus.pipeline.motion.deepmimic import MOTIONS_DIR, load_deepmimic, shipped_clips
-from pacerplus.pipeline.motion.procedural import PedestrianSpec, generate
-from pacerplus.pipeline.rotations import to_scipy
-from pacerplus.pipeline.skeleton import SKELETON
+from pacerplus.core.errors import InputError
+from pacerplus.motion.amass import load_amass, write_amass
+from pacerplus.motion.bvh import load_bvh, write_bvh
+from pacerplus.motion.deepmimic import MOTIONS_DIR, load_deepmimic, shipped_clips
+from pacerplus.motion.procedural import PedestrianSpec, generate
+from pacerplus.core.rotations import to_scipy
+from pacerplus.body.skeleton import SKELETON
 
 J = SKELETON.index
 

@@ -3,12 +3,12 @@
 import numpy as np
 import pytest
 
-from pacerplus.pipeline.errors import InputError
-from pacerplus.pipeline.heightgrid import HeightGrid
-from pacerplus.pipeline.motion.gestures import GESTURES, Gesture, gesture_mask
-from pacerplus.pipeline.motion.procedural import PedestrianSpec, Stop, generate
-from pacerplus.pipeline.rotations import to_scipy
-from pacerplus.pipeline.skeleton import SKELETON, centre_of_mass, foot_lowest_points
+from pacerplus.core.errors import InputError
+from pacerplus.core.heightgrid import HeightGrid
+from pacerplus.motion.gestures import GESTURES, Gesture, gesture_mask
+from pacerplus.motion.procedural import PedestrianSpec, Stop, generate
+from pacerplus.core.rotations import to_scipy
+from pacerplus.body.skeleton import SKELETON, centre_of_mass, foot_lowest_points
 
 FOOT = ("L_Ankle", "L_Toe", "R_Ankle", "R_Toe")
 
@@ -248,7 +248,7 @@ def test_spec_from_yaml_and_bad_input(tmp_path):
 
 def test_hinge_targets_stay_continuous_and_inside_the_limits(walk):
     """What the simulator's PD targets will be: no Euler flips, no hip twist in a U-turn."""
-    from pacerplus.pipeline.humanoid import local_quat_to_hinges
+    from pacerplus.body.humanoid import local_quat_to_hinges
 
     lim = np.deg2rad(np.array([SKELETON.limits_deg(j) for j in range(1, 24)])).reshape(69, 2)
     uturn = generate(PedestrianSpec(path=[(0, 0), (3, 0), (3, 0.4), (0, 0.4)], speed=1.2, seed=1))

@@ -5,8 +5,8 @@ import pytest
 import torch
 from scipy.spatial.transform import Rotation
 
-from pacerplus.pipeline.rotations import from_scipy, quat_apply, slerp, slerp_series, to_scipy, up_axis, yaw_of, yaw_quat
-from pacerplus.pipeline.skeleton import (
+from pacerplus.core.rotations import from_scipy, quat_apply, slerp, slerp_series, to_scipy, up_axis, yaw_of, yaw_quat
+from pacerplus.body.skeleton import (
     SKELETON,
     a_pose_local_quat,
     fk_numpy,

@@ -4,8 +4,8 @@ from pathlib import Path
 
 import pytest
 
-from pacerplus.pipeline.config import config_hash, load_config
-from pacerplus.pipeline.errors import ConfigError
+from pacerplus.core.config import config_hash, load_config
+from pacerplus.core.errors import ConfigError
 
 
 def test_default_config_validates() -> None:

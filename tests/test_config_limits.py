@@ -9,11 +9,11 @@ from pathlib import Path
 
 import pytest
 
-from pacerplus.pipeline.config import load_config, load_yaml_file
-from pacerplus.pipeline.errors import ConfigError, EnvironmentProblem
-from pacerplus.pipeline.resources import job_threads, machine_cores
+from pacerplus.core.config import load_config, load_yaml_file
+from pacerplus.core.errors import ConfigError, EnvironmentProblem
+from pacerplus.core.resources import job_threads, machine_cores
 from pacerplus.pipeline.snakemake_driver import RunOptions, check_inputs
-from pacerplus.pipeline.waymo.testing import write_test_log
+from pacerplus.io.waymo.testing import write_test_log
 from pacerplus.stages.simulate import budget
 
 

@@ -5,10 +5,11 @@ from __future__ import annotations
 import pyarrow as pa
 import pyarrow.parquet as pq
 
-from pacerplus.pipeline.config import load_config
+from pacerplus.core.config import load_config
 from pacerplus.pipeline.damage import segment_damage
-from pacerplus.pipeline.stage import StageContext, run_stage
-from pacerplus.pipeline.waymo.testing import write_test_log
+from pacerplus.core.stage import StageContext
+from pacerplus.pipeline.registry import run_stage
+from pacerplus.io.waymo.testing import write_test_log
 
 SEG = "seg_dmg"
 

@@ -14,10 +14,10 @@ import pyarrow as pa
 import pyarrow.parquet as pq
 import pytest
 
-from pacerplus.pipeline.artefacts import read_json, read_npz, write_json, write_npz
+from pacerplus.core.artefacts import read_json, read_npz, write_json, write_npz
 from pacerplus.pipeline.cli import main
-from pacerplus.pipeline.config import load_config
-from pacerplus.pipeline.waymo.testing import write_test_log
+from pacerplus.core.config import load_config
+from pacerplus.io.waymo.testing import write_test_log
 from pacerplus.stages.evaluate.inputs import left_out_pedestrians
 from pacerplus.stages.keypoints.stage import choose_cameras, why_never_usable
 

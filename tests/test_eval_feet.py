@@ -4,9 +4,9 @@ import numpy as np
 import pytest
 from scipy.spatial.transform import Rotation
 
-from pacerplus.pipeline.heightgrid import HeightGrid
-from pacerplus.pipeline.motion.clip import MotionClip
-from pacerplus.pipeline.skeleton import SKELETON, foot_box_corners
+from pacerplus.core.heightgrid import HeightGrid
+from pacerplus.motion.clip import MotionClip
+from pacerplus.body.skeleton import SKELETON, foot_box_corners
 from pacerplus.stages.evaluate.feet import foot_points, foot_points_and_ground
 
 

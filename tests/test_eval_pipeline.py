@@ -11,9 +11,10 @@ Slow (the simulate stage searches): `make test-slow` or `pytest -m slow tests/te
 import numpy as np
 import pytest
 
-from pacerplus.pipeline.artefacts import read_json, read_parquet
-from pacerplus.pipeline.config import load_config
-from pacerplus.pipeline.stage import StageContext, run_stage
+from pacerplus.core.artefacts import read_json, read_parquet
+from pacerplus.core.config import load_config
+from pacerplus.core.stage import StageContext
+from pacerplus.pipeline.registry import run_stage
 from pacerplus.synth.generate import generate_preset
 
 SEGMENT_STAGES = ("ingest", "terrain")

@@ -7,10 +7,11 @@ import numpy as np
 import pyarrow as pa
 import pytest
 
-from pacerplus.pipeline.artefacts import read_json, write_npz, write_parquet, write_png
-from pacerplus.pipeline.config import load_config
-from pacerplus.pipeline.stage import StageContext, run_stage
-from pacerplus.pipeline.waymo.testing import write_test_log
+from pacerplus.core.artefacts import read_json, write_npz, write_parquet, write_png
+from pacerplus.core.config import load_config
+from pacerplus.core.stage import StageContext
+from pacerplus.pipeline.registry import run_stage
+from pacerplus.io.waymo.testing import write_test_log
 from test_eval_stage import SEG, T, T0, evaluate, make_run
 
 SMALL = {"report": {"panel_width": 64, "panel_height": 96, "max_video_seconds": 0.5}}
@@ -81,7 +82,7 @@ def test_report_without_video_and_overlays_says_so(tmp_path):
 
 
 def test_report_needs_the_evaluation(tmp_path):
-    from pacerplus.pipeline.errors import InputError
+    from pacerplus.core.errors import InputError
 
     log, run = make_run(tmp_path)
     with pytest.raises(InputError, match="tables.json"):

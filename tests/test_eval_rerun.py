@@ -10,11 +10,11 @@ import numpy as np
 import pyarrow as pa
 import pytest
 
-from pacerplus.pipeline.artefacts import write_json, write_parquet
+from pacerplus.core.artefacts import write_json, write_parquet
 from pacerplus.pipeline.cli import main
-from pacerplus.pipeline.waymo.testing import write_test_log
+from pacerplus.io.waymo.testing import write_test_log
 from pacerplus.stages.report.rerun_export import bone_strips, terrain_mesh
-from pacerplus.pipeline.heightgrid import HeightGrid
+from pacerplus.core.heightgrid import HeightGrid
 from test_eval_stage import SEG, T0, evaluate, make_run
 
 HAVE_RERUN = importlib.util.find_spec("rerun") is not None

@@ -8,13 +8,14 @@ import numpy as np
 import pyarrow as pa
 import pytest
 
-from pacerplus.pipeline.artefacts import read_json, read_npz, read_parquet, write_npz, write_parquet
-from pacerplus.pipeline.config import load_config
-from pacerplus.pipeline.heightgrid import HeightGrid
-from pacerplus.pipeline.humanoid import qpos_from_frame
-from pacerplus.pipeline.motion.clip import MotionClip
-from pacerplus.pipeline.skeleton import SKELETON
-from pacerplus.pipeline.stage import StageContext, run_stage
+from pacerplus.core.artefacts import read_json, read_npz, read_parquet, write_npz, write_parquet
+from pacerplus.core.config import load_config
+from pacerplus.core.heightgrid import HeightGrid
+from pacerplus.body.humanoid import qpos_from_frame
+from pacerplus.motion.clip import MotionClip
+from pacerplus.body.skeleton import SKELETON
+from pacerplus.core.stage import StageContext
+from pacerplus.pipeline.registry import run_stage
 from pacerplus.stages.evaluate.baselines import interpolate_masked
 
 SEG = "seg0"
@@ -234,7 +235,7 @@ def test_artefacts_are_byte_identical_on_rerun(tmp_path):
 
 
 def test_bad_mask_names_the_file(tmp_path):
-    from pacerplus.pipeline.errors import InputError
+    from pacerplus.core.errors import InputError
 
     log, run = make_run(tmp_path)
     bad = run / SEG / "masks" / "ped_a" / "mask.npz"
@@ -244,7 +245,7 @@ def test_bad_mask_names_the_file(tmp_path):
 
 
 def test_only_the_pedestrians_ingest_lists_are_scored(tmp_path):
-    from pacerplus.pipeline.artefacts import write_json
+    from pacerplus.core.artefacts import write_json
 
     log, run = make_run(tmp_path, peds=("ped_a", "ped_b"))
     write_json(run / SEG / "ingest" / "segment.json", {"pedestrians": ["ped_b"]})
@@ -253,7 +254,7 @@ def test_only_the_pedestrians_ingest_lists_are_scored(tmp_path):
 
 
 def test_ground_truth_is_moved_into_the_run_frame_by_the_origin_shift(tmp_path):
-    from pacerplus.pipeline.artefacts import write_json
+    from pacerplus.core.artefacts import write_json
 
     log, run = make_run(tmp_path)
     shift = np.array([100.0, -50.0, 2.0])
@@ -266,7 +267,7 @@ def test_ground_truth_is_moved_into_the_run_frame_by_the_origin_shift(tmp_path):
 
 
 def test_a_reference_on_another_time_base_is_one_clear_error(tmp_path):
-    from pacerplus.pipeline.errors import InputError
+    from pacerplus.core.errors import InputError
 
     log, run = make_run(tmp_path)
     gt = gt_clip()
@@ -276,7 +277,7 @@ def test_a_reference_on_another_time_base_is_one_clear_error(tmp_path):
 
 
 def test_forcing_a_reference_the_log_lacks_is_an_error(tmp_path):
-    from pacerplus.pipeline.errors import InputError
+    from pacerplus.core.errors import InputError
 
     log, run = make_run(tmp_path, with_gt=False)
     with pytest.raises(InputError, match="no ground_truth reference"):
@@ -286,7 +287,7 @@ def test_forcing_a_reference_the_log_lacks_is_an_error(tmp_path):
 
 
 def test_config_sections_are_validated():
-    from pacerplus.pipeline.errors import ConfigError
+    from pacerplus.core.errors import ConfigError
 
     with pytest.raises(ConfigError, match="evaluate.reference"):
         load_config(None, {"evaluate": {"reference": "oracle"}})

@@ -12,12 +12,13 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from pacerplus.pipeline.artefacts import read_npz, read_parquet, write_npz
-from pacerplus.pipeline.config import load_config
-from pacerplus.pipeline.heightgrid import HeightGrid
-from pacerplus.pipeline.humanoid import qpos_from_frame
-from pacerplus.pipeline.motion.clip import MotionClip
-from pacerplus.pipeline.stage import StageContext, run_stage
+from pacerplus.core.artefacts import read_npz, read_parquet, write_npz
+from pacerplus.core.config import load_config
+from pacerplus.core.heightgrid import HeightGrid
+from pacerplus.body.humanoid import qpos_from_frame
+from pacerplus.motion.clip import MotionClip
+from pacerplus.core.stage import StageContext
+from pacerplus.pipeline.registry import run_stage
 
 SEG = "seg0"
 T = 60

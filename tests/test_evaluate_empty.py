@@ -10,12 +10,13 @@ from pathlib import Path
 
 import pytest
 
-from pacerplus.pipeline.artefacts import read_json, read_npz, read_parquet
+from pacerplus.core.artefacts import read_json, read_npz, read_parquet
 from pacerplus.pipeline.cli import main
-from pacerplus.pipeline.config import load_config
-from pacerplus.pipeline.errors import EXIT_INPUT, InputError
-from pacerplus.pipeline.stage import StageContext, run_stage
-from pacerplus.pipeline.waymo.testing import write_test_log
+from pacerplus.core.config import load_config
+from pacerplus.core.errors import EXIT_INPUT, InputError
+from pacerplus.core.stage import StageContext
+from pacerplus.pipeline.registry import run_stage
+from pacerplus.io.waymo.testing import write_test_log
 from test_eval_stage import SEG, make_run
 
 EMPTY = "Segment seg_none has no pedestrians (ingest/segment.json lists none): nothing to evaluate."

@@ -6,11 +6,11 @@ import numpy as np
 import pyarrow as pa
 import pytest
 
-from pacerplus.pipeline import artefacts
-from pacerplus.pipeline.config import load_config
-from pacerplus.pipeline.errors import InputError
-from pacerplus.pipeline.heightgrid import HeightGrid
-from pacerplus.pipeline.paths import SKELETON_YAML
+from pacerplus.core import artefacts
+from pacerplus.core.config import load_config
+from pacerplus.core.errors import InputError
+from pacerplus.core.heightgrid import HeightGrid
+from pacerplus.core.paths import SKELETON_YAML
 
 
 def test_npz_is_byte_identical_across_writes(tmp_path: Path) -> None:

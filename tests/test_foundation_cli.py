@@ -42,6 +42,6 @@ def test_stage_with_bad_config_is_one_line_error(tmp_path) -> None:
          "--run", str(tmp_path / "run"), "--segment", "s", "--config", str(bad)],
         capture_output=True, text=True,
     )
-    assert proc.returncode == 3  # bad input (pacerplus.pipeline.errors)
+    assert proc.returncode == 3  # bad input (pacerplus.core.errors)
     lines = proc.stderr.strip().splitlines()
     assert len(lines) == 1 and "bad.yaml" in lines[0] and "masks.threshold" in lines[0]

@@ -10,13 +10,14 @@ import pyarrow as pa
 import pyarrow.parquet as pq
 import pytest
 
-from pacerplus.pipeline.artefacts import read_json
+from pacerplus.core.artefacts import read_json
 from pacerplus.pipeline.cli import main
-from pacerplus.pipeline.config import load_config
-from pacerplus.pipeline.errors import EXIT_INPUT
-from pacerplus.pipeline.stage import StageContext, run_stage
-from pacerplus.pipeline.waymo.plausibility import BoxLimits, row_problems, speed_outliers
-from pacerplus.pipeline.waymo.testing import write_test_log
+from pacerplus.core.config import load_config
+from pacerplus.core.errors import EXIT_INPUT
+from pacerplus.core.stage import StageContext
+from pacerplus.pipeline.registry import run_stage
+from pacerplus.io.waymo.plausibility import BoxLimits, row_problems, speed_outliers
+from pacerplus.io.waymo.testing import write_test_log
 
 SEG = "seg_boxes"
 BOX = "[LiDARBoxComponent].box."

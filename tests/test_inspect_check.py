@@ -9,8 +9,8 @@ import pyarrow as pa
 import pyarrow.parquet as pq
 
 from pacerplus.pipeline.cli import main
-from pacerplus.pipeline.errors import EXIT_INPUT
-from pacerplus.pipeline.waymo.testing import write_test_log
+from pacerplus.core.errors import EXIT_INPUT
+from pacerplus.io.waymo.testing import write_test_log
 
 TS = "key.frame_timestamp_micros"
 

@@ -10,8 +10,8 @@ from pathlib import Path
 
 import pytest
 
-from pacerplus.pipeline.names import UnsafeName, name_of, path_component
-from pacerplus.pipeline.waymo.testing import write_test_log
+from pacerplus.core.names import UnsafeName, name_of, path_component
+from pacerplus.io.waymo.testing import write_test_log
 from run_artefacts import artefact_paths
 
 # Shell and path syntax that once reached the Snakemake shell command unquoted.

@@ -9,12 +9,13 @@ import pyarrow as pa
 import pyarrow.parquet as pq
 import pytest
 
-from pacerplus.pipeline.artefacts import read_json
-from pacerplus.pipeline.config import load_config
-from pacerplus.pipeline.errors import InputError
-from pacerplus.pipeline.paths import SCHEMA_DIR
-from pacerplus.pipeline.stage import StageContext, run_stage
-from pacerplus.pipeline.waymo.testing import KEYPOINTS, write_test_log
+from pacerplus.core.artefacts import read_json
+from pacerplus.core.config import load_config
+from pacerplus.core.errors import InputError
+from pacerplus.core.paths import SCHEMA_DIR
+from pacerplus.core.stage import StageContext
+from pacerplus.pipeline.registry import run_stage
+from pacerplus.io.waymo.testing import KEYPOINTS, write_test_log
 from pacerplus.stages import ingest
 
 SEG = "seg_ingest"
@@ -111,7 +112,7 @@ def test_boxes2d_from_camera_labels_match_projection(ingested, tmp_path):
 def test_projected_boxes_when_log_has_no_camera_labels(tmp_path):
     write_test_log(tmp_path / "log", segment=SEG, n_frames=6, n_pedestrians=1, camera_labels=False, keypoints=False)
     # Required components with no rows.
-    from pacerplus.pipeline.waymo.writer import write_component
+    from pacerplus.io.waymo.writer import write_component
     write_component(tmp_path / "log", SEG, "camera_box", [])  # required, may be empty; no keypoint components
     out = _run(tmp_path / "log", tmp_path / "run")
     seg = read_json(out / "segment.json")

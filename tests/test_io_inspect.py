@@ -12,7 +12,7 @@ import pyarrow.parquet as pq
 import pytest
 
 from pacerplus.pipeline.cli import main
-from pacerplus.pipeline.waymo.testing import write_test_log
+from pacerplus.io.waymo.testing import write_test_log
 
 SEG = "test_segment_0000"
 
@@ -50,7 +50,7 @@ def test_summary_without_keypoints(tmp_path, capsys):
     write_test_log(tmp_path, segment=SEG, n_frames=3, keypoints=False)
     # Keypoint components present but empty.
     (tmp_path / "camera_hkp").mkdir(exist_ok=True)
-    from pacerplus.pipeline.waymo.writer import write_component
+    from pacerplus.io.waymo.writer import write_component
     write_component(tmp_path, SEG, "camera_hkp", [])
     write_component(tmp_path, SEG, "lidar_hkp", [])
     rc, out, err = _inspect(capsys, tmp_path, "--json")

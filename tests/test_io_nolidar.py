@@ -12,8 +12,8 @@ import pyarrow.parquet as pq
 import pytest
 
 from pacerplus.pipeline.cli import main
-from pacerplus.pipeline.config import validate
-from pacerplus.pipeline.waymo.testing import write_test_log
+from pacerplus.core.config import validate
+from pacerplus.io.waymo.testing import write_test_log
 
 SEG = "test_segment_0000"
 

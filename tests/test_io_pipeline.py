@@ -16,8 +16,8 @@ import pyarrow.parquet as pq
 import pytest
 import yaml
 
-from pacerplus.pipeline.config import load_config
-from pacerplus.pipeline.waymo.testing import write_test_log
+from pacerplus.core.config import load_config
+from pacerplus.io.waymo.testing import write_test_log
 from run_artefacts import artefact_paths, run_artefacts
 
 pytestmark = pytest.mark.slow

@@ -15,7 +15,7 @@ import pyarrow.parquet as pq
 import pytest
 
 from pacerplus.pipeline.snakemake_driver import OutputFollower, error_line
-from pacerplus.pipeline.waymo.testing import write_test_log
+from pacerplus.io.waymo.testing import write_test_log
 from run_artefacts import run_artefacts
 
 

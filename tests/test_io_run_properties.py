@@ -17,9 +17,9 @@ import numpy as np
 import pytest
 import yaml
 
-from pacerplus.pipeline.artefacts import read_npz, read_parquet
-from pacerplus.pipeline.heightgrid import HeightGrid
-from pacerplus.pipeline.waymo.testing import write_test_log
+from pacerplus.core.artefacts import read_npz, read_parquet
+from pacerplus.core.heightgrid import HeightGrid
+from pacerplus.io.waymo.testing import write_test_log
 from run_artefacts import artefact_paths
 
 SEG = "seg_p"

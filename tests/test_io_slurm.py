@@ -21,7 +21,7 @@ from pathlib import Path
 import pytest
 import yaml
 
-from pacerplus.pipeline.config import load_config
+from pacerplus.core.config import load_config
 from pacerplus.pipeline.snakemake_driver import OutputFollower
 from pacerplus.synth.generate import generate_preset
 from run_artefacts import run_artefacts

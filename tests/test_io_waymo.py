@@ -7,11 +7,11 @@ import pyarrow as pa
 import pyarrow.parquet as pq
 import pytest
 
-from pacerplus.pipeline.waymo import range_image as ri
-from pacerplus.pipeline.waymo import writer as w
-from pacerplus.pipeline.waymo.reader import SegmentReader, iter_point_clouds, list_segments
-from pacerplus.pipeline.waymo.schema import COMPONENTS, TIMESTAMP
-from pacerplus.pipeline.waymo.testing import write_test_log
+from pacerplus.io.waymo import range_image as ri
+from pacerplus.io.waymo import writer as w
+from pacerplus.io.waymo.reader import SegmentReader, iter_point_clouds, list_segments
+from pacerplus.io.waymo.schema import COMPONENTS, TIMESTAMP
+from pacerplus.io.waymo.testing import write_test_log
 
 
 def test_official_column_names_and_types():

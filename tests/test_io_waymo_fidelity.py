@@ -13,9 +13,9 @@ import numpy as np
 import pyarrow.parquet as pq
 import pytest
 
-from pacerplus.pipeline.waymo import range_image as ri
-from pacerplus.pipeline.waymo.schema import CAMERA_NAMES, COMPONENTS, KEYPOINT_TYPES, LASER_NAMES, TYPE_PEDESTRIAN
-from pacerplus.pipeline.waymo.testing import write_test_log
+from pacerplus.io.waymo import range_image as ri
+from pacerplus.io.waymo.schema import CAMERA_NAMES, COMPONENTS, KEYPOINT_TYPES, LASER_NAMES, TYPE_PEDESTRIAN
+from pacerplus.io.waymo.testing import write_test_log
 
 OFFICIAL = json.loads((Path(__file__).parent / "data" / "waymo_v2_columns.json").read_text())
 FOLDERS = sorted(k for k in OFFICIAL if not k.startswith("_"))

@@ -8,13 +8,14 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from pacerplus.pipeline.artefacts import read_npz
+from pacerplus.core.artefacts import read_npz
 from pacerplus.pipeline.cli import main
-from pacerplus.pipeline.config import load_config, validate
-from pacerplus.pipeline.errors import EXIT_INPUT, InputError
-from pacerplus.pipeline.stage import StageContext, run_stage
-from pacerplus.pipeline.waymo.images import decode_checked
-from pacerplus.pipeline.waymo.testing import damage_image, write_test_log
+from pacerplus.core.config import load_config, validate
+from pacerplus.core.errors import EXIT_INPUT, InputError
+from pacerplus.core.stage import StageContext
+from pacerplus.pipeline.registry import run_stage
+from pacerplus.io.waymo.images import decode_checked
+from pacerplus.io.waymo.testing import damage_image, write_test_log
 
 SEG = "seg_kp_damage"
 KP = {"keypoints": {"min_box_height": 8, "overlays": 0, "threads": 1}}

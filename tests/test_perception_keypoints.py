@@ -12,9 +12,9 @@ import skimage.data
 import torch
 
 from pacerplus.pipeline.cli import main
-from pacerplus.pipeline.config import load_config
-from pacerplus.pipeline.errors import InputError
-from pacerplus.pipeline.skeleton import SKELETON
+from pacerplus.core.config import load_config
+from pacerplus.core.errors import InputError
+from pacerplus.body.skeleton import SKELETON
 from pacerplus.stages.keypoints.adapters import load_model
 from pacerplus.stages.keypoints.crops import crop_for_box, extract
 from pacerplus.stages.keypoints.landmarks import BLAZEPOSE_33, COCO_17, EXTRAPOLATED_FACTOR, joint_mapping

@@ -8,13 +8,14 @@ import numpy as np
 from scipy.spatial.transform import Rotation
 import pytest
 
-from pacerplus.pipeline.artefacts import read_npz, write_npz
-from pacerplus.pipeline.config import load_config, validate
-from pacerplus.pipeline.motion.clip import MotionClip
-from pacerplus.pipeline.rotations import from_euler, quat_mul, yaw_of
-from pacerplus.pipeline.skeleton import SKELETON, a_pose_local_quat, fk_numpy
-from pacerplus.pipeline.stage import StageContext, run_stage
-from pacerplus.pipeline.waymo.testing import write_test_log
+from pacerplus.core.artefacts import read_npz, write_npz
+from pacerplus.core.config import load_config, validate
+from pacerplus.motion.clip import MotionClip
+from pacerplus.core.rotations import from_euler, quat_mul, yaw_of
+from pacerplus.body.skeleton import SKELETON, a_pose_local_quat, fk_numpy
+from pacerplus.core.stage import StageContext
+from pacerplus.pipeline.registry import run_stage
+from pacerplus.io.waymo.testing import write_test_log
 from pacerplus.stages.pose3d.camera import CAMERA_FROM_MODEL, ray_direction, world_from_model
 from pacerplus.stages.pose3d.ik import IKConfig, Reprojection, fit_rotations
 from pacerplus.stages.pose3d.placement import GroundModel, feet_on_ground, lowest_foot_points, with_heading
@@ -156,8 +157,8 @@ def test_pose3d_stage_writes_a_30hz_world_reference_on_the_box_track(pose3d_run)
 
 import torch  # noqa: E402
 
-from pacerplus.pipeline.errors import InputError  # noqa: E402
-from pacerplus.pipeline.rotations import to_rotvec  # noqa: E402
+from pacerplus.core.errors import InputError  # noqa: E402
+from pacerplus.core.rotations import to_rotvec  # noqa: E402
 from pacerplus.stages.pose3d.hmr import HMRConfig, HMRModel, smpl_to_local_quat  # noqa: E402
 
 KNEE_BEND = 0.5  # rad, about SMPL x (the knee's flexion axis in SMPL's frame)

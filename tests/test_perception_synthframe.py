@@ -6,9 +6,9 @@ import mujoco
 import numpy as np
 import pytest
 
-from pacerplus.pipeline.config import load_config
-from pacerplus.pipeline.humanoid import build_humanoid_spec, joint_positions_from_state, standing_qpos
-from pacerplus.pipeline.skeleton import SKELETON
+from pacerplus.core.config import load_config
+from pacerplus.body.humanoid import build_humanoid_spec, joint_positions_from_state, standing_qpos
+from pacerplus.body.skeleton import SKELETON
 from pacerplus.stages.keypoints.facing import (
     detected_left_offset,
     expected_left_offset,

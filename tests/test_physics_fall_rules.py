@@ -8,9 +8,9 @@ import mujoco
 import numpy as np
 import pytest
 
-from pacerplus.pipeline.heightgrid import HeightGrid
-from pacerplus.pipeline.motion.clip import MotionClip
-from pacerplus.pipeline.skeleton import SKELETON, a_pose_local_quat, standing_root_height
+from pacerplus.core.heightgrid import HeightGrid
+from pacerplus.motion.clip import MotionClip
+from pacerplus.body.skeleton import SKELETON, a_pose_local_quat, standing_root_height
 from pacerplus.stages.simulate.controllers import ReferencePD
 from pacerplus.stages.simulate.model import build_sim_model, qpos_from_pose
 from pacerplus.stages.simulate.search import BeamSearch, SearchConfig, fall_reason

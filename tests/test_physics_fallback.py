@@ -5,10 +5,10 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from pacerplus.pipeline.config import load_config
-from pacerplus.pipeline.errors import ConfigError
-from pacerplus.pipeline.motion.clip import MotionClip
-from pacerplus.pipeline.skeleton import a_pose_local_quat, standing_root_height
+from pacerplus.core.config import load_config
+from pacerplus.core.errors import ConfigError
+from pacerplus.motion.clip import MotionClip
+from pacerplus.body.skeleton import a_pose_local_quat, standing_root_height
 from pacerplus.stages.simulate import fallback_sections, run_variant
 from pacerplus.stages.simulate.controllers import ReferencePD
 from pacerplus.stages.simulate.model import build_sim_model

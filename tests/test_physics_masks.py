@@ -7,10 +7,11 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from pacerplus.pipeline.artefacts import read_npz, write_npz
-from pacerplus.pipeline.config import load_config
-from pacerplus.pipeline.errors import InputError
-from pacerplus.pipeline.stage import StageContext, run_stage
+from pacerplus.core.artefacts import read_npz, write_npz
+from pacerplus.core.config import load_config
+from pacerplus.core.errors import InputError
+from pacerplus.core.stage import StageContext
+from pacerplus.pipeline.registry import run_stage
 from pacerplus.stages.masks import (
     MaskConfig,
     MaskEdit,

@@ -12,10 +12,11 @@ from hypothesis import given, settings
 from hypothesis import strategies as st
 from hypothesis.extra.numpy import arrays
 
-from pacerplus.pipeline.artefacts import read_npz, write_npz
-from pacerplus.pipeline.config import load_config
-from pacerplus.pipeline.errors import InputError
-from pacerplus.pipeline.stage import StageContext, run_stage
+from pacerplus.core.artefacts import read_npz, write_npz
+from pacerplus.core.config import load_config
+from pacerplus.core.errors import InputError
+from pacerplus.core.stage import StageContext
+from pacerplus.pipeline.registry import run_stage
 from pacerplus.stages.masks import MaskConfig, MaskEdit, body_parts, compute_mask, joint_names, load_edits_file, runs
 
 ON, OFF = 0.5, 0.3

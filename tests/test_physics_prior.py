@@ -4,13 +4,13 @@ from __future__ import annotations
 
 import numpy as np
 
-from pacerplus.pipeline.motion.procedural import PedestrianSpec, Style, generate
-from pacerplus.pipeline.rotations import from_euler, quat_mul, to_euler, to_scipy, yaw_of
-from pacerplus.pipeline.skeleton import SKELETON
+from pacerplus.motion.procedural import PedestrianSpec, Style, generate
+from pacerplus.core.rotations import from_euler, quat_mul, to_euler, to_scipy, yaw_of
+from pacerplus.body.skeleton import SKELETON
 from pacerplus.stages.evaluate import metrics
-from pacerplus.pipeline.heightgrid import HeightGrid
-from pacerplus.pipeline.motion.clip import MotionClip
-from pacerplus.pipeline.skeleton import fk_numpy, foot_lowest_points
+from pacerplus.core.heightgrid import HeightGrid
+from pacerplus.motion.clip import MotionClip
+from pacerplus.body.skeleton import fk_numpy, foot_lowest_points
 from pacerplus.stages.simulate.prior import BLEND, LEG_JOINTS, edge_weights, infill, interpolate, interpolate_joint
 
 

@@ -15,12 +15,13 @@ import mujoco
 import numpy as np
 import pytest
 
-from pacerplus.pipeline.artefacts import read_npz, write_npz
-from pacerplus.pipeline.config import load_config
-from pacerplus.pipeline.motion.clip import MotionClip
-from pacerplus.pipeline.motion.procedural import PedestrianSpec, generate
-from pacerplus.pipeline.skeleton import a_pose_local_quat, standing_root_height
-from pacerplus.pipeline.stage import StageContext, run_stage
+from pacerplus.core.artefacts import read_npz, write_npz
+from pacerplus.core.config import load_config
+from pacerplus.motion.clip import MotionClip
+from pacerplus.motion.procedural import PedestrianSpec, generate
+from pacerplus.body.skeleton import a_pose_local_quat, standing_root_height
+from pacerplus.core.stage import StageContext
+from pacerplus.pipeline.registry import run_stage
 from pacerplus.stages.simulate import fallback_sections, setting
 from pacerplus.stages.simulate.search import BeamSearch
 

@@ -8,9 +8,9 @@ import mujoco
 import numpy as np
 import pytest
 
-from pacerplus.pipeline.motion.clip import MotionClip
-from pacerplus.pipeline.motion.procedural import PedestrianSpec, Stop, generate
-from pacerplus.pipeline.skeleton import a_pose_local_quat, standing_root_height
+from pacerplus.motion.clip import MotionClip
+from pacerplus.motion.procedural import PedestrianSpec, Stop, generate
+from pacerplus.body.skeleton import a_pose_local_quat, standing_root_height
 from pacerplus.stages.simulate.controllers import ReferencePD
 from pacerplus.stages.simulate.model import FOOT_POINTS, build_sim_model
 from pacerplus.stages.simulate.runner import reference_state, simulate

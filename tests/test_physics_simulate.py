@@ -11,13 +11,14 @@ import numpy as np
 import pytest
 
 import pacerplus.stages.simulate as simulate_pkg
-from pacerplus.pipeline import humanoid
-from pacerplus.pipeline.artefacts import read_npz, write_npz
-from pacerplus.pipeline.config import load_config
-from pacerplus.pipeline.errors import InputError
-from pacerplus.pipeline.motion.clip import MotionClip
-from pacerplus.pipeline.skeleton import SKELETON, a_pose_local_quat, standing_root_height
-from pacerplus.pipeline.stage import StageContext, run_stage
+from pacerplus.body import humanoid
+from pacerplus.core.artefacts import read_npz, write_npz
+from pacerplus.core.config import load_config
+from pacerplus.core.errors import InputError
+from pacerplus.motion.clip import MotionClip
+from pacerplus.body.skeleton import SKELETON, a_pose_local_quat, standing_root_height
+from pacerplus.core.stage import StageContext
+from pacerplus.pipeline.registry import run_stage
 from pacerplus.stages.simulate.controllers import ReferencePD
 from pacerplus.stages.simulate.model import build_sim_model, check_no_external_actuation, hinge_angles
 from pacerplus.stages.simulate.runner import simulate
@@ -152,7 +153,7 @@ def test_missing_mask_is_a_named_input_error(tmp_path: Path) -> None:
 
 
 def test_bilinear_height_matches_heightgrid() -> None:
-    from pacerplus.pipeline.heightgrid import HeightGrid
+    from pacerplus.core.heightgrid import HeightGrid
     from pacerplus.stages.simulate.search import bilinear_height
 
     rng = np.random.default_rng(0)

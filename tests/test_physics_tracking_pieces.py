@@ -6,12 +6,12 @@ import mujoco
 import numpy as np
 import pytest
 
-from pacerplus.pipeline.config import load_config
-from pacerplus.pipeline.heightgrid import HeightGrid
-from pacerplus.pipeline.motion.clip import MotionClip
-from pacerplus.pipeline.motion.procedural import PedestrianSpec, generate
-from pacerplus.pipeline.rotations import yaw_of
-from pacerplus.pipeline.skeleton import SKELETON, fk_numpy
+from pacerplus.core.config import load_config
+from pacerplus.core.heightgrid import HeightGrid
+from pacerplus.motion.clip import MotionClip
+from pacerplus.motion.procedural import PedestrianSpec, generate
+from pacerplus.core.rotations import yaw_of
+from pacerplus.body.skeleton import SKELETON, fk_numpy
 from pacerplus.stages.evaluate.feet import foot_points
 from pacerplus.stages.simulate import smooth_trajectory
 from pacerplus.stages.simulate.controllers import CONTROLLERS, ReferencePD, SpeedPD, build_controller

@@ -8,7 +8,7 @@ import numpy as np
 import pytest
 
 from pacerplus.pipeline.cli import main
-from pacerplus.pipeline.paths import CONFIG_DIR
+from pacerplus.core.paths import CONFIG_DIR
 from pacerplus.policy.collect import load_train_config, teacher_section
 from pacerplus.policy.corpus import CorpusItem, build_reference, reference_from_arrays
 from pacerplus.policy.shards import read_shard, shard_ids

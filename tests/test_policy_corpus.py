@@ -4,7 +4,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from pacerplus.pipeline.skeleton import SKELETON
+from pacerplus.body.skeleton import SKELETON
 from pacerplus.policy.collect import load_train_config
 from pacerplus.policy.corpus import build_mask, build_reference, build_terrain, corpus_items, sample_item
 

@@ -18,8 +18,8 @@ import pytest
 import torch
 
 from pacerplus.pipeline.cli import main
-from pacerplus.pipeline.errors import InputError
-from pacerplus.pipeline.paths import CONFIG_DIR
+from pacerplus.core.errors import InputError
+from pacerplus.core.paths import CONFIG_DIR
 from pacerplus.policy.collect import load_train_config
 from pacerplus.policy.export import compare, load_model
 from pacerplus.policy.fit import fit

@@ -8,9 +8,9 @@ import mujoco
 import numpy as np
 import pytest
 
-from pacerplus.pipeline.errors import InputError
-from pacerplus.pipeline.motion.procedural import PedestrianSpec, Style, generate
-from pacerplus.pipeline.rotations import quat_mul, yaw_quat
+from pacerplus.core.errors import InputError
+from pacerplus.motion.procedural import PedestrianSpec, Style, generate
+from pacerplus.core.rotations import quat_mul, yaw_quat
 from pacerplus.policy import actions as A
 from pacerplus.policy import observations as O
 from pacerplus.stages.simulate.model import build_sim_model

@@ -14,7 +14,7 @@ from pathlib import Path
 import pytest
 
 from pacerplus.pipeline.run_process import LOCK_FILE, SNAKEMAKE_PID
-from pacerplus.pipeline.waymo.testing import write_test_log
+from pacerplus.io.waymo.testing import write_test_log
 from run_artefacts import run_artefacts
 
 

@@ -18,11 +18,12 @@ import pytest
 import torch
 import yaml
 
-from pacerplus.pipeline.artefacts import read_npz, write_npz
+from pacerplus.core.artefacts import read_npz, write_npz
 from pacerplus.pipeline.cli import main
-from pacerplus.pipeline.config import load_config
-from pacerplus.pipeline.motion.procedural import PedestrianSpec, generate
-from pacerplus.pipeline.stage import StageContext, run_stage
+from pacerplus.core.config import load_config
+from pacerplus.motion.procedural import PedestrianSpec, generate
+from pacerplus.core.stage import StageContext
+from pacerplus.pipeline.registry import run_stage
 from pacerplus.policy.export import onnx_bytes
 from pacerplus.policy.net import PolicyMLP
 from pacerplus.policy.observations import OBS_DIM, layout_signature
@@ -99,8 +100,8 @@ def test_policy_mode_runs_without_torch(tmp_path: Path) -> None:
     model = _model(tmp_path / "p.onnx")
     code = f"""
 import sys, numpy as np
-from pacerplus.pipeline.config import load_config
-from pacerplus.pipeline.motion.procedural import PedestrianSpec, generate
+from pacerplus.core.config import load_config
+from pacerplus.motion.procedural import PedestrianSpec, generate
 from pacerplus.stages.simulate import run_variant
 sec = load_config(overrides={{"simulate": {{"controller": "policy", "policy": {{"model": {str(model)!r}}}}}}})["simulate"]
 clip = generate(PedestrianSpec(path=[(0, 0), (9, 0)], speed=1.3, duration=0.3), None)
@@ -115,7 +116,7 @@ def test_the_rollouts_goals_and_fall_test_are_the_searchs(tmp_path: Path) -> Non
     """simulate_policy builds all goals at once and tests falls on contact arrays: the same as target.goal and fall_reason."""
     import mujoco
 
-    from pacerplus.pipeline.heightgrid import HeightGrid
+    from pacerplus.core.heightgrid import HeightGrid
     from pacerplus.stages.simulate import setting
     from pacerplus.stages.simulate.runner import _fallen, target_goals
     from pacerplus.stages.simulate.search import fall_reason

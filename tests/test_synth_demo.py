@@ -7,9 +7,9 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from pacerplus.pipeline.artefacts import read_json, read_npz
-from pacerplus.pipeline.motion.clip import MotionClip
-from pacerplus.pipeline.skeleton import SKELETON
+from pacerplus.core.artefacts import read_json, read_npz
+from pacerplus.motion.clip import MotionClip
+from pacerplus.body.skeleton import SKELETON
 from pacerplus.synth.generate import generate_preset
 from pacerplus.synth.presets import preset_scenarios
 from pacerplus.synth.terrain import terrain_height

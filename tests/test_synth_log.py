@@ -9,11 +9,11 @@ import mujoco
 import numpy as np
 import pytest
 
-from pacerplus.pipeline.artefacts import read_json, read_npz
-from pacerplus.pipeline.heightgrid import HeightGrid
-from pacerplus.pipeline.motion.clip import MotionClip
-from pacerplus.pipeline.waymo.reader import SegmentReader, iter_point_clouds, list_segments
-from pacerplus.pipeline.waymo.summary import summarise_log
+from pacerplus.core.artefacts import read_json, read_npz
+from pacerplus.core.heightgrid import HeightGrid
+from pacerplus.motion.clip import MotionClip
+from pacerplus.io.waymo.reader import SegmentReader, iter_point_clouds, list_segments
+from pacerplus.io.waymo.summary import summarise_log
 from pacerplus.synth import ego as ego_motion
 from pacerplus.synth.generate import T0_MICROS, generate_preset
 from pacerplus.synth.lidar import TopLidar

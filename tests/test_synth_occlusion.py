@@ -6,9 +6,9 @@ from pathlib import Path
 
 import pytest
 
-from pacerplus.pipeline.artefacts import read_npz
-from pacerplus.pipeline.skeleton import SKELETON
-from pacerplus.pipeline.waymo.reader import SegmentReader
+from pacerplus.core.artefacts import read_npz
+from pacerplus.body.skeleton import SKELETON
+from pacerplus.io.waymo.reader import SegmentReader
 from pacerplus.synth.generate import generate_segment
 from pacerplus.synth.layout import street_terrain
 from pacerplus.synth.sensors import waymo_camera

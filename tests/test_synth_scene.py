@@ -6,9 +6,9 @@ import mujoco
 import numpy as np
 import pytest
 
-from pacerplus.pipeline.errors import InputError
-from pacerplus.pipeline.motion.clip import MotionClip
-from pacerplus.pipeline.skeleton import SKELETON, a_pose_local_quat, standing_root_height
+from pacerplus.core.errors import InputError
+from pacerplus.motion.clip import MotionClip
+from pacerplus.body.skeleton import SKELETON, a_pose_local_quat, standing_root_height
 from pacerplus.synth import ego as ego_motion
 from pacerplus.synth.labels import pedestrian_box
 from pacerplus.synth.layout import street_terrain

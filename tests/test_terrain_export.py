@@ -7,7 +7,7 @@ from pathlib import Path
 import numpy as np
 import open3d as o3d
 
-from pacerplus.pipeline.heightgrid import HeightGrid
+from pacerplus.core.heightgrid import HeightGrid
 from pacerplus.stages.terrain.export import MIN_SIDE, height_image, write_mesh_ply
 
 

@@ -11,11 +11,12 @@ import pyarrow.parquet as pq
 import pytest
 
 from pacerplus.pipeline.cli import main
-from pacerplus.pipeline.config import load_config
-from pacerplus.pipeline.errors import EXIT_INPUT, InputError
-from pacerplus.pipeline.heightgrid import HeightGrid
-from pacerplus.pipeline.stage import StageContext, run_stage
-from pacerplus.pipeline.waymo.testing import write_test_log
+from pacerplus.core.config import load_config
+from pacerplus.core.errors import EXIT_INPUT, InputError
+from pacerplus.core.heightgrid import HeightGrid
+from pacerplus.core.stage import StageContext
+from pacerplus.pipeline.registry import run_stage
+from pacerplus.io.waymo.testing import write_test_log
 from pacerplus.stages.terrain.extent import check_grid_extent, grid_cells
 
 SEG = "seg_extent"

@@ -7,7 +7,7 @@ import functools
 import numpy as np
 import pytest
 
-from pacerplus.pipeline.errors import InputError
+from pacerplus.core.errors import InputError
 from pacerplus.stages.terrain import scenes
 from pacerplus.stages.terrain.accumulate import Boxes, in_corridor, inside_boxes, trajectory_samples
 from pacerplus.stages.terrain.accuracy import evaluate, step_edges, step_heights

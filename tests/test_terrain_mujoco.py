@@ -6,9 +6,9 @@ import mujoco
 import numpy as np
 import pytest
 
-from pacerplus.pipeline.heightgrid import HeightGrid
-from pacerplus.pipeline.humanoid import build_humanoid, standing_qpos
-from pacerplus.pipeline.skeleton import SKELETON
+from pacerplus.core.heightgrid import HeightGrid
+from pacerplus.body.humanoid import build_humanoid, standing_qpos
+from pacerplus.body.skeleton import SKELETON
 from pacerplus.stages.terrain import scenes
 from pacerplus.stages.terrain.accumulate import inside_boxes
 from pacerplus.stages.terrain.build import terrain_from_points

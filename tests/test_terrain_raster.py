@@ -57,7 +57,7 @@ def test_fill_holes_keeps_a_curb_sharp_through_a_gap() -> None:
 
 
 def test_accuracy_counts_curb_edges_by_coverage_and_by_path() -> None:
-    from pacerplus.pipeline.heightgrid import HeightGrid
+    from pacerplus.core.heightgrid import HeightGrid
     from pacerplus.stages.terrain.accuracy import evaluate
 
     truth_h = np.zeros((100, 100))

@@ -9,12 +9,13 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from pacerplus.pipeline.artefacts import read_npz
-from pacerplus.pipeline.config import load_config, validate
-from pacerplus.pipeline.errors import InputError
-from pacerplus.pipeline.heightgrid import HeightGrid
-from pacerplus.pipeline.stage import StageContext, run_stage
-from pacerplus.pipeline.waymo.testing import write_test_log
+from pacerplus.core.artefacts import read_npz
+from pacerplus.core.config import load_config, validate
+from pacerplus.core.errors import InputError
+from pacerplus.core.heightgrid import HeightGrid
+from pacerplus.core.stage import StageContext
+from pacerplus.pipeline.registry import run_stage
+from pacerplus.io.waymo.testing import write_test_log
 
 SEGMENT = "test_segment_0000"
 FILES = ("heightgrid.npz", "height.png", "terrain.ply", "terrain.json")

@@ -7,10 +7,11 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from pacerplus.pipeline.artefacts import read_json
-from pacerplus.pipeline.config import load_config
-from pacerplus.pipeline.heightgrid import HeightGrid
-from pacerplus.pipeline.stage import StageContext, run_stage
+from pacerplus.core.artefacts import read_json
+from pacerplus.core.config import load_config
+from pacerplus.core.heightgrid import HeightGrid
+from pacerplus.core.stage import StageContext
+from pacerplus.pipeline.registry import run_stage
 from pacerplus.stages.terrain.accuracy import evaluate
 
 synth_presets = pytest.importorskip("pacerplus.synth.presets")

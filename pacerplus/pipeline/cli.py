@@ -12,7 +12,7 @@ import sys
 from types import ModuleType
 
 from pacerplus import __version__
-from pacerplus.pipeline.errors import EXIT_ENVIRONMENT, EXIT_SIGINT, PacerError
+from pacerplus.core.errors import EXIT_ENVIRONMENT, EXIT_SIGINT, PacerError
 from pacerplus.pipeline.run_process import WRITE_ERRNOS, Interrupted, folder_problem
 
 # Sub-command modules, in the order `--help` lists them.

@@ -9,9 +9,9 @@ from pathlib import Path
 
 import numpy as np
 
-from pacerplus.pipeline.artefacts import read_json
-from pacerplus.pipeline.waymo.images import IMAGE_PROBLEMS
-from pacerplus.pipeline.waymo.plausibility import BOX_PROBLEMS
+from pacerplus.core.artefacts import read_json
+from pacerplus.io.waymo.images import IMAGE_PROBLEMS
+from pacerplus.io.waymo.plausibility import BOX_PROBLEMS
 
 
 def _add(total: dict[str, int], counts: dict[str, int]) -> None:

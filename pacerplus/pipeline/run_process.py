@@ -24,7 +24,7 @@ from pathlib import Path
 from types import FrameType
 from typing import IO
 
-from pacerplus.pipeline.errors import EXIT_SIGINT, EXIT_SIGTERM, EnvironmentProblem
+from pacerplus.core.errors import EXIT_SIGINT, EXIT_SIGTERM, EnvironmentProblem
 
 LOCK_FILE = "pacerplus-run.lock"
 SNAKEMAKE_PID = "pacerplus-snakemake.pid"

@@ -19,14 +19,14 @@ from collections.abc import Callable
 from dataclasses import dataclass, field, replace
 from pathlib import Path
 
-from pacerplus.pipeline.artefacts import read_json, write_bytes
-from pacerplus.pipeline.config import load_config
-from pacerplus.pipeline.errors import UsageError
-from pacerplus.pipeline.paths import CONFIG_DIR, SNAKEFILE
+from pacerplus.core.artefacts import read_json, write_bytes
+from pacerplus.core.config import load_config
+from pacerplus.core.errors import UsageError
+from pacerplus.core.paths import CONFIG_DIR, SNAKEFILE
 from pacerplus.pipeline.run_process import WRITE_ERRNOS, Interrupted, ProcessTree, RunFolderLock, folder_problem
-from pacerplus.pipeline.stage import STAGES, preflight
-from pacerplus.pipeline.names import path_component
-from pacerplus.pipeline.waymo.reader import scan_segments
+from pacerplus.pipeline.registry import STAGES, preflight
+from pacerplus.core.names import path_component
+from pacerplus.io.waymo.reader import scan_segments
 
 PROFILES_DIR = CONFIG_DIR / "profiles"
 AGGREGATE_STAGES = ("evaluate", "report")  # per-segment stages over all pedestrians

@@ -20,10 +20,10 @@ from typing import Any
 
 import numpy as np
 
-from pacerplus.pipeline.artefacts import read_json, write_json
-from pacerplus.pipeline.config import deep_merge, load_config, load_yaml_file, validate
-from pacerplus.pipeline.errors import ConfigError
-from pacerplus.pipeline.paths import CONFIG_DIR
+from pacerplus.core.artefacts import read_json, write_json
+from pacerplus.core.config import deep_merge, load_config, load_yaml_file, validate
+from pacerplus.core.errors import ConfigError
+from pacerplus.core.paths import CONFIG_DIR
 from pacerplus.policy.corpus import CorpusItem, build_reference, corpus_items
 from pacerplus.policy.shards import read_meta, shard_ids, shard_path, write_shard
 from pacerplus.policy.teacher import LabelConfig, Labeller, build_teacher, clean_path, frame_settings, run_branches

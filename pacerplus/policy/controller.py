@@ -15,8 +15,8 @@ from typing import Any
 import mujoco
 import numpy as np
 
-from pacerplus.pipeline.heightgrid import HeightGrid
-from pacerplus.pipeline.paths import REPO_DIR
+from pacerplus.core.heightgrid import HeightGrid
+from pacerplus.core.paths import REPO_DIR
 from pacerplus.policy.actions import action_lead, ctrl_from_action
 from pacerplus.policy.observations import ObsNormalizer, body_state_from_qpos, observe, reference_from_goal, terrain_ground
 from pacerplus.stages.simulate.interface import Goal, Observation

@@ -18,12 +18,12 @@ from typing import Any
 import numpy as np
 from scipy.ndimage import gaussian_filter1d
 
-from pacerplus.pipeline.heightgrid import HeightGrid
-from pacerplus.pipeline.motion.clip import MotionClip
-from pacerplus.pipeline.motion.deepmimic import load_deepmimic, shipped_clips
-from pacerplus.pipeline.motion.procedural import PedestrianSpec, generate
-from pacerplus.pipeline.rotations import from_rotvec, quat_mul
-from pacerplus.pipeline.skeleton import SKELETON
+from pacerplus.core.heightgrid import HeightGrid
+from pacerplus.motion.clip import MotionClip
+from pacerplus.motion.deepmimic import load_deepmimic, shipped_clips
+from pacerplus.motion.procedural import PedestrianSpec, generate
+from pacerplus.core.rotations import from_rotvec, quat_mul
+from pacerplus.body.skeleton import SKELETON
 
 FPS = 30.0
 GESTURE_NAMES = ("wave_left", "wave_right", "phone_call_left", "phone_call_right", "point_left", "point_right",

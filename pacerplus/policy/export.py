@@ -18,8 +18,8 @@ from typing import Any
 import numpy as np
 import torch
 
-from pacerplus.pipeline.artefacts import atomic_path
-from pacerplus.pipeline.errors import InputError
+from pacerplus.core.artefacts import atomic_path
+from pacerplus.core.errors import InputError
 from pacerplus.policy.fit import FORMAT as MODEL_FORMAT, load_torch
 from pacerplus.policy.net import PolicyMLP, build_net
 from pacerplus.policy.runtime import FORMAT, INPUT, OUTPUT, OnnxPolicy

@@ -25,8 +25,8 @@ from typing import Any
 import numpy as np
 import torch
 
-from pacerplus.pipeline.artefacts import atomic_path, write_json
-from pacerplus.pipeline.errors import InputError
+from pacerplus.core.artefacts import atomic_path, write_json
+from pacerplus.core.errors import InputError
 from pacerplus.policy.fitdata import FitData, layout_hash, load_fit_data
 from pacerplus.policy.net import PolicyMLP
 from pacerplus.policy.observations import OBS_DIM, ObsNormalizer, layout_signature

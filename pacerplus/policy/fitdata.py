@@ -16,8 +16,8 @@ from typing import Any
 
 import numpy as np
 
-from pacerplus.pipeline.artefacts import atomic_path
-from pacerplus.pipeline.errors import InputError
+from pacerplus.core.artefacts import atomic_path
+from pacerplus.core.errors import InputError
 from pacerplus.policy.dataset import Rows, shard_rows
 from pacerplus.policy.observations import layout_signature
 from pacerplus.policy.shards import SUFFIX, read_meta

@@ -42,8 +42,8 @@ from typing import Any
 import mujoco
 import numpy as np
 
-from pacerplus.pipeline.errors import InputError
-from pacerplus.pipeline.heightgrid import HeightGrid
+from pacerplus.core.errors import InputError
+from pacerplus.core.heightgrid import HeightGrid
 from pacerplus.stages.simulate.interface import Goal
 from pacerplus.stages.simulate.model import SimModel
 from pacerplus.stages.simulate.search import bilinear_height
@@ -305,7 +305,7 @@ class ObsNormalizer:
         return n
 
     def save(self, path: str | Path) -> Path:
-        from pacerplus.pipeline.artefacts import write_npz
+        from pacerplus.core.artefacts import write_npz
 
         sd = self.state_dict()
         return write_npz(path, meta={"clip": sd["clip"], "min_std": sd["min_std"], "count": sd["count"], "layout": sd["layout"]},
@@ -313,7 +313,7 @@ class ObsNormalizer:
 
     @classmethod
     def load(cls, path: str | Path) -> "ObsNormalizer":
-        from pacerplus.pipeline.artefacts import read_npz
+        from pacerplus.core.artefacts import read_npz
 
         arrays, meta = read_npz(path)
         if "mean" not in arrays or "var" not in arrays:

@@ -14,7 +14,7 @@ from typing import Any
 
 import numpy as np
 
-from pacerplus.pipeline.errors import InputError
+from pacerplus.core.errors import InputError
 from pacerplus.policy.observations import OBS_DIM, layout_signature
 
 FORMAT = "pacerplus-policy-onnx"

@@ -17,8 +17,8 @@ from typing import Any
 
 import numpy as np
 
-from pacerplus.pipeline.artefacts import atomic_path
-from pacerplus.pipeline.errors import InputError
+from pacerplus.core.artefacts import atomic_path
+from pacerplus.core.errors import InputError
 
 FORMAT = "pacerplus-teacher-shard"
 VERSION = 1

@@ -14,7 +14,7 @@ from typing import Any
 
 import numpy as np
 
-from pacerplus.pipeline.heightgrid import HeightGrid
+from pacerplus.core.heightgrid import HeightGrid
 from pacerplus.stages.simulate import fallback_sections, setting, smooth_trajectory, start_frame
 from pacerplus.stages.simulate.controllers import build_controller
 from pacerplus.stages.simulate.interface import Controller
@@ -22,7 +22,7 @@ from pacerplus.stages.simulate.prior import infill
 from pacerplus.stages.simulate.runner import Setting, SimResult, simulate
 from pacerplus.stages.simulate.search import SIGMA_SCALE, BeamSearch, SearchConfig
 from pacerplus.stages.simulate.target import TrackingTarget, build_target
-from pacerplus.pipeline.skeleton import SKELETON
+from pacerplus.body.skeleton import SKELETON
 from pacerplus.policy.corpus import Reference
 
 

@@ -24,14 +24,14 @@ import numpy as np
 import pyarrow as pa
 import pyarrow.compute as pc
 
-from pacerplus.pipeline.artefacts import provenance, read_json, write_json, write_parquet
-from pacerplus.pipeline.errors import InputError
-from pacerplus.pipeline.names import UnsafeName, check_name, path_component
-from pacerplus.pipeline.paths import SCHEMA_DIR
-from pacerplus.pipeline.stage import StageContext
-from pacerplus.pipeline.waymo.plausibility import BoxLimits, count_problems, format_counts, row_problems, speed_outliers
-from pacerplus.pipeline.waymo.reader import LidarCalibration, SegmentReader, transforms
-from pacerplus.pipeline.waymo.schema import (
+from pacerplus.core.artefacts import provenance, read_json, write_json, write_parquet
+from pacerplus.core.errors import InputError
+from pacerplus.core.names import UnsafeName, check_name, path_component
+from pacerplus.core.paths import SCHEMA_DIR
+from pacerplus.core.stage import StageContext
+from pacerplus.io.waymo.plausibility import BoxLimits, count_problems, format_counts, row_problems, speed_outliers
+from pacerplus.io.waymo.reader import LidarCalibration, SegmentReader, transforms
+from pacerplus.io.waymo.schema import (
     CAMERA,
     CAMERA_NAMES,
     CAMERA_OBJECT,
@@ -42,7 +42,7 @@ from pacerplus.pipeline.waymo.schema import (
     TIMESTAMP,
     TYPE_PEDESTRIAN,
 )
-from pacerplus.pipeline.waymo.summary import lidar_points_per_frame
+from pacerplus.io.waymo.summary import lidar_points_per_frame
 
 PER_PEDESTRIAN = False
 LOG = logging.getLogger(__name__)
@@ -525,7 +525,7 @@ def pedestrian_info(tracks: pa.Table, boxes2d: pa.Table, hkp_cam: pa.Table, hkp_
 
 
 def refused_ids(ids: set[str]) -> dict[str, str]:
-    """Pedestrian ids that cannot name a folder (pacerplus.pipeline.names), each with why."""
+    """Pedestrian ids that cannot name a folder (pacerplus.core.names), each with why."""
     refused = {}
     for pid in sorted(ids):
         try:

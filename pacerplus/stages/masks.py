@@ -26,11 +26,11 @@ from typing import Any
 import numpy as np
 import yaml
 
-from pacerplus.pipeline.artefacts import provenance, read_npz, save_figure, write_npz
-from pacerplus.pipeline.config import load_yaml_file, validate
-from pacerplus.pipeline.errors import InputError
-from pacerplus.pipeline.paths import SKELETON_YAML
-from pacerplus.pipeline.stage import StageContext
+from pacerplus.core.artefacts import provenance, read_npz, save_figure, write_npz
+from pacerplus.core.config import load_yaml_file, validate
+from pacerplus.core.errors import InputError
+from pacerplus.core.paths import SKELETON_YAML
+from pacerplus.core.stage import StageContext
 
 PER_PEDESTRIAN = True
 N_JOINTS = 24

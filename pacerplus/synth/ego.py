@@ -4,7 +4,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from pacerplus.pipeline.errors import InputError
+from pacerplus.core.errors import InputError
 from pacerplus.synth.spec import EgoSpec
 
 MAX_SPEED = 15.0

@@ -12,10 +12,10 @@ from pathlib import Path
 import mujoco
 import numpy as np
 
-from pacerplus.pipeline.artefacts import provenance
-from pacerplus.pipeline.skeleton import SKELETON
-from pacerplus.pipeline.waymo import writer as ww
-from pacerplus.pipeline.waymo.schema import TYPE_PEDESTRIAN
+from pacerplus.core.artefacts import provenance
+from pacerplus.body.skeleton import SKELETON
+from pacerplus.io.waymo import writer as ww
+from pacerplus.io.waymo.schema import TYPE_PEDESTRIAN
 from pacerplus.synth import ego as ego_motion
 from pacerplus.synth import labels as lab
 from pacerplus.synth.lidar import TopLidar
@@ -235,7 +235,7 @@ def generate_preset(preset: str, seed: int, out_dir: str | Path, width: int | No
                     only: list[str] | None = None,
                     progress: Callable[[str, int, int], None] | None = None) -> list[tuple[str, Timings]]:
     """Generate every scenario of a preset under out_dir; returns (segment, timings) per scenario."""
-    from pacerplus.pipeline.errors import InputError
+    from pacerplus.core.errors import InputError
     from pacerplus.synth.presets import preset_scenarios, segment_name
 
     scenarios = preset_scenarios(preset, seed, width, height)

@@ -13,8 +13,8 @@ from dataclasses import dataclass
 import mujoco
 import numpy as np
 
-from pacerplus.pipeline.rotations import quat_apply, yaw_of
-from pacerplus.pipeline.skeleton import SKELETON
+from pacerplus.core.rotations import quat_apply, yaw_of
+from pacerplus.body.skeleton import SKELETON
 from pacerplus.synth.sensors import project
 
 # Waymo keypoint type -> (skeleton joint, offset in that joint's frame, is a surface point)

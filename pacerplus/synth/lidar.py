@@ -7,7 +7,7 @@ from dataclasses import dataclass
 import mujoco
 import numpy as np
 
-from pacerplus.pipeline.waymo.range_image import ray_directions
+from pacerplus.io.waymo.range_image import ray_directions
 from pacerplus.synth.scene import Scene
 from pacerplus.synth.sensors import lidar_inclinations, vehicle_from_lidar
 from pacerplus.synth.spec import LidarSpec

@@ -1,6 +1,6 @@
 """Pedestrian motions for a scenario: a world-frame MotionClip at 30 Hz per PedestrianSpec.
 
-An adapter onto the body team's generator (`pacerplus.pipeline.motion.procedural`: planted feet,
+An adapter onto the body team's generator (`pacerplus.motion.procedural`: planted feet,
 curb-aware steps, slopes, stops, gestures), walked on the scenario's exact terrain height.
 """
 
@@ -8,9 +8,9 @@ from __future__ import annotations
 
 import numpy as np
 
-from pacerplus.pipeline.motion import procedural
-from pacerplus.pipeline.motion.clip import MotionClip
-from pacerplus.pipeline.motion.gestures import Gesture
+from pacerplus.motion import procedural
+from pacerplus.motion.clip import MotionClip
+from pacerplus.motion.gestures import Gesture
 from pacerplus.synth.spec import PedestrianSpec
 
 FPS = 30.0
@@ -39,11 +39,11 @@ def procedural_spec(spec: PedestrianSpec, duration: float):
 def pedestrian_clip(spec: PedestrianSpec, duration: float, t0: float, ground) -> MotionClip:
     """The pedestrian's world-frame MotionClip at 30 Hz over [t0, t0 + duration].
 
-    Made by `pacerplus.pipeline.motion.procedural` (planted feet, curb-aware steps, slopes,
+    Made by `pacerplus.motion.procedural` (planted feet, curb-aware steps, slopes,
     gestures) on the scenario's exact terrain height function.
     """
     height = lambda xy: ground(np.asarray(xy)[..., 0], np.asarray(xy)[..., 1])  # noqa: E731
     clip = procedural.generate(procedural_spec(spec, duration), height)
-    meta = {**clip.meta, "source": "pacerplus.pipeline.motion.procedural", "style": spec.style,
+    meta = {**clip.meta, "source": "pacerplus.motion.procedural", "style": spec.style,
             "gestures": [list(g) for g in spec.gestures]}
     return MotionClip(clip.root_pos, clip.local_quat, fps=clip.fps, t0=t0, meta=meta)

@@ -9,8 +9,8 @@ from __future__ import annotations
 import mujoco
 import numpy as np
 
-from pacerplus.pipeline.motion.clip import MotionClip
-from pacerplus.pipeline.skeleton import SKELETON
+from pacerplus.motion.clip import MotionClip
+from pacerplus.body.skeleton import SKELETON
 from pacerplus.synth.looks import clothing
 
 PED_GROUP = 2

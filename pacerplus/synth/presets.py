@@ -11,7 +11,7 @@ from dataclasses import replace
 
 import numpy as np
 
-from pacerplus.pipeline.errors import InputError, UsageError
+from pacerplus.core.errors import InputError, UsageError
 from pacerplus.synth.layout import ROAD_HALF, street_props, street_terrain
 from pacerplus.synth.sensors import waymo_camera
 from pacerplus.synth.spec import EgoSpec, LidarSpec, PedestrianSpec, Prop, Scenario

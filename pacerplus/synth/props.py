@@ -6,7 +6,7 @@ import mujoco
 import numpy as np
 from scipy.spatial.transform import Rotation
 
-from pacerplus.pipeline.errors import InputError
+from pacerplus.core.errors import InputError
 from pacerplus.synth.spec import Prop
 
 PROP_GROUP = 1

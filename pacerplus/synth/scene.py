@@ -7,7 +7,7 @@ from dataclasses import dataclass
 import mujoco
 import numpy as np
 
-from pacerplus.pipeline.skeleton import SKELETON
+from pacerplus.body.skeleton import SKELETON
 from pacerplus.synth.looks import add_materials, add_sky_and_light
 from pacerplus.synth.pedestrians import add_pedestrian, pedestrian_mocap_ids
 from pacerplus.synth.props import add_props

@@ -9,8 +9,8 @@ from __future__ import annotations
 import numpy as np
 from scipy.spatial.transform import Rotation
 
-from pacerplus.pipeline.waymo.range_image import beam_inclinations
-from pacerplus.pipeline.waymo.schema import CAMERA_NAMES
+from pacerplus.io.waymo.range_image import beam_inclinations
+from pacerplus.io.waymo.schema import CAMERA_NAMES
 from pacerplus.synth.spec import CameraSpec, LidarSpec
 
 CAMERA_IDS = {name: cid for cid, name in CAMERA_NAMES.items()}

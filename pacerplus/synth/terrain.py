@@ -9,8 +9,8 @@ from __future__ import annotations
 import mujoco
 import numpy as np
 
-from pacerplus.pipeline.errors import InputError
-from pacerplus.pipeline.heightgrid import HeightGrid
+from pacerplus.core.errors import InputError
+from pacerplus.core.heightgrid import HeightGrid
 from pacerplus.synth.spec import TerrainPiece
 
 BASE_Z = -0.5  # prisms stand on this level, below the road plane

@@ -13,10 +13,10 @@ from typing import Any
 
 import numpy as np
 
-from pacerplus.pipeline.artefacts import write_json, write_npz
-from pacerplus.pipeline.heightgrid import HeightGrid
-from pacerplus.pipeline.motion.clip import MotionClip
-from pacerplus.pipeline.skeleton import SKELETON
+from pacerplus.core.artefacts import write_json, write_npz
+from pacerplus.core.heightgrid import HeightGrid
+from pacerplus.motion.clip import MotionClip
+from pacerplus.body.skeleton import SKELETON
 from pacerplus.synth.spec import Scenario
 
 SCENE_SCHEMA = "artefacts/synth_scene.schema.json"
@@ -45,7 +45,7 @@ def write_ground_truth(out_dir: Path, segment: str, scenario: Scenario, clips: l
         clip.save(root / "pedestrians" / f"{ped.ped_id}.npz", provenance=prov)
         meta = {**prov, "kind": "synth_visibility", "pedestrian_id": ped.ped_id, "segment": segment,
                 "joint_names": list(SKELETON.names), "camera_names": cam_names.tolist(), "log_hz": 10}
-        from pacerplus.pipeline.config import validate
+        from pacerplus.core.config import validate
 
         validate(meta, VISIBILITY_SCHEMA, str(root / "visibility" / f"{ped.ped_id}.npz"))
         write_npz(root / "visibility" / f"{ped.ped_id}.npz", meta=meta, visible=visible[i],

@@ -4,13 +4,13 @@ import shlex
 import sys
 from pathlib import Path
 
-from pacerplus.pipeline.artefacts import read_json
-from pacerplus.pipeline.config import config_hash, load_config
-from pacerplus.pipeline.stage import STAGES
-from pacerplus.pipeline.names import name_of, path_component
-from pacerplus.pipeline.resources import job_threads
-from pacerplus.pipeline.waymo.reader import list_segments
-from pacerplus.pipeline.waymo.schema import COMPONENTS
+from pacerplus.core.artefacts import read_json
+from pacerplus.core.config import config_hash, load_config
+from pacerplus.pipeline.registry import STAGES
+from pacerplus.core.names import name_of, path_component
+from pacerplus.core.resources import job_threads
+from pacerplus.io.waymo.reader import list_segments
+from pacerplus.io.waymo.schema import COMPONENTS
 
 LOG = Path(config["log"]).resolve()
 RUN = Path(config.get("run") or ".").resolve()
@@ -18,7 +18,7 @@ CONFIG_FILE = str(config.get("config_file") or "")
 PY = str(config.get("python") or sys.executable)
 SETTINGS = load_config(CONFIG_FILE or None)
 
-# Wildcards are names from the log encoded as path components (pacerplus.pipeline.names): data, never
+# Wildcards are names from the log encoded as path components (pacerplus.core.names): data, never
 # command text; every value reaches the shell quoted (`:q`).
 wildcard_constraints:
     segment="[A-Za-z0-9_~-][A-Za-z0-9_.~-]*",

@@ -1,6 +1,6 @@
 """`pacerplus inspect LOG [--check]`: summary of a Waymo v2 log; one clear line per problem and exit 3 on a bad log.
 
-`--check` also validates the values `run` relies on (pacerplus.pipeline.waymo.check) and prints
+`--check` also validates the values `run` relies on (pacerplus.io.waymo.check) and prints
 the counts per problem and segment: exit 3 when an error-level problem is found, 0 with warnings.
 """
 
@@ -11,7 +11,7 @@ import json
 import sys
 from pathlib import Path
 
-from pacerplus.pipeline.errors import EXIT_INPUT
+from pacerplus.core.errors import EXIT_INPUT
 
 NAME = "inspect"
 HELP = "summarise a Waymo v2 log (segments, frames, cameras, LiDAR, pedestrians) and check it"
@@ -27,19 +27,19 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
 
 
 def run(args: argparse.Namespace) -> int:
-    from pacerplus.pipeline.waymo.summary import format_summary, summarise_log
+    from pacerplus.io.waymo.summary import format_summary, summarise_log
 
     summaries, problems = summarise_log(args.log)
     checks = _check(args, summaries) if args.check else {}
     if args.json:
-        from pacerplus.pipeline.waymo.check import as_json
+        from pacerplus.io.waymo.check import as_json
 
         if args.check:
             for s in summaries:
                 s["check"] = as_json(checks[s["segment"]])
         print(json.dumps(summaries, indent=2, sort_keys=True))
     else:
-        from pacerplus.pipeline.waymo.check import format_check
+        from pacerplus.io.waymo.check import format_check
 
         blocks = [format_summary(s) + ("\n" + format_check(s["segment"], checks[s["segment"]]) if args.check else "")
                   for s in summaries]
@@ -55,10 +55,10 @@ def run(args: argparse.Namespace) -> int:
 
 
 def _check(args: argparse.Namespace, summaries: list[dict]) -> dict:
-    from pacerplus.pipeline.config import load_config
-    from pacerplus.pipeline.waymo.check import check_values
-    from pacerplus.pipeline.waymo.plausibility import BoxLimits
-    from pacerplus.pipeline.waymo.reader import SegmentReader
+    from pacerplus.core.config import load_config
+    from pacerplus.io.waymo.check import check_values
+    from pacerplus.io.waymo.plausibility import BoxLimits
+    from pacerplus.io.waymo.reader import SegmentReader
 
     ingest = load_config(args.config)["ingest"]
     limits = BoxLimits(ingest["max_box_size"], ingest["max_box_range"], ingest["max_box_speed"])

@@ -9,10 +9,10 @@ from pathlib import Path
 import cv2
 import numpy as np
 
-from pacerplus.pipeline.artefacts import provenance, write_json, write_png
-from pacerplus.pipeline.config import load_config
-from pacerplus.pipeline.errors import InputError, UsageError
-from pacerplus.pipeline.skeleton import SKELETON
+from pacerplus.core.artefacts import provenance, write_json, write_png
+from pacerplus.core.config import load_config
+from pacerplus.core.errors import InputError, UsageError
+from pacerplus.body.skeleton import SKELETON
 
 NAME = "keypoints"
 HELP = "run the configured 2D keypoint model on one image (whole image or a person box)"

@@ -7,10 +7,10 @@ import logging
 import os
 from pathlib import Path
 
-from pacerplus.pipeline.artefacts import provenance
-from pacerplus.pipeline.errors import InputError
-from pacerplus.pipeline.heightgrid import HeightGrid
-from pacerplus.pipeline.motion.clip import MotionClip
+from pacerplus.core.artefacts import provenance
+from pacerplus.core.errors import InputError
+from pacerplus.core.heightgrid import HeightGrid
+from pacerplus.motion.clip import MotionClip
 
 NAME = "motion"
 HELP = "motion tools: convert AMASS/BVH/DeepMimic/clip files, generate procedural pedestrians, render clips"
@@ -50,11 +50,11 @@ def read_any(path: Path, up: str = "z", name_map: str | None = None, fps: float 
         raise InputError(f"{path}: file not found")
     suffix = path.suffix.lower()
     if suffix == ".bvh":
-        from pacerplus.pipeline.motion.bvh import load_bvh
+        from pacerplus.motion.bvh import load_bvh
 
         return load_bvh(path, name_map=name_map, fps=fps)
     if suffix in (".txt", ".json"):
-        from pacerplus.pipeline.motion.deepmimic import load_deepmimic
+        from pacerplus.motion.deepmimic import load_deepmimic
 
         return load_deepmimic(path, fps=fps or 30.0, cycles=cycles)
     if suffix == ".npz":
@@ -65,7 +65,7 @@ def read_any(path: Path, up: str = "z", name_map: str | None = None, fps: float 
         if is_clip:
             clip = MotionClip.load(path)
             return clip.resample(fps) if fps and abs(clip.fps - fps) > 1e-9 else clip
-        from pacerplus.pipeline.motion.amass import load_amass
+        from pacerplus.motion.amass import load_amass
 
         return load_amass(path, up=up, fps=fps)
     raise InputError(f"{path}: unsupported motion file (expected .npz, .bvh, .txt or .json)")
@@ -74,12 +74,12 @@ def read_any(path: Path, up: str = "z", name_map: str | None = None, fps: float 
 def write_any(clip: MotionClip, out: Path, amass: bool = False, up: str = "z", seed: int | None = None) -> Path:
     suffix = out.suffix.lower()
     if suffix == ".bvh":
-        from pacerplus.pipeline.motion.bvh import write_bvh
+        from pacerplus.motion.bvh import write_bvh
 
         return write_bvh(clip, out)
     if suffix == ".npz":
         if amass:
-            from pacerplus.pipeline.motion.amass import write_amass
+            from pacerplus.motion.amass import write_amass
 
             return write_amass(clip, out, up=up)
         return clip.save(out, provenance=provenance(None, seed))
@@ -97,7 +97,7 @@ def run(args: argparse.Namespace) -> int:
         log.info("%s: %d frames at %g Hz -> %s", args.input, clip.num_frames, clip.fps, out)
         return 0
     if args.motion_command == "generate":
-        from pacerplus.pipeline.motion.procedural import PedestrianSpec, generate
+        from pacerplus.motion.procedural import PedestrianSpec, generate
 
         spec = PedestrianSpec.from_yaml(args.spec)
         if args.seed is not None:
@@ -108,7 +108,7 @@ def run(args: argparse.Namespace) -> int:
         return 0
     if args.motion_command == "show":
         os.environ.setdefault("MUJOCO_GL", "osmesa")  # headless by default; read when mujoco is first imported
-        from pacerplus.pipeline.motion.render import contact_sheet, render_video
+        from pacerplus.motion.render import contact_sheet, render_video
 
         clip = read_any(args.clip)
         camera = dict(azimuth=args.azimuth, elevation=args.elevation, distance=args.distance)

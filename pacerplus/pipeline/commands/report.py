@@ -10,8 +10,8 @@ import argparse
 from pathlib import Path
 from typing import Any
 
-from pacerplus.pipeline.artefacts import read_parquet, write_bytes
-from pacerplus.pipeline.errors import InputError
+from pacerplus.core.artefacts import read_parquet, write_bytes
+from pacerplus.core.errors import InputError
 
 NAME = "report"
 HELP = "print a run's evaluation tables (and write a run-level summary for several segments)"

@@ -6,8 +6,8 @@ import argparse
 from pathlib import Path
 
 from pacerplus.pipeline.damage import segment_damage
-from pacerplus.pipeline.names import path_component
-from pacerplus.pipeline.stage import STAGES
+from pacerplus.core.names import path_component
+from pacerplus.pipeline.registry import STAGES
 
 NAME = "run"
 HELP = "run the pipeline (ingest -> ... -> report) on a log with Snakemake"

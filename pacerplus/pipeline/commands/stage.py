@@ -5,9 +5,10 @@ from __future__ import annotations
 import argparse
 from pathlib import Path
 
-from pacerplus.pipeline.config import load_config
-from pacerplus.pipeline.names import name_of
-from pacerplus.pipeline.stage import STAGES, StageContext, run_stage
+from pacerplus.core.config import load_config
+from pacerplus.core.names import name_of
+from pacerplus.core.stage import StageContext
+from pacerplus.pipeline.registry import STAGES, run_stage
 
 NAME = "stage"
 HELP = "run one pipeline stage alone (used by the Snakefile's rules)"

@@ -14,7 +14,7 @@ import sys
 import time
 from pathlib import Path
 
-from pacerplus.pipeline.errors import UsageError
+from pacerplus.core.errors import UsageError
 
 NAME = "train"
 HELP = "train the tracking policy: collect the teacher dataset, fit the network, export it to ONNX"

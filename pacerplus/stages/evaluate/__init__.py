@@ -19,10 +19,10 @@ from typing import Any
 
 import pyarrow as pa
 
-from pacerplus.pipeline.artefacts import provenance, read_json, write_bytes, write_json, write_npz, write_parquet
-from pacerplus.pipeline.errors import InputError
-from pacerplus.pipeline.names import path_component
-from pacerplus.pipeline.stage import StageContext
+from pacerplus.core.artefacts import provenance, read_json, write_bytes, write_json, write_npz, write_parquet
+from pacerplus.core.errors import InputError
+from pacerplus.core.names import path_component
+from pacerplus.core.stage import StageContext
 from pacerplus.stages.evaluate.baselines import ROWS
 from pacerplus.stages.evaluate.inputs import left_out_pedestrians, list_pedestrians, read_pedestrian, read_terrain
 from pacerplus.stages.evaluate.scoring import FOOT_COLUMNS, FootContext, score_pedestrian

@@ -18,8 +18,8 @@ from typing import Callable
 
 import numpy as np
 
-from pacerplus.pipeline.rotations import to_scipy
-from pacerplus.pipeline.skeleton import FOOT_JOINT_NAMES, SKELETON, foot_box_corners
+from pacerplus.core.rotations import to_scipy
+from pacerplus.body.skeleton import FOOT_JOINT_NAMES, SKELETON, foot_box_corners
 
 FOOT_JOINTS = tuple(FOOT_JOINT_NAMES)
 FOOT_INDEX = SKELETON.indices(FOOT_JOINTS)

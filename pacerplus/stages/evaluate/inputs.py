@@ -11,13 +11,13 @@ from pathlib import Path
 
 import numpy as np
 
-from pacerplus.pipeline.artefacts import read_json, read_npz
-from pacerplus.pipeline.errors import InputError
-from pacerplus.pipeline.names import is_path_component, name_of, path_component
-from pacerplus.pipeline.heightgrid import HeightGrid
-from pacerplus.pipeline.motion.clip import MotionClip
-from pacerplus.pipeline.humanoid import QPOS_SIZE, frame_from_qpos
-from pacerplus.pipeline.skeleton import SKELETON, fk_numpy
+from pacerplus.core.artefacts import read_json, read_npz
+from pacerplus.core.errors import InputError
+from pacerplus.core.names import is_path_component, name_of, path_component
+from pacerplus.core.heightgrid import HeightGrid
+from pacerplus.motion.clip import MotionClip
+from pacerplus.body.humanoid import QPOS_SIZE, frame_from_qpos
+from pacerplus.body.skeleton import SKELETON, fk_numpy
 
 FPS = 30.0
 SIM_VARIANTS = ("full", "masked")

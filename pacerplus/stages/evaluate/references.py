@@ -16,9 +16,9 @@ from pathlib import Path
 import numpy as np
 import pyarrow.compute as pc
 
-from pacerplus.pipeline.artefacts import read_parquet
-from pacerplus.pipeline.errors import InputError
-from pacerplus.pipeline.skeleton import SKELETON
+from pacerplus.core.artefacts import read_parquet
+from pacerplus.core.errors import InputError
+from pacerplus.body.skeleton import SKELETON
 from pacerplus.stages.evaluate.inputs import FPS, PedestrianData, Track, frame_keys
 
 REFERENCE_KINDS = ("ground_truth", "lidar_hkp", "tracked")

@@ -13,8 +13,8 @@ from typing import Any
 
 import numpy as np
 
-from pacerplus.pipeline.errors import InputError
-from pacerplus.pipeline.heightgrid import HeightGrid
+from pacerplus.core.errors import InputError
+from pacerplus.core.heightgrid import HeightGrid
 from pacerplus.stages.evaluate import metrics as M
 from pacerplus.stages.evaluate.baselines import build_rows
 from pacerplus.stages.evaluate.feet import FOOT_INDEX, foot_points_and_ground

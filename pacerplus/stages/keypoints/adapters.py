@@ -23,9 +23,9 @@ from typing import Any
 
 import numpy as np
 
-from pacerplus.pipeline.artefacts import file_sha256
-from pacerplus.pipeline.errors import InputError
-from pacerplus.pipeline.paths import REPO_DIR
+from pacerplus.core.artefacts import file_sha256
+from pacerplus.core.errors import InputError
+from pacerplus.core.paths import REPO_DIR
 from pacerplus.stages.keypoints.landmarks import LANDMARK_SETS
 
 IMAGENET_MEAN = (123.675, 116.28, 103.53)

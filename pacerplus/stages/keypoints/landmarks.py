@@ -20,7 +20,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from pacerplus.pipeline.skeleton import SKELETON
+from pacerplus.body.skeleton import SKELETON
 
 EXTRAPOLATED_FACTOR = 0.5
 # A landmark counts as a source of a joint's confidence when it carries at least this weight.

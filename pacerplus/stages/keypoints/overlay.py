@@ -5,7 +5,7 @@ from __future__ import annotations
 import cv2
 import numpy as np
 
-from pacerplus.pipeline.skeleton import SKELETON
+from pacerplus.body.skeleton import SKELETON
 
 
 def confidence_colour(conf: float) -> tuple[int, int, int]:

@@ -7,7 +7,7 @@ from typing import Any
 
 import numpy as np
 
-from pacerplus.pipeline.resources import job_threads
+from pacerplus.core.resources import job_threads
 from pacerplus.stages.keypoints.adapters import KeypointModel, ModelConfig, load_model
 from pacerplus.stages.keypoints.crops import Crop, crop_for_box, extract
 from pacerplus.stages.keypoints.landmarks import JointMapping, joint_mapping

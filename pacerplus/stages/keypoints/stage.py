@@ -9,7 +9,7 @@ through the model in batches, and results are mapped back to image pixels.
 Output: keypoints/<ped>/keypoints.npz (docs/INTERFACES.md; frames without a usable box have
 camera -1, conf 0 and NaN coordinates) and overlay_<frame>.png for a sample of frames.
 A pedestrian with no usable box in any frame is an InputError naming it (its job fails; the run's
-other pedestrians go on). Every needed image is checked (`pacerplus.pipeline.waymo.images`:
+other pedestrians go on). Every needed image is checked (`pacerplus.io.waymo.images`:
 missing, empty, undecodable, decoded with a libjpeg warning, not the calibrated size): a bad
 frame is skipped (camera -1) and counted in the metadata's `frames_bad_image`; the pedestrian
 fails only when fewer than `keypoints.min_good_share` of its frames with a box remain.
@@ -24,14 +24,14 @@ import cv2
 import numpy as np
 import pyarrow.compute as pc
 
-from pacerplus.pipeline.artefacts import provenance, read_json, read_parquet, write_npz, write_png
-from pacerplus.pipeline.config import validate
-from pacerplus.pipeline.errors import InputError
-from pacerplus.pipeline.skeleton import SKELETON
-from pacerplus.pipeline.stage import StageContext
-from pacerplus.pipeline.waymo.images import decode_checked, format_counts, problem_counts
-from pacerplus.pipeline.waymo.reader import SegmentReader
-from pacerplus.pipeline.waymo.schema import CAMERA, CAMERA_NAMES, TIMESTAMP
+from pacerplus.core.artefacts import provenance, read_json, read_parquet, write_npz, write_png
+from pacerplus.core.config import validate
+from pacerplus.core.errors import InputError
+from pacerplus.body.skeleton import SKELETON
+from pacerplus.core.stage import StageContext
+from pacerplus.io.waymo.images import decode_checked, format_counts, problem_counts
+from pacerplus.io.waymo.reader import SegmentReader
+from pacerplus.io.waymo.schema import CAMERA, CAMERA_NAMES, TIMESTAMP
 from pacerplus.stages.keypoints.crops import Crop
 from pacerplus.stages.keypoints.facing import (
     detected_left_offset,

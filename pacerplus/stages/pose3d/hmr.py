@@ -21,10 +21,10 @@ import cv2
 import numpy as np
 from scipy.spatial.transform import Rotation
 
-from pacerplus.pipeline.errors import InputError
-from pacerplus.pipeline.paths import REPO_DIR
-from pacerplus.pipeline.rotations import from_scipy
-from pacerplus.pipeline.skeleton import SKELETON
+from pacerplus.core.errors import InputError
+from pacerplus.core.paths import REPO_DIR
+from pacerplus.core.rotations import from_scipy
+from pacerplus.body.skeleton import SKELETON
 
 # humanoid <- SMPL body axes: x_h = z_s, y_h = x_s, z_h = y_s.
 HUMANOID_FROM_SMPL = np.array([[0.0, 0.0, 1.0], [1.0, 0.0, 0.0], [0.0, 1.0, 0.0]])
@@ -78,7 +78,7 @@ class HMRModel:
     def __init__(self, cfg: HMRConfig, threads: int = 1) -> None:
         import onnxruntime as ort
 
-        from pacerplus.pipeline.artefacts import file_sha256
+        from pacerplus.core.artefacts import file_sha256
 
         self.cfg = cfg
         self.path = cfg.resolved_path()

@@ -20,8 +20,8 @@ from dataclasses import dataclass
 import numpy as np
 from scipy.spatial.transform import Rotation
 
-from pacerplus.pipeline.rotations import from_scipy, to_rotvec
-from pacerplus.pipeline.skeleton import SKELETON, a_pose_local_quat, fk_torch, rest_local_quat
+from pacerplus.core.rotations import from_scipy, to_rotvec
+from pacerplus.body.skeleton import SKELETON, a_pose_local_quat, fk_torch, rest_local_quat
 
 # Limbs used to scale targets to the skeleton (parent, child) by name.
 _SCALE_LIMBS = (("L_Hip", "L_Knee"), ("L_Knee", "L_Ankle"), ("R_Hip", "R_Knee"), ("R_Knee", "R_Ankle"),

@@ -4,9 +4,9 @@ from __future__ import annotations
 
 import numpy as np
 
-from pacerplus.pipeline.heightgrid import HeightGrid
-from pacerplus.pipeline.rotations import quat_mul, slerp_series, yaw_of, yaw_quat
-from pacerplus.pipeline.skeleton import fk_numpy, foot_box_corners
+from pacerplus.core.heightgrid import HeightGrid
+from pacerplus.core.rotations import quat_mul, slerp_series, yaw_of, yaw_quat
+from pacerplus.body.skeleton import fk_numpy, foot_box_corners
 
 
 def with_heading(root_quat: np.ndarray, heading: np.ndarray) -> np.ndarray:

@@ -19,17 +19,17 @@ import cv2
 import numpy as np
 import pyarrow.compute as pc
 
-from pacerplus.pipeline.resources import job_threads
-from pacerplus.pipeline.artefacts import provenance, read_json, read_npz, read_parquet, write_npz
-from pacerplus.pipeline.config import validate
-from pacerplus.pipeline.errors import InputError
-from pacerplus.pipeline.heightgrid import HeightGrid
-from pacerplus.pipeline.motion.clip import MotionClip
-from pacerplus.pipeline.rotations import from_matrix, to_matrix
-from pacerplus.pipeline.skeleton import SKELETON, fk_numpy
-from pacerplus.pipeline.waymo.reader import SegmentReader
-from pacerplus.pipeline.waymo.schema import CAMERA
-from pacerplus.pipeline.stage import StageContext
+from pacerplus.core.resources import job_threads
+from pacerplus.core.artefacts import provenance, read_json, read_npz, read_parquet, write_npz
+from pacerplus.core.config import validate
+from pacerplus.core.errors import InputError
+from pacerplus.core.heightgrid import HeightGrid
+from pacerplus.motion.clip import MotionClip
+from pacerplus.core.rotations import from_matrix, to_matrix
+from pacerplus.body.skeleton import SKELETON, fk_numpy
+from pacerplus.io.waymo.reader import SegmentReader
+from pacerplus.io.waymo.schema import CAMERA
+from pacerplus.core.stage import StageContext
 from pacerplus.stages.pose3d.camera import world_from_model
 from pacerplus.stages.pose3d.hmr import HMRConfig, HMRModel
 from pacerplus.stages.pose3d.ik import IKConfig, Reprojection, fit_rotations

@@ -21,7 +21,7 @@ from typing import Any
 import cv2
 import numpy as np
 
-from pacerplus.pipeline.artefacts import (
+from pacerplus.core.artefacts import (
     provenance,
     read_json,
     read_npz,
@@ -30,14 +30,14 @@ from pacerplus.pipeline.artefacts import (
     write_bytes,
     write_json,
 )
-from pacerplus.pipeline.errors import InputError
-from pacerplus.pipeline.names import path_component
-from pacerplus.pipeline.waymo.images import format_counts, problem_counts
-from pacerplus.pipeline.heightgrid import HeightGrid
-from pacerplus.pipeline.humanoid import qpos_from_frame
-from pacerplus.pipeline.motion.clip import MotionClip
-from pacerplus.pipeline.skeleton import PART_NAMES, SKELETON
-from pacerplus.pipeline.stage import StageContext
+from pacerplus.core.errors import InputError
+from pacerplus.core.names import path_component
+from pacerplus.io.waymo.images import format_counts, problem_counts
+from pacerplus.core.heightgrid import HeightGrid
+from pacerplus.body.humanoid import qpos_from_frame
+from pacerplus.motion.clip import MotionClip
+from pacerplus.body.skeleton import PART_NAMES, SKELETON
+from pacerplus.core.stage import StageContext
 from pacerplus.stages.report import plots
 from pacerplus.stages.report.html import PedestrianSection, page
 from pacerplus.stages.report.rerun_export import origin_shift

@@ -10,7 +10,7 @@ import matplotlib.pyplot as plt  # noqa: E402
 import numpy as np  # noqa: E402
 from matplotlib.figure import Figure  # noqa: E402
 
-from pacerplus.pipeline.heightgrid import HeightGrid  # noqa: E402
+from pacerplus.core.heightgrid import HeightGrid  # noqa: E402
 
 ROW_COLOURS = {
     "kinematic": "#7f7f7f",

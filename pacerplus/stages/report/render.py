@@ -1,6 +1,6 @@
 """The side-by-side video: camera crop | reference | simulation, the two bodies rendered with MuJoCo.
 
-The humanoid (pacerplus.pipeline.humanoid) stands on the run's terrain; each frame sets its qpos
+The humanoid (pacerplus.body.humanoid) stands on the run's terrain; each frame sets its qpos
 (the reference through `qpos_from_frame`, the simulation from sim.npz) and renders with a free
 camera following the pelvis from the side. Camera crops come from the log's camera_image
 component, cut around the pedestrian's keypoint box at log rate and held for the 30 Hz frames
@@ -17,9 +17,9 @@ import cv2
 import mujoco
 import numpy as np
 
-from pacerplus.pipeline.artefacts import write_bytes
-from pacerplus.pipeline.heightgrid import HeightGrid
-from pacerplus.pipeline.humanoid import build_humanoid_spec
+from pacerplus.core.artefacts import write_bytes
+from pacerplus.core.heightgrid import HeightGrid
+from pacerplus.body.humanoid import build_humanoid_spec
 
 
 @dataclass(frozen=True)
@@ -112,8 +112,8 @@ def camera_crops(
     log_dir: Path, segment: str, stamps: np.ndarray, cameras: np.ndarray, boxes: np.ndarray, margin: float, size: tuple[int, int]
 ) -> dict[int, np.ndarray]:
     """timestamp_micros -> crop panel for the keypoint frames, streamed from the log's camera_image."""
-    from pacerplus.pipeline.waymo.reader import SegmentReader
-    from pacerplus.pipeline.waymo.schema import CAMERA, component
+    from pacerplus.io.waymo.reader import SegmentReader
+    from pacerplus.io.waymo.schema import CAMERA, component
 
     reader = SegmentReader(log_dir, segment)
     if not reader.has("camera_image"):

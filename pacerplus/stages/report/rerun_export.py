@@ -13,12 +13,12 @@ from pathlib import Path
 
 import numpy as np
 
-from pacerplus.pipeline.artefacts import read_json, read_npz, read_parquet
-from pacerplus.pipeline.errors import InputError
-from pacerplus.pipeline.names import name_of
-from pacerplus.pipeline.heightgrid import HeightGrid
-from pacerplus.pipeline.motion.clip import MotionClip
-from pacerplus.pipeline.skeleton import SKELETON
+from pacerplus.core.artefacts import read_json, read_npz, read_parquet
+from pacerplus.core.errors import InputError
+from pacerplus.core.names import name_of
+from pacerplus.core.heightgrid import HeightGrid
+from pacerplus.motion.clip import MotionClip
+from pacerplus.body.skeleton import SKELETON
 
 COLOURS = {
     "reference": (150, 150, 150),
@@ -54,7 +54,7 @@ def _log_skeletons(rr, rec, path: str, t: np.ndarray, joints: np.ndarray, colour
 
 
 def _log_lidar(rr, rec, log_dir: Path, segment: str, seg_dir: Path, max_points: int) -> int:
-    from pacerplus.pipeline.waymo.reader import SegmentReader, iter_point_clouds
+    from pacerplus.io.waymo.reader import SegmentReader, iter_point_clouds
 
     reader = SegmentReader(log_dir, segment)
     if not reader.has("lidar"):

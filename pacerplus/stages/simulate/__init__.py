@@ -24,14 +24,14 @@ from typing import Any
 import numpy as np
 from scipy.ndimage import gaussian_filter1d
 
-from pacerplus.pipeline.artefacts import provenance, read_npz, write_npz
-from pacerplus.pipeline.config import deep_merge, validate
-from pacerplus.pipeline.errors import InputError
-from pacerplus.pipeline.resources import job_threads
-from pacerplus.pipeline.heightgrid import HeightGrid
-from pacerplus.pipeline.motion.clip import MotionClip
-from pacerplus.pipeline.skeleton import SKELETON
-from pacerplus.pipeline.stage import StageContext
+from pacerplus.core.artefacts import provenance, read_npz, write_npz
+from pacerplus.core.config import deep_merge, validate
+from pacerplus.core.errors import InputError
+from pacerplus.core.resources import job_threads
+from pacerplus.core.heightgrid import HeightGrid
+from pacerplus.motion.clip import MotionClip
+from pacerplus.body.skeleton import SKELETON
+from pacerplus.core.stage import StageContext
 from pacerplus.stages.simulate.controllers import build_controller
 from pacerplus.stages.simulate.model import ContactOptions, build_sim_model, integrator_name
 from pacerplus.stages.simulate.prior import infill

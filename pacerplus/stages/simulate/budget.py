@@ -14,8 +14,8 @@ from typing import Any
 
 import mujoco
 
-from pacerplus.pipeline.errors import EnvironmentProblem
-from pacerplus.pipeline.resources import available_memory, gib
+from pacerplus.core.errors import EnvironmentProblem
+from pacerplus.core.resources import available_memory, gib
 
 PLANNED_SECONDS = 60.0  # clip length the estimate is made for (a Waymo segment is 20 s)
 SAFETY = 3.0  # temporaries (observations, costs, copies) on top of the arrays counted
@@ -65,7 +65,7 @@ def check(config: dict[str, Any]) -> None:
 
 def check_policy_model(section: dict[str, Any]) -> None:
     """Refuse (InputError, exit 3: one line) `controller: policy` without its model file."""
-    from pacerplus.pipeline.errors import InputError
+    from pacerplus.core.errors import InputError
     from pacerplus.policy.controller import model_path
 
     path = model_path(section)

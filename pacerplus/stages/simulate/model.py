@@ -2,7 +2,7 @@
 
 Adds, without changing the body: world-position sensors on every body (joint positions, in
 skeleton order) and the whole-body centre of mass. Everything else (bodies, hinges, position
-actuators, terrain) comes from `pacerplus.pipeline.humanoid`.
+actuators, terrain) comes from `pacerplus.body.humanoid`.
 """
 
 from __future__ import annotations
@@ -12,9 +12,9 @@ from dataclasses import dataclass
 import mujoco
 import numpy as np
 
-from pacerplus.pipeline.heightgrid import HeightGrid
-from pacerplus.pipeline.rotations import from_euler, to_euler
-from pacerplus.pipeline.skeleton import FOOT_JOINT_NAMES, SKELETON
+from pacerplus.core.heightgrid import HeightGrid
+from pacerplus.core.rotations import from_euler, to_euler
+from pacerplus.body.skeleton import FOOT_JOINT_NAMES, SKELETON
 from pacerplus.stages.evaluate.feet import foot_boxes
 
 N_HINGES = 69
@@ -39,7 +39,7 @@ class SimModel:
 
 
 def _humanoid_module():
-    from pacerplus.pipeline import humanoid
+    from pacerplus.body import humanoid
 
     return humanoid
 

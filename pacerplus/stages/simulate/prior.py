@@ -7,7 +7,7 @@ Rule (per joint, in local rotations, on the 30 Hz time base):
 - a joint never confident: the standing A-pose rotation (arms down, legs straight).
 - lower body (hips, knees, ankles, toes) in a gap of GAIT_MIN_GAP frames or more while the
   trajectory moves faster than GAIT_MIN_SPEED: the procedural gait of the motion core
-  (`pacerplus.pipeline.motion.procedural`) walked along the reference root's path at its mean
+  (`pacerplus.motion.procedural`) walked along the reference root's path at its mean
   speed, time-shifted (within one stride) so its leg pose best matches the last confident leg
   frame, slerp-blended in and out over BLEND frames; only the untrusted leg joints take it.
 The root's xy always stays the reference trajectory. The Pelvis orientation does too where the
@@ -26,10 +26,10 @@ from __future__ import annotations
 
 import numpy as np
 
-from pacerplus.pipeline.heightgrid import HeightGrid
-from pacerplus.pipeline.motion.clip import MotionClip
-from pacerplus.pipeline.rotations import quat_apply, quat_inv, quat_mul, slerp, to_rotvec, yaw_of, yaw_quat
-from pacerplus.pipeline.skeleton import SKELETON, a_pose_local_quat, fk_numpy, foot_lowest_points
+from pacerplus.core.heightgrid import HeightGrid
+from pacerplus.motion.clip import MotionClip
+from pacerplus.core.rotations import quat_apply, quat_inv, quat_mul, slerp, to_rotvec, yaw_of, yaw_quat
+from pacerplus.body.skeleton import SKELETON, a_pose_local_quat, fk_numpy, foot_lowest_points
 
 LEG_JOINTS = tuple(j for j in SKELETON.parts["lower"] if j != 0)
 GAIT_MIN_GAP = 10  # frames: shorter lower-body gaps are interpolated
@@ -81,7 +81,7 @@ def gait_legs(reference: MotionClip, a: int, b: int) -> np.ndarray | None:
     path's mean speed; its time offset (within one gait period) is the one whose leg pose best
     matches the last confident leg frame. None when the trajectory is too slow.
     """
-    from pacerplus.pipeline.motion.procedural import PedestrianSpec, Style, generate
+    from pacerplus.motion.procedural import PedestrianSpec, Style, generate
 
     fps = reference.fps
     lo = max(0, a - PHASE_WINDOW)

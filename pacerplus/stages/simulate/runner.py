@@ -20,8 +20,8 @@ from dataclasses import dataclass, field
 import mujoco
 import numpy as np
 
-from pacerplus.pipeline.heightgrid import HeightGrid
-from pacerplus.pipeline.rotations import yaw_of
+from pacerplus.core.heightgrid import HeightGrid
+from pacerplus.core.rotations import yaw_of
 from pacerplus.stages.simulate.interface import Controller, Goal
 from pacerplus.stages.simulate.model import SimModel, qpos_from_pose
 from pacerplus.stages.simulate.recorder import applied_force

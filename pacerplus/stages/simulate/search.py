@@ -21,9 +21,9 @@ import mujoco
 import numpy as np
 from mujoco import rollout
 
-from pacerplus.pipeline.heightgrid import HeightGrid
-from pacerplus.pipeline.rotations import up_axis
-from pacerplus.pipeline.skeleton import FOOT_JOINT_NAMES, SKELETON
+from pacerplus.core.heightgrid import HeightGrid
+from pacerplus.core.rotations import up_axis
+from pacerplus.body.skeleton import FOOT_JOINT_NAMES, SKELETON
 from pacerplus.stages.simulate.interface import Controller, Goal, Observation
 from pacerplus.stages.evaluate.metrics import CONTACT_HEIGHT
 from pacerplus.stages.simulate.model import FOOT_POINTS, SimModel

@@ -7,10 +7,10 @@ from dataclasses import dataclass
 import numpy as np
 from scipy.ndimage import maximum_filter1d, minimum_filter1d, uniform_filter1d
 
-from pacerplus.pipeline.heightgrid import HeightGrid
-from pacerplus.pipeline.motion.clip import MotionClip
-from pacerplus.pipeline.rotations import quat_apply, yaw_of
-from pacerplus.pipeline.skeleton import SKELETON, centre_of_mass, foot_lowest_points, joint_linear_velocity
+from pacerplus.core.heightgrid import HeightGrid
+from pacerplus.motion.clip import MotionClip
+from pacerplus.core.rotations import quat_apply, yaw_of
+from pacerplus.body.skeleton import SKELETON, centre_of_mass, foot_lowest_points, joint_linear_velocity
 from pacerplus.stages.simulate.interface import Goal
 from pacerplus.stages.evaluate.feet import foot_points
 from pacerplus.stages.evaluate.metrics import foot_contact

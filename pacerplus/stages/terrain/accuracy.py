@@ -6,7 +6,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from pacerplus.pipeline.heightgrid import HeightGrid
+from pacerplus.core.heightgrid import HeightGrid
 
 
 @dataclass(frozen=True)

@@ -8,8 +8,8 @@ from typing import Any
 import numpy as np
 from scipy.spatial import cKDTree
 
-from pacerplus.pipeline.errors import InputError
-from pacerplus.pipeline.heightgrid import HeightGrid
+from pacerplus.core.errors import InputError
+from pacerplus.core.heightgrid import HeightGrid
 from pacerplus.stages.terrain.accumulate import in_corridor, near_feet, trajectory_samples
 from pacerplus.stages.terrain.footprior import FootConstraints, foot_constraints
 from pacerplus.stages.terrain.ground import GroundStats, extract_ground

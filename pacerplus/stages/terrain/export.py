@@ -10,8 +10,8 @@ import numpy as np
 import open3d as o3d
 from matplotlib import colormaps
 
-from pacerplus.pipeline.artefacts import write_bytes, write_png
-from pacerplus.pipeline.heightgrid import HeightGrid
+from pacerplus.core.artefacts import write_bytes, write_png
+from pacerplus.core.heightgrid import HeightGrid
 
 COLORMAP = "viridis"
 UNOBSERVED_SHADE = 0.55  # filled (never observed) cells are drawn this much darker

@@ -5,7 +5,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from pacerplus.pipeline.errors import InputError
+from pacerplus.core.errors import InputError
 
 
 def grid_cells(paths: dict[str, np.ndarray], pad: float, cell: float) -> tuple[int, int]:

@@ -4,7 +4,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from pacerplus.pipeline.heightgrid import HeightGrid
+from pacerplus.core.heightgrid import HeightGrid
 from pacerplus.stages.terrain.raster import grid_frame
 from pacerplus.stages.terrain.settings import TerrainSettings
 

@@ -16,10 +16,10 @@ import numpy as np
 import pyarrow.compute as pc
 from scipy.spatial.transform import Rotation
 
-from pacerplus.pipeline.artefacts import read_json, read_parquet
-from pacerplus.pipeline.errors import InputError
-from pacerplus.pipeline.waymo.reader import SegmentReader, iter_point_clouds, transforms
-from pacerplus.pipeline.waymo.schema import COMPONENTS, TIMESTAMP
+from pacerplus.core.artefacts import read_json, read_parquet
+from pacerplus.core.errors import InputError
+from pacerplus.io.waymo.reader import SegmentReader, iter_point_clouds, transforms
+from pacerplus.io.waymo.schema import COMPONENTS, TIMESTAMP
 from pacerplus.stages.terrain.accumulate import Boxes, LidarSweep, to_world
 
 TRACK_COLUMNS = ["laser_object_id", "timestamp_micros", "center_x", "center_y", "center_z", "height"]

@@ -12,7 +12,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from pacerplus.pipeline.heightgrid import HeightGrid
+from pacerplus.core.heightgrid import HeightGrid
 from pacerplus.stages.terrain.accumulate import Boxes
 
 KINDS = ("flat", "curb", "slope")

@@ -9,11 +9,11 @@ from typing import Any
 
 import numpy as np
 
-from pacerplus.pipeline.artefacts import provenance, read_json, read_parquet, write_json
-from pacerplus.pipeline.config import validate
-from pacerplus.pipeline.errors import InputError
-from pacerplus.pipeline.heightgrid import HeightGrid
-from pacerplus.pipeline.stage import StageContext
+from pacerplus.core.artefacts import provenance, read_json, read_parquet, write_json
+from pacerplus.core.config import validate
+from pacerplus.core.errors import InputError
+from pacerplus.core.heightgrid import HeightGrid
+from pacerplus.core.stage import StageContext
 from pacerplus.stages.terrain.accumulate import accumulate
 from pacerplus.stages.terrain.build import corridor_samples, terrain_from_points
 from pacerplus.stages.terrain.extent import check_grid_extent

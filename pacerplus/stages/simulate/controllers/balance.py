@@ -16,8 +16,8 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from pacerplus.pipeline.rotations import up_axis, yaw_of
-from pacerplus.pipeline.skeleton import SKELETON
+from pacerplus.core.rotations import up_axis, yaw_of
+from pacerplus.body.skeleton import SKELETON
 from pacerplus.stages.simulate.interface import Goal, Observation
 
 # rows: stance hip, swing hip, stance ankle; columns: tilt, tilt rate, position error, velocity error

@@ -22,9 +22,9 @@ from dataclasses import dataclass
 import numpy as np
 from scipy.spatial.transform import Rotation
 
-from pacerplus.pipeline.motion.ik import LEGS, solve_two_bone_batch
-from pacerplus.pipeline.rotations import to_scipy, yaw_of
-from pacerplus.pipeline.skeleton import SKELETON, fk_numpy
+from pacerplus.motion.ik import LEGS, solve_two_bone_batch
+from pacerplus.core.rotations import to_scipy, yaw_of
+from pacerplus.body.skeleton import SKELETON, fk_numpy
 from pacerplus.stages.simulate.interface import Goal, Observation
 from pacerplus.stages.simulate.model import local_quat_from_hinges
 

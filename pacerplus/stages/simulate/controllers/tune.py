@@ -13,8 +13,8 @@ import argparse
 
 import numpy as np
 
-from pacerplus.pipeline.motion.clip import MotionClip
-from pacerplus.pipeline.motion.procedural import PedestrianSpec, Style, generate
+from pacerplus.motion.clip import MotionClip
+from pacerplus.motion.procedural import PedestrianSpec, Style, generate
 from pacerplus.stages.simulate.controllers.balance import BalanceGains, BalancePD
 from pacerplus.stages.simulate.model import build_sim_model
 from pacerplus.stages.simulate.runner import reference_state

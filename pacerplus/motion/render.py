@@ -8,10 +8,10 @@ from pathlib import Path
 import mujoco
 import numpy as np
 
-from pacerplus.pipeline.artefacts import write_png
-from pacerplus.pipeline.heightgrid import HeightGrid
-from pacerplus.pipeline.humanoid import build_humanoid, set_state_from_frame
-from pacerplus.pipeline.motion.clip import MotionClip
+from pacerplus.core.artefacts import write_png
+from pacerplus.core.heightgrid import HeightGrid
+from pacerplus.body.humanoid import build_humanoid, set_state_from_frame
+from pacerplus.motion.clip import MotionClip
 
 
 class ClipRenderer:

@@ -17,8 +17,8 @@ import jsonschema
 import yaml
 from referencing import Registry, Resource
 
-from pacerplus.pipeline.errors import ConfigError
-from pacerplus.pipeline.paths import DEFAULT_CONFIG, SCHEMA_DIR
+from pacerplus.core.errors import ConfigError
+from pacerplus.core.paths import DEFAULT_CONFIG, SCHEMA_DIR
 
 CONFIG_SCHEMA = SCHEMA_DIR / "config.schema.json"
 

@@ -15,10 +15,10 @@ from typing import Any
 import numpy as np
 import pyarrow.compute as pc
 
-from pacerplus.pipeline.waymo.images import decode_checked
-from pacerplus.pipeline.waymo.plausibility import BoxLimits, row_problems, speed_outliers
-from pacerplus.pipeline.waymo.reader import SegmentReader, transforms
-from pacerplus.pipeline.waymo.schema import CAMERA, CAMERA_NAMES, COMPONENTS, LASER_OBJECT, TIMESTAMP, TYPE_PEDESTRIAN
+from pacerplus.io.waymo.images import decode_checked
+from pacerplus.io.waymo.plausibility import BoxLimits, row_problems, speed_outliers
+from pacerplus.io.waymo.reader import SegmentReader, transforms
+from pacerplus.io.waymo.schema import CAMERA, CAMERA_NAMES, COMPONENTS, LASER_OBJECT, TIMESTAMP, TYPE_PEDESTRIAN
 
 ERROR, WARNING = "error", "warning"
 IMAGE_COLUMN = COMPONENTS["camera_image"].col("image")

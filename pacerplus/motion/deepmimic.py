@@ -14,12 +14,12 @@ from pathlib import Path
 import numpy as np
 from scipy.spatial.transform import Rotation
 
-from pacerplus.pipeline.errors import InputError
-from pacerplus.pipeline.motion.clip import MotionClip
-from pacerplus.pipeline.motion.retarget import distribute, project_to_hinge, retarget
-from pacerplus.pipeline.paths import DATA_DIR
-from pacerplus.pipeline.rotations import to_scipy
-from pacerplus.pipeline.skeleton import SKELETON
+from pacerplus.core.errors import InputError
+from pacerplus.motion.clip import MotionClip
+from pacerplus.motion.retarget import distribute, project_to_hinge, retarget
+from pacerplus.core.paths import DATA_DIR
+from pacerplus.core.rotations import to_scipy
+from pacerplus.body.skeleton import SKELETON
 
 MOTIONS_DIR = DATA_DIR / "motions"
 # DeepMimic axes (x forward, y up, z right) -> ours (x forward, y left, z up)

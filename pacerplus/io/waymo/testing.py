@@ -14,9 +14,9 @@ import cv2
 import numpy as np
 from scipy.spatial.transform import Rotation
 
-from pacerplus.pipeline.waymo import range_image as ri
-from pacerplus.pipeline.waymo import writer as w
-from pacerplus.pipeline.waymo.schema import TYPE_PEDESTRIAN, TYPE_VEHICLE
+from pacerplus.io.waymo import range_image as ri
+from pacerplus.io.waymo import writer as w
+from pacerplus.io.waymo.schema import TYPE_PEDESTRIAN, TYPE_VEHICLE
 
 # A few Waymo keypoint types (keypoints.KeypointType) and their height above the ground (m).
 KEYPOINTS = {1: 1.6, 5: 1.4, 13: 1.4, 8: 0.9, 16: 0.9, 10: 0.1, 18: 0.1}

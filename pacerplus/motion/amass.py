@@ -14,11 +14,11 @@ from pathlib import Path
 import numpy as np
 from scipy.spatial.transform import Rotation
 
-from pacerplus.pipeline.artefacts import write_npz
-from pacerplus.pipeline.errors import InputError
-from pacerplus.pipeline.motion.clip import MotionClip
-from pacerplus.pipeline.rotations import from_scipy, to_scipy
-from pacerplus.pipeline.skeleton import SKELETON
+from pacerplus.core.artefacts import write_npz
+from pacerplus.core.errors import InputError
+from pacerplus.motion.clip import MotionClip
+from pacerplus.core.rotations import from_scipy, to_scipy
+from pacerplus.body.skeleton import SKELETON
 
 # SMPL body axes (x left, y up, z forward) -> ours (x forward, y left, z up)
 C = Rotation.from_matrix(np.array([[0.0, 0, 1], [1, 0, 0], [0, 1, 0]]))

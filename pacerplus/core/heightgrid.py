@@ -13,8 +13,8 @@ from typing import Any
 
 import numpy as np
 
-from pacerplus.pipeline.artefacts import read_npz, write_npz
-from pacerplus.pipeline.errors import InputError
+from pacerplus.core.artefacts import read_npz, write_npz
+from pacerplus.core.errors import InputError
 
 
 @dataclass(frozen=True)

@@ -1,5 +1,5 @@
 """Motion clips on the 24-joint skeleton: the clip type, loaders, writers and generators."""
 
-from pacerplus.pipeline.motion.clip import MotionClip
+from pacerplus.motion.clip import MotionClip
 
 __all__ = ["MotionClip"]

@@ -18,9 +18,9 @@ import mujoco
 import numpy as np
 from scipy.spatial.transform import Rotation
 
-from pacerplus.pipeline.heightgrid import HeightGrid
-from pacerplus.pipeline.rotations import canonical, from_scipy, to_scipy
-from pacerplus.pipeline.skeleton import FOOT_JOINT_NAMES, SKELETON, Skeleton, a_pose_local_quat, geom_volume, standing_root_height
+from pacerplus.core.heightgrid import HeightGrid
+from pacerplus.core.rotations import canonical, from_scipy, to_scipy
+from pacerplus.body.skeleton import FOOT_JOINT_NAMES, SKELETON, Skeleton, a_pose_local_quat, geom_volume, standing_root_height
 
 NUM_HINGES = 3 * (SKELETON.num_joints - 1)  # 69
 QPOS_SIZE = 7 + NUM_HINGES  # 76

@@ -12,8 +12,8 @@ from __future__ import annotations
 import numpy as np
 from scipy.spatial.transform import Rotation
 
-from pacerplus.pipeline.rotations import from_scipy
-from pacerplus.pipeline.skeleton import SKELETON
+from pacerplus.core.rotations import from_scipy
+from pacerplus.body.skeleton import SKELETON
 
 # the child whose bone defines each joint's direction (leaves: their own offset)
 _MAIN_CHILD = {

@@ -16,12 +16,12 @@ from pathlib import Path
 import numpy as np
 from scipy.spatial.transform import Rotation
 
-from pacerplus.pipeline.artefacts import write_bytes
-from pacerplus.pipeline.errors import InputError
-from pacerplus.pipeline.motion.clip import MotionClip
-from pacerplus.pipeline.motion.retarget import retarget
-from pacerplus.pipeline.rotations import to_scipy
-from pacerplus.pipeline.skeleton import SKELETON
+from pacerplus.core.artefacts import write_bytes
+from pacerplus.core.errors import InputError
+from pacerplus.motion.clip import MotionClip
+from pacerplus.motion.retarget import retarget
+from pacerplus.core.rotations import to_scipy
+from pacerplus.body.skeleton import SKELETON
 
 # BVH joint name (lower case, prefix stripped) -> our joint
 _GENERIC = {
@@ -256,7 +256,7 @@ def _unit_name(leg: float | None) -> str:
 
 def _bone_direction(bvh, rest, b, ours_j, mapping, children, W) -> np.ndarray | None:
     """Rest direction (our axes) of BVH joint b's bone towards the BVH joint mapped to our main child."""
-    from pacerplus.pipeline.motion.retarget import _MAIN_CHILD
+    from pacerplus.motion.retarget import _MAIN_CHILD
 
     want = _MAIN_CHILD.get(SKELETON.names[ours_j])
     target = None

@@ -17,7 +17,7 @@ from __future__ import annotations
 import re
 import unicodedata
 
-from pacerplus.pipeline.errors import InputError
+from pacerplus.core.errors import InputError
 
 MAX_COMPONENT = 160  # characters; leaves room under the usual 255-byte file name limit for suffixes
 _KEEP = re.compile(r"[A-Za-z0-9_\-.]")

@@ -17,10 +17,10 @@ import pyarrow as pa
 import pyarrow.compute as pc
 import pyarrow.parquet as pq
 
-from pacerplus.pipeline.errors import InputError
-from pacerplus.pipeline.names import check_name
-from pacerplus.pipeline.waymo import range_image as ri
-from pacerplus.pipeline.waymo.schema import (
+from pacerplus.core.errors import InputError
+from pacerplus.core.names import check_name
+from pacerplus.io.waymo import range_image as ri
+from pacerplus.io.waymo.schema import (
     COMPONENTS,
     LASER,
     REQUIRED_COMPONENTS,
@@ -36,7 +36,7 @@ def scan_segments(root: str | Path) -> tuple[list[str], dict[str, str]]:
     """The log's complete segments and, per incomplete or unusable one, why it is left out.
 
     A segment is complete when every required component folder has its file; a segment missing
-    one (or whose name cannot name a folder, see `pacerplus.pipeline.names`) is refused alone,
+    one (or whose name cannot name a folder, see `pacerplus.core.names`) is refused alone,
     so one bad segment never blocks the others. Problems of the log as a whole (no folder, a
     missing component folder, no segment at all) raise InputError.
     """

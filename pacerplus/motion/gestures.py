@@ -14,10 +14,10 @@ from typing import Any
 import numpy as np
 from scipy.spatial.transform import Rotation
 
-from pacerplus.pipeline.errors import InputError
-from pacerplus.pipeline.motion.ik import ARMS, solve_two_bone
-from pacerplus.pipeline.rotations import from_scipy, slerp
-from pacerplus.pipeline.skeleton import SKELETON
+from pacerplus.core.errors import InputError
+from pacerplus.motion.ik import ARMS, solve_two_bone
+from pacerplus.core.rotations import from_scipy, slerp
+from pacerplus.body.skeleton import SKELETON
 
 ARM_JOINTS = ("Thorax", "Shoulder", "Elbow", "Wrist", "Hand")
 HEAD_JOINTS = ("Neck", "Head")

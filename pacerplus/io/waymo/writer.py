@@ -27,7 +27,7 @@ import numpy as np
 import pyarrow as pa
 import pyarrow.parquet as pq
 
-from pacerplus.pipeline.waymo.schema import (
+from pacerplus.io.waymo.schema import (
     COMPONENTS,
     LASER_OBJECT,
     SEGMENT,

@@ -12,7 +12,7 @@ from dataclasses import dataclass
 import numpy as np
 from scipy.spatial.transform import Rotation
 
-from pacerplus.pipeline.skeleton import SKELETON
+from pacerplus.body.skeleton import SKELETON
 
 
 @dataclass(frozen=True)

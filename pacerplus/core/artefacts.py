@@ -23,8 +23,8 @@ import pyarrow as pa
 import pyarrow.parquet as pq
 
 from pacerplus import __version__
-from pacerplus.pipeline.config import config_hash, validate
-from pacerplus.pipeline.errors import InputError
+from pacerplus.core.config import config_hash, validate
+from pacerplus.core.errors import InputError
 
 
 def _current_umask() -> int:

@@ -27,14 +27,14 @@ import numpy as np
 from scipy.ndimage import gaussian_filter1d, minimum_filter1d
 from scipy.spatial.transform import Rotation
 
-from pacerplus.pipeline.config import load_yaml_file
-from pacerplus.pipeline.errors import InputError
-from pacerplus.pipeline.heightgrid import HeightGrid
-from pacerplus.pipeline.motion.clip import MotionClip
-from pacerplus.pipeline.motion.gestures import Gesture, apply_gestures
-from pacerplus.pipeline.motion.ik import LEGS, solve_two_bone_batch
-from pacerplus.pipeline.rotations import from_scipy, slerp, to_scipy
-from pacerplus.pipeline.skeleton import SKELETON, a_pose_local_quat, centre_of_mass, fk_numpy, standing_root_height
+from pacerplus.core.config import load_yaml_file
+from pacerplus.core.errors import InputError
+from pacerplus.core.heightgrid import HeightGrid
+from pacerplus.motion.clip import MotionClip
+from pacerplus.motion.gestures import Gesture, apply_gestures
+from pacerplus.motion.ik import LEGS, solve_two_bone_batch
+from pacerplus.core.rotations import from_scipy, slerp, to_scipy
+from pacerplus.body.skeleton import SKELETON, a_pose_local_quat, centre_of_mass, fk_numpy, standing_root_height
 
 HeightFn = Callable[[np.ndarray], np.ndarray]
 GRAVITY = 9.81
@@ -706,7 +706,7 @@ def generate(spec: PedestrianSpec, terrain: HeightGrid | HeightFn | None = None)
     lq = apply_gestures(times, lq, spec.gestures)
     meta = {
         "source": "procedural",
-        "generator": "pacerplus.pipeline.motion.procedural",
+        "generator": "pacerplus.motion.procedural",
         "seed": int(spec.seed),
         "speed": float(spec.speed),
         "style": asdict(style),
@@ -757,7 +757,7 @@ def _steady_running_momentum(lq: np.ndarray, root_pos: np.ndarray, pelvis_rot: R
 
 def foot_contact_plan(clip: MotionClip, terrain: HeightGrid | HeightFn | None = None, threshold: float = 0.02) -> np.ndarray:
     """[T, 4] bool: foot bodies (L_Ankle, L_Toe, R_Ankle, R_Toe) whose lowest point is within `threshold` of the terrain."""
-    from pacerplus.pipeline.skeleton import foot_lowest_points
+    from pacerplus.body.skeleton import foot_lowest_points
 
     pos, quat = fk_numpy(clip.root_pos, clip.local_quat)
     low = foot_lowest_points(pos, quat)

@@ -15,9 +15,9 @@ import numpy as np
 import yaml
 from scipy.spatial.transform import Rotation
 
-from pacerplus.pipeline.errors import InputError
-from pacerplus.pipeline.paths import SKELETON_YAML
-from pacerplus.pipeline.rotations import from_euler, from_scipy, to_scipy
+from pacerplus.core.errors import InputError
+from pacerplus.core.paths import SKELETON_YAML
+from pacerplus.core.rotations import from_euler, from_scipy, to_scipy
 
 PART_NAMES = ("lower", "upper", "left_arm", "right_arm")
 

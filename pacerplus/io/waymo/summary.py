@@ -8,9 +8,9 @@ from typing import Any
 import numpy as np
 import pyarrow.compute as pc
 
-from pacerplus.pipeline.errors import InputError
-from pacerplus.pipeline.waymo.reader import SegmentReader, scan_segments
-from pacerplus.pipeline.waymo.schema import (
+from pacerplus.core.errors import InputError
+from pacerplus.io.waymo.reader import SegmentReader, scan_segments
+from pacerplus.io.waymo.schema import (
     CAMERA,
     CAMERA_NAMES,
     COMPONENTS,

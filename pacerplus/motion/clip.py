@@ -1,7 +1,7 @@
 """MotionClip: a root trajectory plus 24 local joint rotations on a uniform time base.
 
 Stored as .npz (`root_pos`, `local_quat`, derived `joint_pos`; metadata {fps, t0, ...}) through
-`pacerplus.pipeline.artefacts`, metadata schema `data_schemas/artefacts/motion_clip.schema.json`.
+`pacerplus.core.artefacts`, metadata schema `data_schemas/artefacts/motion_clip.schema.json`.
 """
 
 from __future__ import annotations
@@ -12,10 +12,10 @@ from typing import Any
 
 import numpy as np
 
-from pacerplus.pipeline.artefacts import read_npz, write_npz
-from pacerplus.pipeline.config import validate
-from pacerplus.pipeline.errors import ConfigError, InputError
-from pacerplus.pipeline.rotations import (
+from pacerplus.core.artefacts import read_npz, write_npz
+from pacerplus.core.config import validate
+from pacerplus.core.errors import ConfigError, InputError
+from pacerplus.core.rotations import (
     canonical,
     normalize,
     quat_apply,
@@ -25,7 +25,7 @@ from pacerplus.pipeline.rotations import (
     yaw_of,
     yaw_quat,
 )
-from pacerplus.pipeline.skeleton import SKELETON, fk_numpy
+from pacerplus.body.skeleton import SKELETON, fk_numpy
 
 SCHEMA = "artefacts/motion_clip.schema.json"
 DEFAULT_FPS = 30.0

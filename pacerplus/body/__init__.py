@@ -1,0 +1,1 @@
+"""The body: the skeleton conventions and the MuJoCo humanoid built from them."""
