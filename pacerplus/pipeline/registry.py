@@ -1,13 +1,14 @@
-"""The stages in order, and running one: the pipeline knows a stage only through its module."""
+"""The stages in order, and running one: the pipeline knows a stage only through its declaration
+(`STAGE` in `pacerplus.stages.<name>`, a pacerplus.core.stage.StageDeclaration)."""
 
 from __future__ import annotations
 
 import importlib
-from types import ModuleType
-from typing import Any
+from functools import cache
+from typing import Any, Callable
 
 from pacerplus.core.errors import UsageError
-from pacerplus.core.stage import StageContext
+from pacerplus.core.stage import StageContext, StageDeclaration
 
 STAGES: tuple[str, ...] = (
     "ingest",
@@ -21,34 +22,41 @@ STAGES: tuple[str, ...] = (
 )
 
 
-# Checks a stage declares to run before any job starts (module:function taking the config): they
-# refuse, in one line, a config the machine cannot take (e.g. a search too large for its memory).
-PREFLIGHT: dict[str, str] = {
-    "simulate": "pacerplus.stages.simulate.budget:check",
-}
+def _resolve(target: str) -> Callable[..., Any]:
+    module, func = target.split(":")
+    return getattr(importlib.import_module(module), func)
+
+
+@cache
+def declaration(name: str) -> StageDeclaration:
+    """The declaration of stage `name` (imports only the stage package, which stays light)."""
+    if name not in STAGES:
+        raise UsageError(f"unknown stage '{name}' (stages: {', '.join(STAGES)})")
+    module = importlib.import_module(f"pacerplus.stages.{name}")
+    if hasattr(module, "STAGE"):
+        return module.STAGE
+    # TRANSITION (removed once every stage declares STAGE): the old module shape
+    return StageDeclaration(name=name, per_pedestrian=bool(getattr(module, "PER_PEDESTRIAN", False)), settings=dict,
+                            reads=(), writes=(), run=f"{module.__name__}:run",
+                            preflight="pacerplus.stages.simulate.budget:check" if name == "simulate" else None)
 
 
 def preflight(config: dict[str, Any], stages: tuple[str, ...] = STAGES) -> None:
-    """Run the declared checks of `stages`."""
+    """Run the declared up-front checks of `stages`: each refuses, in one line, a config the
+    machine cannot take (e.g. a search too large for its memory)."""
     for name in stages:
-        if name in PREFLIGHT:
-            module, func = PREFLIGHT[name].split(":")
-            getattr(importlib.import_module(module), func)(config)
-
-
-def stage_module(name: str) -> ModuleType:
-    if name not in STAGES:
-        raise UsageError(f"unknown stage '{name}' (stages: {', '.join(STAGES)})")
-    return importlib.import_module(f"pacerplus.stages.{name}")
+        check = declaration(name).preflight
+        if check:
+            _resolve(check)(config)
 
 
 def run_stage(ctx: StageContext) -> None:
-    mod = stage_module(ctx.name)
-    if getattr(mod, "PER_PEDESTRIAN", False) and ctx.pedestrian is None:
+    decl = declaration(ctx.name)
+    if decl.per_pedestrian and ctx.pedestrian is None:
         raise UsageError(f"stage '{ctx.name}' runs per pedestrian: give --pedestrian")
     preflight(ctx.config, (ctx.name,))
     out = ctx.out_dir
     out.mkdir(parents=True, exist_ok=True)
     for stale in out.glob(".*.tmp"):  # left by a killed job (artefacts are written to .NAME.tmp, then renamed)
         stale.unlink(missing_ok=True)
-    mod.run(ctx)
+    _resolve(decl.run)(ctx)

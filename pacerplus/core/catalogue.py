@@ -1,0 +1,92 @@
+"""Every artefact the pipeline writes: its stage, file name, schema, and its typed reader.
+
+This module is the one place an artefact's file name is written down
+(`tests/test_architecture.py` greps the package for others). A path is
+RUN/<segment folder>/<stage>[/<pedestrian folder>]/<name>; names may hold `{variant}`.
+Stages reach files through `StageContext.path(ARTEFACT)`, the Snakemake rules through
+`Artefact.pattern()`, commands through `Artefact.path(segment_dir, ...)`.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+from pathlib import Path
+from typing import TYPE_CHECKING, Any
+
+from pacerplus.core.artefacts import read_json, read_npz
+from pacerplus.core.names import path_component
+
+if TYPE_CHECKING:  # the ground floor's own types; imported where read
+    from pacerplus.core.heightgrid import HeightGrid
+    from pacerplus.motion.clip import MotionClip
+
+
+@dataclass(frozen=True)
+class Artefact:
+    stage: str  # the stage that writes it
+    name: str  # file name under the stage's (pedestrian's) folder; may hold {variant}
+    per_pedestrian: bool
+    schema: str | None = None  # data_schemas/<schema> for JSON and metadata, where one exists
+    doc: str = ""  # what it holds, one line
+
+    def path(self, segment_dir: Path, pedestrian: str | None = None, **fields: str) -> Path:
+        """RUN/<segment>/<stage>[/<pedestrian>]/<name>; `pedestrian` is the original id (encoded here)."""
+        base = segment_dir / self.stage
+        if self.per_pedestrian:
+            if pedestrian is None:
+                raise ValueError(f"{self.stage}/{self.name} is per pedestrian: give the pedestrian")
+            base = base / path_component(pedestrian, "pedestrian id")
+        return base / self.name.format(**fields)
+
+    def pattern(self, **fields: str) -> str:
+        """The Snakemake pattern, relative to RUN: {segment}/<stage>[/{pedestrian}]/<name>."""
+        middle = "/{pedestrian}" if self.per_pedestrian else ""
+        return f"{{segment}}/{self.stage}{middle}/{self.name.format(**fields)}"
+
+
+# ingest
+SEGMENT = Artefact("ingest", "segment.json", False, "artefacts/ingest_segment.schema.json",
+                   "the segment's frames, pedestrians (ids -> folders) and what was refused or left out")
+TRACK = Artefact("ingest", "track.json", True, "artefacts/ingest_pedestrian.schema.json", "one pedestrian's checked track")
+# terrain
+HEIGHTGRID = Artefact("terrain", "heightgrid.npz", False, None, "the terrain height grid (pacerplus.core.heightgrid)")
+# keypoints
+KEYPOINTS = Artefact("keypoints", "keypoints.npz", True, None, "per-frame 2D keypoints and confidences")
+# pose3d
+REFERENCE = Artefact("pose3d", "reference.npz", True, "artefacts/motion_clip.schema.json",
+                     "the kinematic reference motion (pacerplus.motion.clip.MotionClip)")
+# masks
+MASK = Artefact("masks", "mask.npz", True, None, "per-frame, per-joint trust mask (0 / 1)")
+# simulate
+SIM = Artefact("simulate", "{variant}/sim.npz", True, "artefacts/sim.schema.json",
+               "the simulated motion of one variant, its PD targets and physics metadata")
+# evaluate
+METRICS = Artefact("evaluate", "metrics.parquet", False, None, "one row per pedestrian, variant and metric")
+# report
+REPORT = Artefact("report", "index.html", False, None, "the HTML report")
+
+ARTEFACTS: tuple[Artefact, ...] = tuple(v for v in list(globals().values()) if isinstance(v, Artefact))
+
+
+def read_segment(segment_dir: Path) -> dict[str, Any]:
+    """ingest's segment.json."""
+    return read_json(SEGMENT.path(segment_dir))
+
+
+def read_reference(segment_dir: Path, pedestrian: str) -> "MotionClip":
+    """pose3d's reference motion, checked by MotionClip.load."""
+    from pacerplus.motion.clip import MotionClip
+
+    return MotionClip.load(REFERENCE.path(segment_dir, pedestrian))
+
+
+def read_heightgrid(segment_dir: Path) -> "HeightGrid":
+    """terrain's height grid."""
+    from pacerplus.core.heightgrid import HeightGrid
+
+    return HeightGrid.load(HEIGHTGRID.path(segment_dir))
+
+
+def read_mask_npz(segment_dir: Path, pedestrian: str) -> tuple[dict[str, Any], dict[str, Any]]:
+    """masks' mask.npz as (arrays, metadata); the masks stage's typed reader builds on it."""
+    return read_npz(MASK.path(segment_dir, pedestrian))
