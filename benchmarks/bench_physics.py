@@ -40,7 +40,7 @@ from pacerplus.motion.gestures import Gesture  # noqa: E402
 from pacerplus.motion.procedural import PedestrianSpec, Stop, Style, generate  # noqa: E402
 from pacerplus.body.skeleton import SKELETON, fk_numpy  # noqa: E402
 from pacerplus.stages.evaluate import metrics  # noqa: E402
-from pacerplus.stages.evaluate.feet import foot_points_and_ground  # noqa: E402
+from pacerplus.body.feet import foot_points_and_ground  # noqa: E402
 from pacerplus.stages.simulate import run_variant, start_frame  # noqa: E402
 from pacerplus.stages.simulate.prior import linear_interpolation_baseline  # noqa: E402
 

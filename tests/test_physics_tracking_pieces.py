@@ -12,7 +12,7 @@ from pacerplus.motion.clip import MotionClip
 from pacerplus.motion.procedural import PedestrianSpec, generate
 from pacerplus.core.rotations import yaw_of
 from pacerplus.body.skeleton import SKELETON, fk_numpy
-from pacerplus.stages.evaluate.feet import foot_points
+from pacerplus.body.feet import foot_points
 from pacerplus.stages.simulate import smooth_trajectory
 from pacerplus.stages.simulate.controllers import CONTROLLERS, ReferencePD, SpeedPD, build_controller
 from pacerplus.stages.simulate.controllers.stance import ANKLE, StanceIK, ground_at

@@ -15,7 +15,7 @@ import numpy as np
 from pacerplus.core.heightgrid import HeightGrid
 from pacerplus.core.rotations import from_euler, to_euler
 from pacerplus.body.skeleton import FOOT_JOINT_NAMES, SKELETON
-from pacerplus.stages.evaluate.feet import foot_boxes
+from pacerplus.body.feet import foot_boxes
 
 N_HINGES = 69
 FOOT_JOINTS = FOOT_JOINT_NAMES

@@ -25,7 +25,7 @@ from pacerplus.core.heightgrid import HeightGrid
 from pacerplus.core.rotations import up_axis
 from pacerplus.body.skeleton import FOOT_JOINT_NAMES, SKELETON
 from pacerplus.stages.simulate.interface import Controller, Goal, Observation
-from pacerplus.stages.evaluate.metrics import CONTACT_HEIGHT
+from pacerplus.body.feet import CONTACT_HEIGHT
 from pacerplus.stages.simulate.model import FOOT_POINTS, SimModel
 from pacerplus.stages.simulate.recorder import applied_force
 from pacerplus.stages.simulate.target import TrackingTarget

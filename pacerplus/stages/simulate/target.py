@@ -12,8 +12,7 @@ from pacerplus.motion.clip import MotionClip
 from pacerplus.core.rotations import quat_apply, yaw_of
 from pacerplus.body.skeleton import SKELETON, centre_of_mass, foot_lowest_points, joint_linear_velocity
 from pacerplus.stages.simulate.interface import Goal
-from pacerplus.stages.evaluate.feet import foot_points
-from pacerplus.stages.evaluate.metrics import foot_contact
+from pacerplus.body.feet import foot_contact, foot_points
 from pacerplus.stages.simulate.model import hinge_angles
 
 FOOT_CONTACT_HEIGHT = 0.03  # a reference foot whose lowest point is this close to the terrain is planted (m)
