@@ -48,10 +48,34 @@ class Artefact:
 SEGMENT = Artefact("ingest", "segment.json", False, "artefacts/ingest_segment.schema.json",
                    "the segment's frames, pedestrians (ids -> folders) and what was refused or left out")
 TRACK = Artefact("ingest", "track.json", True, "artefacts/ingest_pedestrian.schema.json", "one pedestrian's checked track")
+FRAMES = Artefact("ingest", "frames.parquet", False, "artefacts/ingest_tables.columns.json",
+                  "one row per log frame (vehicle_pose): times and which sensors have data")
+EGO_POSES = Artefact("ingest", "ego_poses.parquet", False, "artefacts/ingest_tables.columns.json",
+                     "the ego vehicle's world pose per frame")
+TRACKS = Artefact("ingest", "tracks.parquet", False, "artefacts/ingest_tables.columns.json",
+                  "pedestrian 3D boxes per frame, world and vehicle frame")
+BOXES2D = Artefact("ingest", "boxes2d.parquet", False, "artefacts/ingest_tables.columns.json",
+                   "pedestrian 2D boxes per frame and camera (camera_box or projected)")
+HKP_CAMERA = Artefact("ingest", "hkp_camera.parquet", False, "artefacts/ingest_tables.columns.json",
+                      "the log's labelled camera keypoints")
+HKP_LIDAR = Artefact("ingest", "hkp_lidar.parquet", False, "artefacts/ingest_tables.columns.json",
+                     "the log's labelled LiDAR keypoints, world and vehicle frame")
+CAMERAS = Artefact("ingest", "cameras.json", False, "artefacts/ingest_cameras.schema.json",
+                   "camera calibrations (intrinsics, extrinsics, image size)")
+LIDAR = Artefact("ingest", "lidar.json", False, "artefacts/ingest_lidar.schema.json",
+                 "LiDAR calibrations and points per frame")
 # terrain
-HEIGHTGRID = Artefact("terrain", "heightgrid.npz", False, None, "the terrain height grid (pacerplus.core.heightgrid)")
+HEIGHTGRID = Artefact("terrain", "heightgrid.npz", False, "artefacts/terrain_heightgrid.schema.json",
+                      "the terrain height grid (pacerplus.core.heightgrid)")
+TERRAIN_JSON = Artefact("terrain", "terrain.json", False, "artefacts/terrain.schema.json",
+                        "how the terrain was built: source, grid, settings, point and ground counts")
+TERRAIN_PLY = Artefact("terrain", "terrain.ply", False, None, "the height grid as a triangle mesh")
+HEIGHT_PNG = Artefact("terrain", "height.png", False, None, "the height grid as a colour image")
 # keypoints
-KEYPOINTS = Artefact("keypoints", "keypoints.npz", True, None, "per-frame 2D keypoints and confidences")
+KEYPOINTS = Artefact("keypoints", "keypoints.npz", True, "artefacts/keypoints.schema.json",
+                     "per-frame 2D keypoints and confidences")
+KEYPOINT_OVERLAY = Artefact("keypoints", "overlay_{frame:04d}.png", True, None,
+                            "the keypoints drawn on the crop of log frame `frame` (an int)")
 # pose3d
 REFERENCE = Artefact("pose3d", "reference.npz", True, "artefacts/motion_clip.schema.json",
                      "the kinematic reference motion (pacerplus.motion.clip.MotionClip)")

@@ -16,7 +16,7 @@ from pacerplus.core.paths import SCHEMA_DIR
 from pacerplus.core.stage import StageContext
 from pacerplus.pipeline.registry import run_stage
 from pacerplus.io.waymo.testing import KEYPOINTS, write_test_log
-from pacerplus.stages import ingest
+from pacerplus.stages.ingest import stage as ingest
 
 SEG = "seg_ingest"
 

@@ -1,15 +1,15 @@
-"""The `ingest` stage: a Waymo v2 segment -> frame index, calibrations, ego poses, pedestrian tracks.
+"""The ingest stage: a Waymo v2 segment -> frame index, calibrations, ego poses, pedestrian tracks.
 
-Per segment (``pacerplus stage ingest --segment S``) it writes under RUN/<segment>/ingest/:
-`frames.parquet`, `ego_poses.parquet`, `tracks.parquet`, `boxes2d.parquet`, `hkp_camera.parquet`,
-`hkp_lidar.parquet` (columns: data_schemas/artefacts/ingest_tables.columns.json), `cameras.json`,
-`lidar.json` and `segment.json` (schemas ingest_*.schema.json). World-frame values are the Waymo
-world frame minus `origin_shift` (segment.json). Pedestrians are TYPE_PEDESTRIAN lidar boxes,
-tracked by laser_object_id.
+Per segment, `ingest_segment` reads the log and builds the tables (columns:
+data_schemas/artefacts/ingest_tables.columns.json), the calibrations and the segment summary;
+`run` writes them (pacerplus.core.catalogue: FRAMES, EGO_POSES, TRACKS, BOXES2D, HKP_CAMERA,
+HKP_LIDAR, CAMERAS, LIDAR, then SEGMENT). World-frame values are the Waymo world frame minus
+`origin_shift` (segment.json). Pedestrians are TYPE_PEDESTRIAN lidar boxes, tracked by
+laser_object_id.
 
-Per pedestrian (``--pedestrian P``) it checks that pedestrian's track and writes
-`ingest/<P>/track.json`, or fails with the problem ingest found (e.g. NaN in its box), so the
-per-pedestrian stages of the other pedestrians still run.
+Per pedestrian (``--pedestrian P``) it checks that pedestrian's track and writes TRACK, or fails
+with the problem ingest found (e.g. NaN in its box), so the per-pedestrian stages of the other
+pedestrians still run (docs/stages/ingest.md).
 """
 
 from __future__ import annotations
@@ -24,12 +24,26 @@ import numpy as np
 import pyarrow as pa
 import pyarrow.compute as pc
 
-from pacerplus.core.artefacts import provenance, read_json, write_json, write_parquet
+from pacerplus.core.artefacts import provenance, write_json, write_parquet
+from pacerplus.core.catalogue import (
+    BOXES2D,
+    CAMERAS,
+    EGO_POSES,
+    FRAMES,
+    HKP_CAMERA,
+    HKP_LIDAR,
+    LIDAR,
+    SEGMENT,
+    TRACK,
+    TRACKS,
+    Artefact,
+    read_segment,
+)
 from pacerplus.core.errors import InputError
 from pacerplus.core.names import UnsafeName, check_name, path_component
 from pacerplus.core.paths import SCHEMA_DIR
 from pacerplus.core.stage import StageContext
-from pacerplus.io.waymo.plausibility import BoxLimits, count_problems, format_counts, row_problems, speed_outliers
+from pacerplus.io.waymo.plausibility import count_problems, format_counts, row_problems, speed_outliers
 from pacerplus.io.waymo.reader import LidarCalibration, SegmentReader, transforms
 from pacerplus.io.waymo.schema import (
     CAMERA,
@@ -43,33 +57,13 @@ from pacerplus.io.waymo.schema import (
     TYPE_PEDESTRIAN,
 )
 from pacerplus.io.waymo.summary import lidar_points_per_frame
+from pacerplus.stages.ingest.settings import IngestSettings
 
-PER_PEDESTRIAN = False
 LOG = logging.getLogger(__name__)
-COLUMNS_SPEC = SCHEMA_DIR / "artefacts" / "ingest_tables.columns.json"
+COLUMNS_SPEC = SCHEMA_DIR / str(FRAMES.schema)
 WORLD_FRAME = "Waymo world frame of the segment minus origin_shift (z up, metres)"
 # Label components whose rows at a timestamp that is no frame are dropped and counted (segment.json).
 LABEL_COMPONENTS = ("lidar_box", "camera_box", "camera_hkp", "lidar_hkp")
-
-
-@dataclass(frozen=True)
-class IngestConfig:
-    min_track_frames: int = 5
-    origin_shift: str = "none"  # none | first_pose
-    boxes2d: str = "auto"  # auto | camera_box | projected | none
-    min_box2d_px: float = 4.0
-    count_lidar_points: bool = True
-    max_box_size: float = 3.0
-    max_box_range: float = 150.0
-    max_box_speed: float = 12.0
-
-    @classmethod
-    def from_section(cls, section: dict[str, Any]) -> IngestConfig:
-        return cls(**section)
-
-    @property
-    def box_limits(self) -> BoxLimits:
-        return BoxLimits(self.max_box_size, self.max_box_range, self.max_box_speed)
 
 
 # ---- column specs --------------------------------------------------------------------------------
@@ -189,7 +183,7 @@ def in_frames(table: pa.Table, base: FrameBase, component: str, path: str, unmat
     return table.filter(pa.array(ok))
 
 
-def frame_base(reader: SegmentReader, cfg: IngestConfig) -> FrameBase:
+def frame_base(reader: SegmentReader, cfg: IngestSettings) -> FrameBase:
     spec = COMPONENTS["vehicle_pose"]
     table = reader.read("vehicle_pose")
     path = reader.path("vehicle_pose")
@@ -237,7 +231,7 @@ def frames_table(reader: SegmentReader, base: FrameBase) -> pa.Table:
         stamps = cams.filter(pc.equal(cams.column(CAMERA), num)).column(TIMESTAMP).to_numpy()
         present[f"image_{name}"] = np.isin(base.timestamps, stamps)
     t = base.t
-    return make_table("frames.parquet", {
+    return make_table(FRAMES.name, {
         "frame_index": np.arange(len(t), dtype=np.int32), "timestamp_micros": base.timestamps, "t": t,
         "t_rel": (base.timestamps - base.timestamps[0]) / 1e6,
         "lidar": np.isin(base.timestamps, lidar_stamps), **present,
@@ -246,7 +240,7 @@ def frames_table(reader: SegmentReader, base: FrameBase) -> pa.Table:
 
 def ego_table(base: FrameBase) -> pa.Table:
     p = base.world_from_vehicle
-    return make_table("ego_poses.parquet", {
+    return make_table(EGO_POSES.name, {
         "frame_index": np.arange(len(p), dtype=np.int32), "timestamp_micros": base.timestamps, "t": base.t,
         "world_from_vehicle": p.reshape(-1, 16), "x": p[:, 0, 3], "y": p[:, 1, 3], "z": p[:, 2, 3],
         "yaw": yaw_of(p[:, :3, :3]),
@@ -261,7 +255,7 @@ class Tracks:
     implausible: dict[str, dict[str, int]]  # pedestrian -> boxes dropped per problem (plausibility.BOX_PROBLEMS)
 
 
-def pedestrian_tracks(reader: SegmentReader, base: FrameBase, cfg: IngestConfig, unmatched: dict[str, int]) -> Tracks:
+def pedestrian_tracks(reader: SegmentReader, base: FrameBase, cfg: IngestSettings, unmatched: dict[str, int]) -> Tracks:
     """Pedestrian boxes in the world frame. Implausible boxes (plausibility.py) are dropped and
     counted per pedestrian; a pedestrian left with fewer than `min_track_frames` boxes by that is
     an error naming the counts. Two boxes in one frame is an error."""
@@ -324,7 +318,7 @@ def pedestrian_tracks(reader: SegmentReader, base: FrameBase, cfg: IngestConfig,
         if len(need):
             est = np.gradient(center_w[sel], t[sel], axis=0) if len(sel) > 1 else np.zeros((len(sel), 3))
             speed_w[need] = est[~labelled[sel]]
-    table = make_table("tracks.parquet", {
+    table = make_table(TRACKS.name, {
         "frame_index": frame, "timestamp_micros": stamps, "t": t, "laser_object_id": ids.astype(str).tolist(),
         "center_x": center_w[:, 0], "center_y": center_w[:, 1], "center_z": center_w[:, 2],
         "length": size[:, 0], "width": size[:, 1], "height": size[:, 2], "heading": heading_w,
@@ -349,12 +343,12 @@ def _association(reader: SegmentReader) -> dict[tuple[int, int, str], str]:
 
 
 def boxes2d_table(reader: SegmentReader, base: FrameBase, tracks: Tracks, cameras: list[dict[str, Any]],
-                  cfg: IngestConfig, unmatched: dict[str, int]) -> tuple[pa.Table, str]:
+                  cfg: IngestSettings, unmatched: dict[str, int]) -> tuple[pa.Table, str]:
     assoc = _association(reader)
     mode = cfg.boxes2d
     if mode == "auto":
         mode = "camera_box" if assoc else "projected"
-    rows: dict[str, list] = {k: [] for k in table_schema("boxes2d.parquet").names}
+    rows: dict[str, list] = {k: [] for k in table_schema(BOXES2D.name).names}
     if mode == "camera_box":
         spec = COMPONENTS["camera_box"]
         path = str(reader.path("camera_box"))
@@ -384,7 +378,7 @@ def boxes2d_table(reader: SegmentReader, base: FrameBase, tracks: Tracks, camera
                 b = box[i]
                 _add_box(rows, int(frames[i]), int(stamps[i]), base.t[frames[i]], cam["camera_name"], ids[i], None,
                          (b[0] + b[2]) / 2, (b[1] + b[3]) / 2, b[2] - b[0], b[3] - b[1], "projected")
-    table = make_table("boxes2d.parquet", rows)
+    table = make_table(BOXES2D.name, rows)
     order = pc.sort_indices(table, [("laser_object_id", "ascending"), ("frame_index", "ascending"),
                                     ("camera_name", "ascending")])
     return table.take(order), mode
@@ -440,7 +434,7 @@ def hkp_camera_table(reader: SegmentReader, base: FrameBase, unmatched: dict[str
     pid = [assoc.get((int(a), int(b), str(c))) for a, b, c in zip(stamps, cams, cobj)]
     frames = base.index_of(stamps, path) if len(stamps) else np.zeros(0, np.int32)
     nan_none = lambda a: [None if not np.isfinite(v) else float(v) for v in a]  # noqa: E731
-    table = make_table("hkp_camera.parquet", {
+    table = make_table(HKP_CAMERA.name, {
         "frame_index": frames, "timestamp_micros": stamps, "t": base.t[frames], "camera_name": cams.astype(np.int8),
         "camera_object_id": cobj.astype(str).tolist(), "laser_object_id": pid, "type": kp["type"].astype(np.int8),
         "u": kp["keypoint_2d.location_px.x"].astype(np.float64), "v": kp["keypoint_2d.location_px.y"].astype(np.float64),
@@ -463,7 +457,7 @@ def hkp_lidar_table(reader: SegmentReader, base: FrameBase, unmatched: dict[str,
     frames = base.index_of(stamps, path) if len(stamps) else np.zeros(0, np.int32)
     xyz_v = np.stack([kp[f"keypoint_3d.location_m.{a}"] for a in "xyz"], axis=1).astype(np.float64)
     xyz_w = to_world(xyz_v, base.world_from_vehicle[frames]) if len(frames) else np.zeros((0, 3))
-    table = make_table("hkp_lidar.parquet", {
+    table = make_table(HKP_LIDAR.name, {
         "frame_index": frames, "timestamp_micros": stamps, "t": base.t[frames], "laser_object_id": ids.astype(str).tolist(),
         "type": kp["type"].astype(np.int8), "x": xyz_w[:, 0], "y": xyz_w[:, 1], "z": xyz_w[:, 2],
         "x_vehicle": xyz_v[:, 0], "y_vehicle": xyz_v[:, 1], "z_vehicle": xyz_v[:, 2],
@@ -473,7 +467,7 @@ def hkp_lidar_table(reader: SegmentReader, base: FrameBase, unmatched: dict[str,
     return table.take(order)
 
 
-def lidar_info(reader: SegmentReader, cfg: IngestConfig) -> dict[str, Any]:
+def lidar_info(reader: SegmentReader, cfg: IngestSettings) -> dict[str, Any]:
     """lidar.json's content; a log without LiDAR gets no lasers and `has_lidar: false`."""
     if not reader.has_lidar:
         LOG.warning("%s: the log has no LiDAR for segment %s (camera only): lidar.json lists no lasers",
@@ -537,20 +531,26 @@ def refused_ids(ids: set[str]) -> dict[str, str]:
 
 # ---- the stage -----------------------------------------------------------------------------------
 
-def run(ctx: StageContext) -> None:
-    if ctx.pedestrian is not None:
-        run_pedestrian(ctx)
-        return
-    cfg = IngestConfig.from_section(ctx.config["ingest"])
-    reader = SegmentReader(ctx.log_dir, ctx.segment)
-    prov = provenance(ctx.config)
-    out = ctx.out_dir
+@dataclass
+class Ingested:
+    """What `ingest_segment` built: the tables, calibrations and the segment summary (without provenance)."""
+
+    tables: dict[Artefact, pa.Table]  # FRAMES, EGO_POSES, TRACKS, BOXES2D, HKP_CAMERA, HKP_LIDAR, in write order
+    cameras: list[dict[str, Any]]
+    lidar: dict[str, Any]
+    segment: dict[str, Any]  # segment.json after the provenance and segment name
+    errors: dict[str, str]  # pedestrian -> bad-input message
+    refused: dict[str, str]  # pedestrian -> why its id cannot name a folder
+
+
+def ingest_segment(reader: SegmentReader, cfg: IngestSettings) -> Ingested:
+    """Read the segment's log and build every segment-level artefact's content."""
     base = frame_base(reader, cfg)
     cameras = camera_calibrations(reader)
     unmatched = {c: 0 for c in LABEL_COMPONENTS}
     tracks = pedestrian_tracks(reader, base, cfg, unmatched)
     if cfg.boxes2d == "none":
-        boxes2d, source = make_table("boxes2d.parquet", {k: [] for k in table_schema("boxes2d.parquet").names}), "none"
+        boxes2d, source = make_table(BOXES2D.name, {k: [] for k in table_schema(BOXES2D.name).names}), "none"
     else:
         boxes2d, source = boxes2d_table(reader, base, tracks, cameras, cfg, unmatched)
     hkp_cam = hkp_camera_table(reader, base, unmatched)
@@ -561,19 +561,12 @@ def run(ctx: StageContext) -> None:
     refused = refused_ids(set(info) | set(tracks.errors))
     pedestrians = sorted(p for p in set(info) | set(tracks.errors) if p not in dropped and p not in refused)
     lidar = lidar_info(reader, cfg)
-    meta = {**prov, "segment": ctx.segment}
-    write_parquet(out / "frames.parquet", frames_table(reader, base), meta)
-    write_parquet(out / "ego_poses.parquet", ego_table(base), meta)
-    write_parquet(out / "tracks.parquet", tracks.table, meta)
-    write_parquet(out / "boxes2d.parquet", boxes2d, meta)
-    write_parquet(out / "hkp_camera.parquet", hkp_cam, meta)
-    write_parquet(out / "hkp_lidar.parquet", hkp_lidar, meta)
-    write_json(out / "cameras.json", {**meta, "cameras": cameras}, schema="artefacts/ingest_cameras.schema.json")
-    write_json(out / "lidar.json", {**meta, **lidar}, schema="artefacts/ingest_lidar.schema.json")
+    tables = {FRAMES: frames_table(reader, base), EGO_POSES: ego_table(base), TRACKS: tracks.table, BOXES2D: boxes2d,
+              HKP_CAMERA: hkp_cam, HKP_LIDAR: hkp_lidar}
     ts = base.timestamps
     duration = float((ts[-1] - ts[0]) / 1e6)
     segment = {
-        **meta, "frames": int(len(ts)), "duration_s": duration, "t0": float(ts[0] / 1e6), "t0_micros": int(ts[0]),
+        "frames": int(len(ts)), "duration_s": duration, "t0": float(ts[0] / 1e6), "t0_micros": int(ts[0]),
         "frame_rate_hz": float((len(ts) - 1) / duration) if duration > 0 else 10.0,
         "origin_shift": base.origin_shift.tolist(), "world_frame": WORLD_FRAME,
         "cameras": [c["name"] for c in cameras], "lasers": [las["name"] for las in lidar["lasers"]],
@@ -582,25 +575,43 @@ def run(ctx: StageContext) -> None:
         "pedestrian_errors": dict(sorted(tracks.errors.items())), "boxes2d_source": source,
         "implausible_boxes": dict(sorted(tracks.implausible.items())), "rows_not_in_frames": unmatched,
     }
-    for pid, msg in sorted(tracks.errors.items()):
+    return Ingested(tables, cameras, lidar, segment, tracks.errors, refused)
+
+
+def run(ctx: StageContext) -> None:
+    if ctx.pedestrian is not None:
+        run_pedestrian(ctx)
+        return
+    cfg = ctx.settings(IngestSettings)
+    result = ingest_segment(SegmentReader(ctx.log_dir, ctx.segment), cfg)
+    meta = {**provenance(ctx.config), "segment": ctx.segment}
+    for artefact, table in result.tables.items():
+        write_parquet(ctx.path(artefact), table, meta)
+    write_json(ctx.path(CAMERAS), {**meta, "cameras": result.cameras}, schema=CAMERAS.schema)
+    write_json(ctx.path(LIDAR), {**meta, **result.lidar}, schema=LIDAR.schema)
+    for pid, msg in sorted(result.errors.items()):
         LOG.warning("%s", msg)
-    for msg in refused.values():
+    for msg in result.refused.values():
         LOG.warning("%s", msg)
     # segment.json last: its presence means the stage finished (the Snakefile's checkpoint).
-    write_json(out / "segment.json", segment, schema="artefacts/ingest_segment.schema.json")
+    write_json(ctx.path(SEGMENT), {**meta, **result.segment}, schema=SEGMENT.schema)
 
 
-def run_pedestrian(ctx: StageContext) -> None:
-    """Check one pedestrian's ingested track; write ingest/<ped>/track.json or fail naming the problem."""
-    seg_dir = ctx.stage_dir("ingest")
-    segment = read_json(seg_dir / "segment.json")
-    pid = ctx.pedestrian
+def check_pedestrian(segment: dict[str, Any], pid: str, where: str, segment_name: str) -> dict[str, Any]:
+    """The pedestrian's info from segment.json, or InputError naming the problem ingest found."""
     if pid in segment["pedestrian_errors"]:
         raise InputError(segment["pedestrian_errors"][pid])
     if pid not in segment["pedestrians"]:
         known = ", ".join(segment["pedestrians"][:10]) or "none"
-        raise InputError(f"{seg_dir / 'segment.json'}: no pedestrian '{pid}' in segment {ctx.segment} (known: {known})")
-    info = segment["pedestrian_info"][pid]
-    write_json(ctx.out_dir / "track.json", {**provenance(ctx.config), "segment": ctx.segment, "pedestrian": pid,
-                                            "frames": info["frames"], "first_t": info["first_t"], "last_t": info["last_t"]},
-               schema="artefacts/ingest_pedestrian.schema.json")
+        raise InputError(f"{where}: no pedestrian '{pid}' in segment {segment_name} (known: {known})")
+    return segment["pedestrian_info"][pid]
+
+
+def run_pedestrian(ctx: StageContext) -> None:
+    """Check one pedestrian's ingested track; write TRACK or fail naming the problem."""
+    pid = ctx.pedestrian
+    assert pid is not None
+    info = check_pedestrian(read_segment(ctx.segment_dir), pid, str(ctx.path(SEGMENT)), ctx.segment)
+    write_json(ctx.path(TRACK), {**provenance(ctx.config), "segment": ctx.segment, "pedestrian": pid,
+                                 "frames": info["frames"], "first_t": info["first_t"], "last_t": info["last_t"]},
+               schema=TRACK.schema)
