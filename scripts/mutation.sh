@@ -18,7 +18,7 @@ git -C "$REPO" archive HEAD pacerplus tests configs data_schemas data pyproject.
   echo "[mutmut]"
   echo "source_paths = pacerplus"
   echo "only_mutate ="
-  for m in pacerplus/stages/evaluate/metrics.py pacerplus/stages/masks.py \
+  for m in pacerplus/stages/evaluate/metrics.py pacerplus/stages/masks/stage.py \
            pacerplus/io/waymo/range_image.py pacerplus/stages/simulate/search.py; do echo "    $m"; done
   echo "also_copy ="
   for d in configs data_schemas data; do echo "    $d"; done
@@ -33,7 +33,7 @@ PATTERNS=(
 )
 # masks: the rules (not the heat-map figure or the stage's file handling)
 for f in hysteresis runs apply_run_lengths apply_edits compute_mask parse_edit load_edits_file; do
-  PATTERNS+=("pacerplus.stages.masks.x_${f}__mutmut_*")
+  PATTERNS+=("pacerplus.stages.masks.stage.x_${f}__mutmut_*")
 done
 # search.py: the fall rules, the stepping and the path kept (the cost terms are tuned, not specified;
 # `run`, the backtracking loop, is too slow to mutate here: ~140 mutants x the simulate tests)

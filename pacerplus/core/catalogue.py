@@ -17,6 +17,8 @@ from pacerplus.core.artefacts import read_json, read_npz
 from pacerplus.core.names import path_component
 
 if TYPE_CHECKING:  # the ground floor's own types; imported where read
+    import numpy as np
+
     from pacerplus.core.heightgrid import HeightGrid
     from pacerplus.motion.clip import MotionClip
 
@@ -80,7 +82,8 @@ KEYPOINT_OVERLAY = Artefact("keypoints", "overlay_{frame:04d}.png", True, None,
 REFERENCE = Artefact("pose3d", "reference.npz", True, "artefacts/motion_clip.schema.json",
                      "the kinematic reference motion (pacerplus.motion.clip.MotionClip)")
 # masks
-MASK = Artefact("masks", "mask.npz", True, None, "per-frame, per-joint trust mask (0 / 1)")
+MASK = Artefact("masks", "mask.npz", True, "artefacts/mask.schema.json", "per-frame, per-joint trust mask (0 / 1)")
+MASK_PNG = Artefact("masks", "mask.png", True, None, "confidence and mask heat maps (joints x time)")
 # simulate
 SIM = Artefact("simulate", "{variant}/sim.npz", True, "artefacts/sim.schema.json",
                "the simulated motion of one variant, its PD targets and physics metadata")
@@ -112,5 +115,32 @@ def read_heightgrid(segment_dir: Path) -> "HeightGrid":
 
 
 def read_mask_npz(segment_dir: Path, pedestrian: str) -> tuple[dict[str, Any], dict[str, Any]]:
-    """masks' mask.npz as (arrays, metadata); the masks stage's typed reader builds on it."""
+    """masks' mask.npz as (arrays, metadata); `read_mask` checks it."""
     return read_npz(MASK.path(segment_dir, pedestrian))
+
+
+@dataclass(frozen=True)
+class Mask:
+    """masks' mask.npz, checked."""
+
+    mask: "np.ndarray"  # [T, 24] bool, 1 = tracked joint
+    t: "np.ndarray"  # [T] frame times (s)
+    meta: dict[str, Any]
+
+
+def read_mask(segment_dir: Path, pedestrian: str, num_frames: int | None = None) -> Mask:
+    """masks' mask.npz: 'mask' [T, 24] and 't' [T]; with `num_frames`, T must be that (the reference's)."""
+    import numpy as np
+
+    from pacerplus.core.errors import InputError
+
+    path = MASK.path(segment_dir, pedestrian)
+    arrays, meta = read_npz(path)
+    if "mask" not in arrays or "t" not in arrays:
+        raise InputError(f"{path}: expected arrays 'mask' [T,24] and 't' [T]")
+    mask = np.asarray(arrays["mask"], dtype=bool)
+    if mask.ndim != 2 or mask.shape != (len(arrays["t"]), 24):
+        raise InputError(f"{path}: 'mask' has shape {mask.shape}, expected [T,24] matching 't'")
+    if num_frames is not None and mask.shape[0] != num_frames:
+        raise InputError(f"{path}: 'mask' has shape {mask.shape}, expected [{num_frames}, 24] like the reference")
+    return Mask(mask, np.asarray(arrays["t"], dtype=float), meta)

@@ -12,23 +12,22 @@ from pacerplus.core.config import load_config
 from pacerplus.core.errors import InputError
 from pacerplus.core.stage import StageContext
 from pacerplus.pipeline.registry import run_stage
-from pacerplus.stages.masks import (
-    MaskConfig,
-    MaskEdit,
+from pacerplus.stages.masks.settings import MaskEdit, MasksSettings
+from pacerplus.stages.masks.stage import (
     body_parts,
     compute_mask,
     joint_names,
     parse_edit,
 )
 
-CFG = MaskConfig(threshold_on=0.5, threshold_off=0.3, whole_body_fraction=1.0, min_run_frames=3, fill_gap_frames=0)
+CFG = MasksSettings(threshold_on=0.5, threshold_off=0.3, whole_body_fraction=1.0, min_run_frames=3, fill_gap_frames=0)
 T30 = np.arange(60) / 30.0
 
 
 def test_hysteresis_keeps_joint_between_thresholds() -> None:
     conf = np.full((10, 24), 0.9)
     conf[:, 5] = [0.1, 0.6, 0.4, 0.4, 0.35, 0.2, 0.4, 0.45, 0.55, 0.4]
-    mask = compute_mask(conf, T30[:10], MaskConfig(0.5, 0.3, 1.0, 1, 0))
+    mask = compute_mask(conf, T30[:10], MasksSettings(0.5, 0.3, 1.0, 1, 0))
     # enters at 0.6, stays through 0.4/0.35, leaves at 0.2, stays out at 0.4/0.45, re-enters at 0.55
     assert mask[:, 5].tolist() == [0, 1, 1, 1, 1, 0, 0, 0, 1, 1]
     assert mask[:, 0].all()
@@ -41,7 +40,7 @@ def test_whole_body_frames_and_partial_frames() -> None:
     assert mask[:10].all()
     assert not mask[10:, 2].any() and mask[10:, [0, 1, 3]].all()
     # with a looser whole-body rule the one missing joint is tracked too
-    loose = MaskConfig(0.5, 0.3, 0.9, 3, 0)
+    loose = MasksSettings(0.5, 0.3, 0.9, 3, 0)
     assert compute_mask(conf, T30[:20], loose).all()
 
 
@@ -54,7 +53,7 @@ def test_min_run_length_drops_short_runs_and_gap_fill() -> None:
     mask = compute_mask(conf, T30[:30], CFG)
     assert not mask[5:7, 1].any()
     assert mask[10:20, 1].all() and not mask[20, 1] and mask[21:, 1].all()
-    filled = compute_mask(conf, T30[:30], MaskConfig(0.5, 0.3, 1.0, 3, 2))
+    filled = compute_mask(conf, T30[:30], MasksSettings(0.5, 0.3, 1.0, 3, 2))
     assert filled[10:30, 1].all()
 
 
@@ -62,7 +61,7 @@ def test_never_seen_joint_is_zero_and_nan_is_untrusted() -> None:
     conf = np.full((15, 24), 0.9)
     conf[:, 23] = 0.49
     conf[3, 4] = np.nan
-    mask = compute_mask(conf, T30[:15], MaskConfig(0.5, 0.3, 1.0, 1, 0))
+    mask = compute_mask(conf, T30[:15], MasksSettings(0.5, 0.3, 1.0, 1, 0))
     assert not mask[:, 23].any()
     assert not mask[3, 4] and mask[4, 4]
 

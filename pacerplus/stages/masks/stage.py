@@ -1,25 +1,8 @@
-"""The `masks` stage: a [T, 24] trust mask at 30 Hz per pedestrian from per-joint confidences.
-
-Rules, applied in this order (knobs in the `masks` config section):
-1. Hysteresis per joint: a joint becomes trusted when its confidence reaches `threshold_on`
-   and stays trusted until it drops below `threshold_off` (NaN confidence = 0).
-2. Whole body: on frames where at least `whole_body_fraction` of the joints are trusted, every
-   joint is trusted (1.0 = only frames where every joint is confident).
-3. Minimum run length: trusted runs shorter than `min_run_frames` are dropped; untrusted gaps
-   shorter than `fill_gap_frames` between two trusted runs are filled.
-4. Joints never seen (confidence never reaches `threshold_on`) get 0 everywhere.
-5. On-demand edits (`edits` in the config, then `edits_file`, a YAML list), each
-   ``{part: lower|upper|left_arm|right_arm|whole|<joint name>, action: force|drop,
-   start: s, end: s}`` with times in seconds from the clip's first frame (null = open end).
-   `force` sets the part to 1 (track it), `drop` to 0 (infill it); later edits win.
-
-Writes `masks/<ped>/mask.npz` (`mask [T,24] bool`, `t [T]`, metadata with provenance and the
-rules used) and `masks/<ped>/mask.png` (confidence and mask heat maps, joints x time).
-"""
+"""The masks stage's work: read pose3d's confidences, compute the mask by the rules of the package
+docstring (`compute_mask`, pure), write MASK and MASK_PNG."""
 
 from __future__ import annotations
 
-from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
@@ -27,14 +10,15 @@ import numpy as np
 import yaml
 
 from pacerplus.core.artefacts import provenance, read_npz, save_figure, write_npz
+from pacerplus.core.catalogue import MASK, MASK_PNG, REFERENCE
 from pacerplus.core.config import load_yaml_file, validate
 from pacerplus.core.errors import InputError
 from pacerplus.core.paths import SKELETON_YAML
+from pacerplus.core.settings import to_section
 from pacerplus.core.stage import StageContext
+from pacerplus.stages.masks.settings import MaskEdit, MasksSettings
 
-PER_PEDESTRIAN = True
 N_JOINTS = 24
-MASK_SCHEMA = "artefacts/mask.schema.json"
 
 
 def joint_names() -> tuple[str, ...]:
@@ -57,40 +41,8 @@ def body_parts() -> dict[str, tuple[str, ...]]:
     }
 
 
-@dataclass(frozen=True)
-class MaskEdit:
-    part: str  # a body-part preset or a joint name
-    action: str  # "force" (track) or "drop" (infill)
-    start: float | None = None  # seconds from the first frame; None = from the start
-    end: float | None = None  # seconds from the first frame; None = to the end
-
-
-@dataclass(frozen=True)
-class MaskConfig:
-    threshold_on: float = 0.5
-    threshold_off: float = 0.35
-    whole_body_fraction: float = 1.0
-    min_run_frames: int = 5
-    fill_gap_frames: int = 0
-    edits: tuple[MaskEdit, ...] = field(default_factory=tuple)
-    edits_file: str | None = None
-
-    @classmethod
-    def from_section(cls, section: dict[str, Any]) -> "MaskConfig":
-        edits = tuple(parse_edit(e, "config masks.edits") for e in section.get("edits", []))
-        return cls(
-            threshold_on=float(section["threshold_on"]),
-            threshold_off=float(section["threshold_off"]),
-            whole_body_fraction=float(section["whole_body_fraction"]),
-            min_run_frames=int(section["min_run_frames"]),
-            fill_gap_frames=int(section["fill_gap_frames"]),
-            edits=edits,
-            edits_file=section.get("edits_file"),
-        )
-
-
 def parse_edit(item: Any, source: str) -> MaskEdit:
-    """One edit from a mapping; InputError naming `source` if malformed."""
+    """One edit from a mapping (an edits file's entry); InputError naming `source` if malformed."""
     if not isinstance(item, dict):
         raise InputError(f"{source}: each edit must be a mapping, got {type(item).__name__}")
     part, action = item.get("part"), item.get("action")
@@ -103,6 +55,11 @@ def parse_edit(item: Any, source: str) -> MaskEdit:
     if start is not None and end is not None and float(end) < float(start):
         raise InputError(f"{source}: edit end {end} is before start {start}")
     return MaskEdit(part, action, None if start is None else float(start), None if end is None else float(end))
+
+
+def check_edits(edits: tuple[MaskEdit, ...], source: str) -> tuple[MaskEdit, ...]:
+    """`edits` (typed, from the config) checked like an edits file's: InputError naming `source`."""
+    return tuple(parse_edit(vars(e), source) for e in edits)
 
 
 def load_edits_file(path: str | Path) -> tuple[MaskEdit, ...]:
@@ -168,7 +125,7 @@ def apply_edits(mask: np.ndarray, t_rel: np.ndarray, edits: tuple[MaskEdit, ...]
     return out
 
 
-def compute_mask(conf: np.ndarray, t: np.ndarray, cfg: MaskConfig, edits: tuple[MaskEdit, ...] = ()) -> np.ndarray:
+def compute_mask(conf: np.ndarray, t: np.ndarray, cfg: MasksSettings, edits: tuple[MaskEdit, ...] = ()) -> np.ndarray:
     """The [T, 24] bool mask from confidences [T, 24] by the module's rules."""
     conf = np.nan_to_num(np.asarray(conf, dtype=float), nan=0.0)
     trusted = hysteresis(conf, cfg.threshold_on, cfg.threshold_off)
@@ -218,26 +175,27 @@ def heat_map_figure(conf: np.ndarray, mask: np.ndarray, t: np.ndarray, title: st
 
 
 def run(ctx: StageContext) -> None:
-    cfg = MaskConfig.from_section(ctx.config["masks"])
-    edits = cfg.edits + (load_edits_file(cfg.edits_file) if cfg.edits_file else ())
-    ref_path = ctx.stage_dir("pose3d", ctx.pedestrian) / "reference.npz"
+    s = ctx.settings(MasksSettings)
+    edits = check_edits(s.edits, "config masks.edits") + (load_edits_file(s.edits_file) if s.edits_file else ())
+    ref_path = ctx.path(REFERENCE)
     conf, t = read_reference_conf(ref_path)
-    mask = compute_mask(conf, t, cfg, edits)
+    mask = compute_mask(conf, t, s, edits)
+    out = ctx.path(MASK)
     meta = {
         **provenance(ctx.config, ctx.seed),
         "pedestrian": ctx.pedestrian,
         "fps": 30.0,
         "t0": float(t[0]) if len(t) else 0.0,
         "joint_names": list(joint_names()),
-        "rules": ctx.config["masks"],
+        "rules": to_section(s),
         "n_edits": len(edits),
         "tracked_fraction": float(mask.mean()) if mask.size else 0.0,
         "source": str(ref_path.relative_to(ctx.run_dir)) if ref_path.is_relative_to(ctx.run_dir) else str(ref_path),
     }
-    validate(meta, MASK_SCHEMA, str(ctx.out_dir / "mask.npz"))
-    write_npz(ctx.out_dir / "mask.npz", meta=meta, mask=mask.astype(bool), t=t.astype(np.float64))
+    validate(meta, MASK.schema, str(out))
+    write_npz(out, meta=meta, mask=mask.astype(bool), t=t.astype(np.float64))
     fig = heat_map_figure(conf, mask, t, f"pedestrian {ctx.pedestrian}")
-    save_figure(ctx.out_dir / "mask.png", fig)
+    save_figure(ctx.path(MASK_PNG), fig)
     import matplotlib.pyplot as plt
 
     plt.close(fig)

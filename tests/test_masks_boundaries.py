@@ -17,21 +17,22 @@ from pacerplus.core.config import load_config
 from pacerplus.core.errors import InputError
 from pacerplus.core.stage import StageContext
 from pacerplus.pipeline.registry import run_stage
-from pacerplus.stages.masks import MaskConfig, MaskEdit, body_parts, compute_mask, joint_names, load_edits_file, runs
+from pacerplus.stages.masks.settings import MaskEdit, MasksSettings
+from pacerplus.stages.masks.stage import body_parts, compute_mask, joint_names, load_edits_file, runs
 
 ON, OFF = 0.5, 0.3
 T30 = np.arange(60) / 30.0
 J = 5  # the joint under test (L_Ankle is 7; any joint works)
 
 
-def _one_joint(values: list[float], cfg: MaskConfig) -> list[int]:
+def _one_joint(values: list[float], cfg: MasksSettings) -> list[int]:
     conf = np.full((len(values), 24), 0.9)
     conf[:, J] = values
     return compute_mask(conf, T30[: len(values)], cfg)[:, J].astype(int).tolist()
 
 
 def test_confidence_exactly_at_threshold_on_enters_and_at_threshold_off_stays() -> None:
-    cfg = MaskConfig(ON, OFF, 1.0, 1, 0)
+    cfg = MasksSettings(ON, OFF, 1.0, 1, 0)
     below_on = np.nextafter(ON, 0.0)
     below_off = np.nextafter(OFF, 0.0)
     assert _one_joint([below_on, ON, OFF, OFF, below_off, OFF, ON], cfg) == [0, 1, 1, 1, 0, 0, 1]
@@ -41,7 +42,7 @@ def test_confidence_exactly_at_threshold_on_enters_and_at_threshold_off_stays() 
 
 
 def test_runs_of_exactly_min_run_frames_are_kept_one_shorter_dropped() -> None:
-    cfg = MaskConfig(ON, OFF, 1.0, 4, 0)
+    cfg = MasksSettings(ON, OFF, 1.0, 4, 0)
     values = [0.0] * 2 + [0.9] * 4 + [0.0] * 2 + [0.9] * 3 + [0.0] * 2
     assert _one_joint(values, cfg) == [0, 0, 1, 1, 1, 1, 0, 0, 0, 0, 0, 0, 0]
     # runs at the clip's ends count the same
@@ -49,7 +50,7 @@ def test_runs_of_exactly_min_run_frames_are_kept_one_shorter_dropped() -> None:
 
 
 def test_gaps_shorter_than_fill_gap_frames_are_filled_exactly_that_long_are_not() -> None:
-    cfg = MaskConfig(ON, OFF, 1.0, 1, 3)
+    cfg = MasksSettings(ON, OFF, 1.0, 1, 3)
     values = [0.9] * 2 + [0.0] * 2 + [0.9] * 2 + [0.0] * 3 + [0.9] * 2
     assert _one_joint(values, cfg) == [1] * 6 + [0] * 3 + [1] * 2
     # a gap at the start or end is not between two runs: never filled
@@ -58,15 +59,15 @@ def test_gaps_shorter_than_fill_gap_frames_are_filled_exactly_that_long_are_not(
 
 def test_gap_filling_comes_before_the_run_length_rule() -> None:
     """Two 2-frame runs with a 1-frame gap, min_run 5, fill_gap 2: filled first, the 5-frame run is kept."""
-    assert _one_joint([0.9, 0.9, 0.0, 0.9, 0.9], MaskConfig(ON, OFF, 1.0, 5, 2)) == [1] * 5
-    assert _one_joint([0.9, 0.9, 0.0, 0.9, 0.9], MaskConfig(ON, OFF, 1.0, 5, 1)) == [0] * 5
+    assert _one_joint([0.9, 0.9, 0.0, 0.9, 0.9], MasksSettings(ON, OFF, 1.0, 5, 2)) == [1] * 5
+    assert _one_joint([0.9, 0.9, 0.0, 0.9, 0.9], MasksSettings(ON, OFF, 1.0, 5, 1)) == [0] * 5
 
 
 def test_whole_body_fraction_exactly_reached_trusts_the_whole_frame() -> None:
     conf = np.full((10, 24), 0.9)
     conf[:, 3] = 0.0  # one joint of 24 never confident ...
     conf[:5, 4] = 0.0  # ... and a second one on frames 0-4
-    mask = compute_mask(conf, T30[:10], MaskConfig(ON, OFF, 23 / 24, 1, 0))
+    mask = compute_mask(conf, T30[:10], MasksSettings(ON, OFF, 23 / 24, 1, 0))
     assert not mask[:, 3].any()  # never seen: 0 even on whole-body frames
     assert not mask[:5, 4].any()  # 22 of 24 on frames 0-4: below the fraction
     assert mask[5:].sum() == 5 * 23  # 23 of 24 on frames 5-9: exactly the fraction, every seen joint trusted
@@ -76,7 +77,7 @@ def test_overlapping_edits_later_wins() -> None:
     conf = np.full((60, 24), 0.9)
     knee = joint_names().index("L_Knee")
     lower = [joint_names().index(n) for n in body_parts()["lower"]]
-    cfg = MaskConfig(ON, OFF, 1.0, 1, 0)
+    cfg = MasksSettings(ON, OFF, 1.0, 1, 0)
     drop_then_force = (MaskEdit("lower", "drop", 0.0, 1.0), MaskEdit("L_Knee", "force", 0.5, 1.5))
     mask = compute_mask(conf, T30, cfg, drop_then_force)
     t = T30
@@ -92,7 +93,7 @@ def test_overlapping_edits_later_wins() -> None:
 def test_edit_windows_include_both_end_frames() -> None:
     """start and end are inclusive: a window from frame 15's time to frame 30's covers 16 frames."""
     conf = np.full((60, 24), 0.9)
-    mask = compute_mask(conf, T30 + 7.0, MaskConfig(ON, OFF, 1.0, 1, 0), (MaskEdit("whole", "drop", 15 / 30, 30 / 30),))
+    mask = compute_mask(conf, T30 + 7.0, MasksSettings(ON, OFF, 1.0, 1, 0), (MaskEdit("whole", "drop", 15 / 30, 30 / 30),))
     dropped = ~mask.any(axis=1)
     assert np.flatnonzero(dropped).tolist() == list(range(15, 31))
 
@@ -136,13 +137,13 @@ def test_edits_file_as_a_plain_list_and_a_missing_one(tmp_path: Path) -> None:
 # -- properties, for any confidences ---------------------------------------------------------------
 
 CONF = arrays(np.float64, st.tuples(st.integers(1, 40), st.just(24)), elements=st.floats(0.0, 1.0, width=32))
-CFGS = st.builds(lambda on, gap, fill, run, whole: MaskConfig(on, on - gap, whole, run, fill),
+CFGS = st.builds(lambda on, gap, fill, run, whole: MasksSettings(on, on - gap, whole, run, fill),
                  st.floats(0.2, 0.9), st.floats(0.0, 0.2), st.integers(0, 4), st.integers(1, 6), st.sampled_from([1.0, 0.75]))
 
 
 @settings(max_examples=20, deadline=None, database=None)
 @given(CONF, CFGS)
-def test_trusted_runs_are_never_shorter_than_min_run_frames(conf: np.ndarray, cfg: MaskConfig) -> None:
+def test_trusted_runs_are_never_shorter_than_min_run_frames(conf: np.ndarray, cfg: MasksSettings) -> None:
     mask = compute_mask(conf, T30[: len(conf)] if len(conf) <= 60 else np.arange(len(conf)) / 30, cfg)
     assert mask.shape == conf.shape and mask.dtype == bool
     for j in range(24):
@@ -153,7 +154,7 @@ def test_trusted_runs_are_never_shorter_than_min_run_frames(conf: np.ndarray, cf
 
 @settings(max_examples=20, deadline=None, database=None)
 @given(CONF, CFGS, st.floats(0.0, 0.3))
-def test_more_confidence_never_untrusts_a_joint_frame(conf: np.ndarray, cfg: MaskConfig, boost: float) -> None:
+def test_more_confidence_never_untrusts_a_joint_frame(conf: np.ndarray, cfg: MasksSettings, boost: float) -> None:
     t = np.arange(len(conf)) / 30
     before = compute_mask(conf, t, cfg)
     after = compute_mask(np.minimum(conf + boost, 1.0), t, cfg)
@@ -162,7 +163,7 @@ def test_more_confidence_never_untrusts_a_joint_frame(conf: np.ndarray, cfg: Mas
 
 @settings(max_examples=20, deadline=None, database=None)
 @given(CONF, CFGS)
-def test_a_whole_body_force_over_the_clip_trusts_everything_and_a_drop_nothing(conf: np.ndarray, cfg: MaskConfig) -> None:
+def test_a_whole_body_force_over_the_clip_trusts_everything_and_a_drop_nothing(conf: np.ndarray, cfg: MasksSettings) -> None:
     t = 5.0 + np.arange(len(conf)) / 30
     assert compute_mask(conf, t, cfg, (MaskEdit("whole", "force"),)).all()
     assert not compute_mask(conf, t, cfg, (MaskEdit("whole", "drop"),)).any()
