@@ -82,6 +82,11 @@ def list_segments(root: str | Path) -> list[str]:
 LIDAR_COMPONENTS = ("lidar", "lidar_calibration")
 
 
+def component_path(root: str | Path, segment: str, folder: str) -> Path:
+    """A component's file of a segment in a Waymo v2 log: <root>/<folder>/<segment>.parquet."""
+    return Path(root) / folder / f"{segment}.parquet"
+
+
 class SegmentReader:
     """One segment of a log; opening checks that every required component file exists."""
 
@@ -99,7 +104,7 @@ class SegmentReader:
                              f"'{segment}' (needed to decode its 'lidar' range images)")
 
     def path(self, folder: str) -> Path:
-        return self.root / folder / f"{self.segment}.parquet"
+        return component_path(self.root, self.segment, folder)
 
     def has(self, folder: str) -> bool:
         return self.path(folder).exists()

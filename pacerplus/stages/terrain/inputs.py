@@ -16,9 +16,10 @@ import numpy as np
 import pyarrow.compute as pc
 from scipy.spatial.transform import Rotation
 
-from pacerplus.core.artefacts import read_json, read_parquet
+from pacerplus.core.artefacts import read_parquet
+from pacerplus.core.catalogue import SEGMENT, TRACKS, read_segment
 from pacerplus.core.errors import InputError
-from pacerplus.io.waymo.reader import SegmentReader, iter_point_clouds, transforms
+from pacerplus.io.waymo.reader import SegmentReader, component_path, iter_point_clouds, transforms
 from pacerplus.io.waymo.schema import COMPONENTS, TIMESTAMP
 from pacerplus.stages.terrain.accumulate import Boxes, LidarSweep, to_world
 
@@ -27,7 +28,7 @@ TRACK_COLUMNS = ["laser_object_id", "timestamp_micros", "center_x", "center_y", 
 
 @dataclass(frozen=True)
 class PedestrianTracks:
-    """World-frame (origin-shifted) pedestrian paths from ingest/tracks.parquet."""
+    """World-frame (origin-shifted) pedestrian paths from ingest's TRACKS."""
 
     paths: dict[str, np.ndarray]  # id -> [T,2] xy, time order
     foot_z: dict[str, np.ndarray]  # id -> [T] box bottom height
@@ -39,16 +40,16 @@ class PedestrianTracks:
         return {pid: np.column_stack([xy, self.foot_z[pid]]) for pid, xy in self.paths.items()}
 
 
-def read_tracks(ingest_dir: Path, only: list[str] | None = None) -> PedestrianTracks:
-    """Pedestrian paths of a segment from ingest's tracks.parquet and segment.json."""
-    segment = read_json(ingest_dir / "segment.json")
+def read_tracks(segment_dir: Path, only: list[str] | None = None) -> PedestrianTracks:
+    """Pedestrian paths of a segment from ingest's TRACKS and SEGMENT."""
+    segment = read_segment(segment_dir)
     if "origin_shift" not in segment:
-        raise InputError(f"{ingest_dir / 'segment.json'}: field 'origin_shift' missing (expected [x, y, z] in m)")
-    path = ingest_dir / "tracks.parquet"
+        raise InputError(f"{SEGMENT.path(segment_dir)}: field 'origin_shift' missing (expected [x, y, z] in m)")
+    path = TRACKS.path(segment_dir)
     table = read_parquet(path)
     missing = [c for c in TRACK_COLUMNS if c not in table.column_names]
     if missing:
-        raise InputError(f"{path}: columns {missing} missing (expected ingest's tracks.parquet)")
+        raise InputError(f"{path}: columns {missing} missing (expected ingest's {TRACKS.name})")
     table = table.select(TRACK_COLUMNS)
     ids = np.array(table.column("laser_object_id").to_pylist(), dtype=object)
     col = {c: table.column(c).to_numpy() for c in TRACK_COLUMNS[1:]}
@@ -72,7 +73,7 @@ def read_tracks(ingest_dir: Path, only: list[str] | None = None) -> PedestrianTr
 
 
 def lidar_path(log_dir: Path, segment: str) -> Path:
-    return Path(log_dir) / "lidar" / f"{segment}.parquet"
+    return component_path(log_dir, segment, "lidar")
 
 
 def has_lidar(log_dir: Path, segment: str) -> bool:

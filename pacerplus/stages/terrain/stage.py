@@ -1,4 +1,6 @@
-"""The `terrain` stage: RUN/<segment>/terrain/{heightgrid.npz, height.png, terrain.ply, terrain.json}."""
+"""The terrain stage: read the pedestrians' paths and the LiDAR sweeps around them -> the ground
+(`terrain_from_points`, pure, in build.py; or the flat fallback) -> write HEIGHT_PNG, TERRAIN_PLY,
+TERRAIN_JSON and HEIGHTGRID (last: the job's done file). docs/stages/terrain.md."""
 
 from __future__ import annotations
 
@@ -9,10 +11,12 @@ from typing import Any
 
 import numpy as np
 
-from pacerplus.core.artefacts import provenance, read_json, read_parquet, write_json
+from pacerplus.core.artefacts import provenance, read_parquet, write_json
+from pacerplus.core.catalogue import EGO_POSES, HEIGHT_PNG, HEIGHTGRID, SEGMENT, TERRAIN_JSON, TERRAIN_PLY, TRACKS, read_segment
 from pacerplus.core.config import validate
 from pacerplus.core.errors import InputError
 from pacerplus.core.heightgrid import HeightGrid
+from pacerplus.core.settings import RunSettings
 from pacerplus.core.stage import StageContext
 from pacerplus.stages.terrain.accumulate import accumulate
 from pacerplus.stages.terrain.build import corridor_samples, terrain_from_points
@@ -26,7 +30,7 @@ LOG = logging.getLogger(__name__)
 METHOD = ("open3d voxel + statistical outliers + normal tilt, morphological lower envelope, per-cell median, "
           "step-aware hole filling, pedestrian foot-height prior (docs/stages/terrain.md)")
 WORLD_FRAME = "Waymo world frame of the segment minus origin_shift (ingest/segment.json), z up, metres"
-FILES = ("heightgrid.npz", "height.png", "terrain.ply", "terrain.json")
+FILES = (HEIGHTGRID, HEIGHT_PNG, TERRAIN_PLY, TERRAIN_JSON)  # as terrain.json lists them
 
 
 def _lidar_terrain(ctx: StageContext, tracks: PedestrianTracks, s: TerrainSettings) -> tuple[HeightGrid, dict[str, Any]]:
@@ -54,15 +58,14 @@ def _fallback_terrain(ctx: StageContext, tracks: PedestrianTracks, s: TerrainSet
 def _no_pedestrians(ctx: StageContext, s: TerrainSettings) -> tuple[PedestrianTracks, HeightGrid, dict[str, Any]] | None:
     """A segment whose ingest lists no pedestrian is an empty result, not a failure: a flat
     placeholder of fallback_size at the first ego position (nothing is simulated on it)."""
-    ingest = ctx.stage_dir("ingest")
-    segment = read_json(ingest / "segment.json")
+    segment = read_segment(ctx.segment_dir)
     if segment.get("pedestrians"):
         return None
-    ego = read_parquet(ingest / "ego_poses.parquet", ["x", "y", "z"])
+    ego = read_parquet(ctx.path(EGO_POSES), ["x", "y", "z"])
     x, y, z = (float(ego.column(c)[0].as_py()) for c in ("x", "y", "z"))
-    reason = f"{ingest / 'segment.json'}: segment {ctx.segment} has no pedestrians"
+    reason = f"{ctx.path(SEGMENT)}: segment {ctx.segment} has no pedestrians"
     LOG.warning("%s: terrain is a flat placeholder at the first ego position", reason)
-    tracks = PedestrianTracks({}, {}, np.asarray(segment["origin_shift"], float), str(ingest / "tracks.parquet"))
+    tracks = PedestrianTracks({}, {}, np.asarray(segment["origin_shift"], float), str(ctx.path(TRACKS)))
     grid = HeightGrid.flat((x, y), s.fallback_size, s.cell_size, z)
     grid = HeightGrid(grid.origin, grid.cell, grid.heights, np.zeros(grid.shape, bool))
     return tracks, grid, {"source": "flat_fallback", "fallback_reason": reason, "fallback_height": z,
@@ -70,29 +73,39 @@ def _no_pedestrians(ctx: StageContext, s: TerrainSettings) -> tuple[PedestrianTr
                           "observed_fraction": 0.0}
 
 
+def build(ctx: StageContext, s: TerrainSettings) -> tuple[PedestrianTracks, HeightGrid, dict[str, Any]]:
+    """Read the pedestrians' paths (and the LiDAR sweeps) and build the grid and its summary."""
+    empty = _no_pedestrians(ctx, s)
+    if empty is not None:
+        return empty
+    tracks = read_tracks(ctx.segment_dir, only=list(ctx.settings(RunSettings, "run").pedestrians))
+    lidar = has_lidar(ctx.log_dir, ctx.segment)
+    pad = s.corridor_radius + s.grid_margin if lidar else s.fallback_size
+    check_grid_extent(tracks.paths, pad, s.cell_size, s.max_grid_cells, tracks.source)
+    grid, summary = (_lidar_terrain if lidar else _fallback_terrain)(ctx, tracks, s)
+    return tracks, grid, summary
+
+
 def run(ctx: StageContext) -> None:
     """Build the segment's terrain from its LiDAR (or the flat fallback) and write the four artefacts."""
     started = time.perf_counter()
-    s = TerrainSettings.from_config(ctx.config)
-    empty = _no_pedestrians(ctx, s)
-    if empty is not None:
-        tracks, grid, summary = empty
-    else:
-        tracks = read_tracks(ctx.stage_dir("ingest"), only=list(ctx.config.get("run", {}).get("pedestrians", [])))
-        lidar = has_lidar(ctx.log_dir, ctx.segment)
-        pad = s.corridor_radius + s.grid_margin if lidar else s.fallback_size
-        check_grid_extent(tracks.paths, pad, s.cell_size, s.max_grid_cells, tracks.source)
-        grid, summary = (_lidar_terrain if lidar else _fallback_terrain)(ctx, tracks, s)
+    s = ctx.settings(TerrainSettings)
+    tracks, grid, summary = build(ctx, s)
+    write(ctx, s, tracks, grid, summary)
+    LOG.info("terrain %s: %s grid %s in %.1f s", ctx.segment, summary["source"], grid.shape, time.perf_counter() - started)
+
+
+def write(ctx: StageContext, s: TerrainSettings, tracks: PedestrianTracks, grid: HeightGrid, summary: dict[str, Any]) -> None:
+    """The grid with its metadata, height.png, the mesh, terrain.json and (last) the grid file."""
     prov = provenance(ctx.config)
     grid_meta = {**prov, "segment": ctx.segment, "source": summary["source"], "world_frame": WORLD_FRAME,
                  "origin_shift": tracks.origin_shift.tolist()}
     grid = HeightGrid(grid.origin, grid.cell, grid.heights, grid.observed, meta=grid_meta)
     validate({**grid_meta, "origin": list(grid.origin), "cell": grid.cell},
-             "artefacts/terrain_heightgrid.schema.json", str(ctx.out_dir / "heightgrid.npz"))
-    out = ctx.out_dir
-    write_height_png(out / "height.png", grid, s.png_max_side)
+             str(HEIGHTGRID.schema), str(ctx.path(HEIGHTGRID)))
+    write_height_png(ctx.path(HEIGHT_PNG), grid, s.png_max_side)
     stride = mesh_stride(grid.shape, s.mesh_stride, s.mesh_max_vertices)
-    write_mesh_ply(out / "terrain.ply", grid, stride)
+    write_mesh_ply(ctx.path(TERRAIN_PLY), grid, stride)
     x0, x1, y0, y1 = grid.extent
     meta = {
         **prov,
@@ -104,11 +117,10 @@ def run(ctx: StageContext) -> None:
         "height_range": [float(grid.heights.min()), float(grid.heights.max())],
         "pedestrians": sorted(tracks.paths),
         "settings": asdict(s),
-        "files": list(FILES),
+        "files": [a.name for a in FILES],
         "mesh_stride": stride,
         **summary,
     }
-    write_json(out / "terrain.json", meta, schema="artefacts/terrain.schema.json")
+    write_json(ctx.path(TERRAIN_JSON), meta, schema=TERRAIN_JSON.schema)
     # heightgrid.npz last: it is the Snakefile's output, so its presence means the stage finished.
-    grid.save(out / "heightgrid.npz")
-    LOG.info("terrain %s: %s grid %s in %.1f s", ctx.segment, summary["source"], grid.shape, time.perf_counter() - started)
+    grid.save(ctx.path(HEIGHTGRID))
