@@ -88,9 +88,31 @@ MASK_PNG = Artefact("masks", "mask.png", True, None, "confidence and mask heat m
 SIM = Artefact("simulate", "{variant}/sim.npz", True, "artefacts/sim.schema.json",
                "the simulated motion of one variant, its PD targets and physics metadata")
 # evaluate
-METRICS = Artefact("evaluate", "metrics.parquet", False, None, "one row per pedestrian, variant and metric")
+METRICS = Artefact("evaluate", "metrics.parquet", False, None,
+                   "one row per pedestrian, row (variant) and joint set; millimetres as the columns name")
+EVAL_TABLE_MD = Artefact("evaluate", "table.md", False, None, "the main and tracked / infilled tables (Markdown)")
+EVAL_TABLE_CSV = Artefact("evaluate", "table.csv", False, None, "the tables' aggregated numbers (CSV)")
+EVAL_TABLE_TEX = Artefact("evaluate", "table.tex", False, None, "the tables (LaTeX, booktabs)")
+EVAL_TABLES = Artefact("evaluate", "tables.json", False, "artefacts/evaluate_tables.schema.json",
+                       "the tables as captions, headers and formatted cells (the report renders it)")
+EVAL_SUMMARY = Artefact("evaluate", "evaluate.json", False, "artefacts/evaluate.schema.json",
+                        "what was scored against what; rows and pedestrians left out and why")
+EVAL_CURVES = Artefact("evaluate", "curves.npz", True, None, "per-frame G-MPJPE and MPJPE of every row (m)")
 # report
 REPORT = Artefact("report", "index.html", False, None, "the HTML report")
+REPORT_JSON = Artefact("report", "report.json", False, "artefacts/report.schema.json",
+                       "provenance and the list of what the report wrote")
+REPORT_TABLE_MD = Artefact("report", "table.md", False, None, "evaluate's table.md, copied beside the page")
+REPORT_TABLE_CSV = Artefact("report", "table.csv", False, None, "evaluate's table.csv, copied beside the page")
+REPORT_TABLE_TEX = Artefact("report", "table.tex", False, None, "evaluate's table.tex, copied beside the page")
+REPORT_TERRAIN_PNG = Artefact("report", "assets/terrain.png", False, None, "terrain height map with the trajectories")
+REPORT_MASK_PNG = Artefact("report", "assets/{folder}_mask.png", False, None,
+                           "a pedestrian's mask heat map (`folder`: the pedestrian's folder name)")
+REPORT_CONFIDENCE_PNG = Artefact("report", "assets/{folder}_confidence.png", False, None,
+                                 "a pedestrian's confidence curves per body part")
+REPORT_ERRORS_PNG = Artefact("report", "assets/{folder}_errors.png", False, None, "a pedestrian's errors over time")
+REPORT_VIDEO = Artefact("report", "assets/{folder}_side_by_side.mp4", False, None,
+                        "camera crop | reference | simulation, side by side")
 
 ARTEFACTS: tuple[Artefact, ...] = tuple(v for v in list(globals().values()) if isinstance(v, Artefact))
 
@@ -105,6 +127,14 @@ def read_reference(segment_dir: Path, pedestrian: str) -> "MotionClip":
     from pacerplus.motion.clip import MotionClip
 
     return MotionClip.load(REFERENCE.path(segment_dir, pedestrian))
+
+
+def read_reference_conf(segment_dir: Path, pedestrian: str) -> "np.ndarray | None":
+    """pose3d's per-frame joint confidences [T, 24] beside the reference motion (None without them)."""
+    import numpy as np
+
+    arrays, _ = read_npz(REFERENCE.path(segment_dir, pedestrian))
+    return np.asarray(arrays["conf"], dtype=float) if "conf" in arrays else None
 
 
 def read_heightgrid(segment_dir: Path) -> "HeightGrid":
@@ -144,3 +174,15 @@ def read_mask(segment_dir: Path, pedestrian: str, num_frames: int | None = None)
     if num_frames is not None and mask.shape[0] != num_frames:
         raise InputError(f"{path}: 'mask' has shape {mask.shape}, expected [{num_frames}, 24] like the reference")
     return Mask(mask, np.asarray(arrays["t"], dtype=float), meta)
+
+
+# The log's ground truth (synthetic logs, written by pacerplus.synth; docs/INTERFACES.md,
+# "Synthetic logs"): read by evaluate (the reference) and report (trajectories, rerun export).
+def ground_truth_clip_path(log_dir: Path, segment: str, pedestrian: str) -> Path:
+    """LOG/ground_truth/<segment>/pedestrians/<pedestrian folder>.npz: a MotionClip in the log's frame."""
+    return Path(log_dir) / "ground_truth" / segment / "pedestrians" / f"{path_component(pedestrian, 'pedestrian id')}.npz"
+
+
+def ground_truth_terrain_path(log_dir: Path, segment: str) -> Path:
+    """LOG/ground_truth/<segment>/terrain.npz: the scene's height grid in the log's frame."""
+    return Path(log_dir) / "ground_truth" / segment / "terrain.npz"
