@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import importlib.util
+import json
 import os
 import signal
 import subprocess
@@ -14,7 +15,7 @@ import pyarrow as pa
 import pyarrow.parquet as pq
 import pytest
 
-from pacerplus.pipeline.snakemake_driver import OutputFollower, error_line
+from pacerplus.pipeline.snakemake_driver import EventFollower, error_line
 from pacerplus.io.waymo.testing import write_test_log
 from run_artefacts import run_artefacts
 
@@ -155,42 +156,50 @@ def test_bad_log_is_one_line(tmp_path):
     assert proc.stderr.strip().count("\n") == 0 and "log folder not found" in proc.stderr
 
 
-def test_output_follower_parses_snakemake_lines(tmp_path):
+def test_event_follower_reads_snakemake_events(tmp_path):
+    """The logger plug-in's events (snakemake_logger_plugin_pacerplus) as starts, failures, steps."""
     (tmp_path / "logs").mkdir()
     (tmp_path / "logs" / "k.log").write_text("Traceback ...\npacerplus stage: error: x.parquet: bad\n")
-    lines = """Job stats:
-job          count
----------  -------
-ingest           1
-
-[Sat Dec 12 13:34:37 2026]
-localrule keypoints:
-    output: s/keypoints/p1/keypoints.npz
-    log: logs/k.log
-    jobid: 7
-    wildcards: segment=s, pedestrian=p1
-    resources: tmpdir=/tmp
-[Sat Dec 12 13:34:38 2026]
-Error in rule keypoints:
-    message: None
-    jobid: 7
-    output: s/keypoints/p1/keypoints.npz
-    log: logs/k.log (check log file(s) for error details)
-    shell: ...
-        (one of the commands exited with non-zero exit code)
-[Sat Dec 12 13:34:39 2026]
-Finished jobid: 3 (Rule: terrain)
-2 of 5 steps (40%) done
-"""
-    f = OutputFollower(tmp_path)
-    events = [f.feed(line) for line in lines.splitlines(keepends=True)]
-    assert "start" in events and "fail" in events and events[-1] == "finish"
+    events = [
+        {"event": "run_info", "msg": "Job stats:\njob          count\n---------  -------\ningest           1\n",
+         "stats": {"ingest": 1, "total": 1}},
+        {"event": "job_info", "jobid": 7, "rule_name": "keypoints", "wildcards": {"segment": "s", "pedestrian": "p1"},
+         "log": ["logs/k.log"], "time": 10.0},
+        {"event": "job_info", "jobid": 3, "rule_name": "terrain", "wildcards": {"segment": "s"}, "log": [], "time": 11.0},
+        {"event": "job_error", "jobid": 7, "rule_name": "keypoints", "log": ["logs/k.log"], "time": 12.0},
+        {"event": "job_finished", "job_id": 3, "time": 13.5},
+        {"event": "progress", "done": 2, "total": 5},
+    ]
+    f = EventFollower(tmp_path)
+    kinds = [f.feed(e)[0] for e in events]
+    assert kinds == [None, "start", "start", "fail", None, "finish"]
     assert (f.done, f.total) == (2, 5)
-    assert f.job_stats[-1].split() == ["ingest", "1"]
+    assert f.job_stats[-1].split() == ["ingest", "1"] and f.planned == {"ingest": 1}
+    assert f.finished == {("terrain", "s", None): 2.5}
     (fail,) = f.failures()
     assert fail.rule == "keypoints" and fail.pedestrian == "p1"
     assert fail.message == "pacerplus stage: error: x.parquet: bad"
     assert error_line(None) == "failed (no log)"
+    assert f.feed({"event": "info", "msg": "Nothing to be done (all requested files are present and up to date)."})[0] == "nothing"
+
+
+def test_the_logger_plugin_writes_one_json_line_per_event(tmp_path):
+    """Snakemake itself, with the plug-in the driver names: one JSON object per event."""
+    from pacerplus.pipeline.snakemake_driver import logger_plugin_path
+
+    (tmp_path / "Snakefile").write_text('rule all:\n    input: "a.txt"\n'
+                                        'rule a:\n    output: "a.txt"\n    log: "a.log"\n    shell: "touch {output}"\n')
+    env = dict(os.environ, PYTHONPATH=str(logger_plugin_path()))
+    proc = subprocess.run([sys.executable, "-m", "snakemake", "--cores", "1", "--logger", "pacerplus",
+                           "--logger-pacerplus-path", "events.jsonl"], cwd=tmp_path, env=env,
+                          capture_output=True, text=True, timeout=120)
+    assert proc.returncode == 0, proc.stderr
+    events = [json.loads(line) for line in (tmp_path / "events.jsonl").read_text().splitlines()]
+    f = EventFollower(tmp_path)
+    kinds = [f.feed(e)[0] for e in events]
+    assert kinds.count("start") == 1 and kinds[-1] is None and "finish" in kinds
+    assert (f.done, f.total) == (2, 2) and list(f.finished) == [("a", None, None)]
+    assert "Job stats:" in proc.stderr  # Snakemake's own text output stays
 
 
 @pytest.mark.slow

@@ -22,7 +22,7 @@ import pytest
 import yaml
 
 from pacerplus.core.config import load_config
-from pacerplus.pipeline.snakemake_driver import OutputFollower
+from pacerplus.pipeline.snakemake_driver import EventFollower
 from pacerplus.synth.generate import generate_preset
 from run_artefacts import run_artefacts
 
@@ -37,22 +37,11 @@ CHEAP = {"simulate": {"search": {"beam": 1, "samples": 2, "lookahead_steps": 2, 
 def test_a_failed_slurm_job_names_the_rules_log_not_the_plugins():
     """The SLURM plugin lists its own job log after the rule's; the one-line error comes from the rule's."""
     run = Path("/nonexistent-run")
-    lines = """rule keypoints:
-    output: s/keypoints/p1/keypoints.npz
-    log: logs/s/keypoints/p1.log
-    jobid: 7
-    wildcards: segment=s, pedestrian=p1
-    resources: mem_mb=3000, runtime=30
-Error in rule keypoints:
-    message: SLURM-job '8' failed, SLURM status is: 'FAILED'.
-    jobid: 7
-    output: s/keypoints/p1/keypoints.npz
-    log: logs/s/keypoints/p1.log, /r/.snakemake/slurm_logs/rule_keypoints/s_p1/8.log (check log file(s) for error details)
-"""
-    f = OutputFollower(run)
-    for line in lines.splitlines(keepends=True):
-        f.feed(line)
-    f.close()
+    f = EventFollower(run)
+    f.feed({"event": "job_info", "jobid": 7, "rule_name": "keypoints", "wildcards": {"segment": "s", "pedestrian": "p1"},
+            "log": ["logs/s/keypoints/p1.log"]})
+    f.feed({"event": "job_error", "jobid": 7, "rule_name": "keypoints", "rule_msg": "SLURM-job '8' failed",
+            "log": ["logs/s/keypoints/p1.log", "/r/.snakemake/slurm_logs/rule_keypoints/s_p1/8.log"]})
     (fail,) = f.failures()
     assert fail.rule == "keypoints" and fail.pedestrian == "p1"
     assert fail.log == run / "logs/s/keypoints/p1.log"

@@ -2,8 +2,9 @@
 
 `run_workflow(options)` checks the log and config, clears a stale lock left by a killed run,
 starts Snakemake with ``--keep-going --rerun-incomplete`` under an executor profile
-(configs/profiles/<name>), follows its output to show which stage/pedestrian runs and an ETA,
-and collects the failed jobs with the one-line error from each job's log. When per-pedestrian
+(configs/profiles/<name>) and the pacerplus logger plug-in (snakemake_logger_plugin_pacerplus:
+one JSON line per Snakemake event), follows those events to show which stage/pedestrian runs and
+an ETA (pacerplus.pipeline.eta: measured CPU cost per stage and pedestrian-second), and collects the failed jobs with the one-line error from each job's log. When per-pedestrian
 jobs failed and the run goes on to evaluate/report, a second pass runs those segment-level
 stages on the pedestrians that did finish. Snakemake itself decides what is up to date, so a
 rerun with nothing changed runs nothing and a killed run resumes.
@@ -11,18 +12,23 @@ rerun with nothing changed runs nothing and a killed run resumes.
 
 from __future__ import annotations
 
+import importlib.util
+import json
 import os
-import re
 import sys
+import threading
 import time
 from collections.abc import Callable
 from dataclasses import dataclass, field, replace
 from pathlib import Path
+from typing import Any
 
 from pacerplus.core.artefacts import read_json, write_bytes
 from pacerplus.core.config import load_config
 from pacerplus.core.errors import UsageError
 from pacerplus.core.paths import CONFIG_DIR, SNAKEFILE
+from pacerplus.pipeline.eta import (SEGMENT_SECONDS, eta_seconds, format_seconds, job_cost, observed_speed,
+                                    pedestrian_seconds)
 from pacerplus.pipeline.run_process import WRITE_ERRNOS, Interrupted, ProcessTree, RunFolderLock, folder_problem
 from pacerplus.pipeline.registry import STAGES, preflight
 from pacerplus.core.names import path_component
@@ -102,6 +108,7 @@ def snakemake_command(opts: RunOptions, exclude: list[str] | None = None,
         cmd.append("--dry-run")
     if opts.force:
         cmd += ["--forcerun", opts.force]
+    cmd += ["--logger", "pacerplus", "--logger-pacerplus-path", str(events_path(opts.out.resolve()))]
     cmd += list(opts.extra_args)
     values = {"log": str(opts.log.resolve()), "run": str(opts.out.resolve()), "python": sys.executable}
     if opts.config_file is not None:
@@ -118,13 +125,18 @@ def snakemake_command(opts: RunOptions, exclude: list[str] | None = None,
     return cmd
 
 
-# ---- following Snakemake's output ----------------------------------------------------------------
+def events_path(run_dir: Path) -> Path:
+    """Where the logger plug-in writes Snakemake's events for this run."""
+    return run_dir / "logs" / EVENTS_LOG
 
-_RULE = re.compile(r"^(?:local)?(?:rule|checkpoint) (\S+):$")
-_ERROR = re.compile(r"^Error in rule (\S+):$")
-_FIELD = re.compile(r"^\s+(jobid|wildcards|log|output|resources): (.*)$")
-_FINISHED = re.compile(r"^Finished job(?:id)?:? (\d+)")
-_STEPS = re.compile(r"^(\d+) of (\d+) steps")
+
+# ---- following Snakemake's events ----------------------------------------------------------------
+# Snakemake runs with the pacerplus logger plug-in (snakemake_logger_plugin_pacerplus), which writes
+# one JSON object per log event to RUN/logs/snakemake-events.jsonl; its human-readable output still
+# goes to RUN/logs/snakemake.log.
+
+EVENTS_LOG = "snakemake-events.jsonl"
+LOGGER_PLUGIN = "snakemake_logger_plugin_pacerplus"
 
 
 @dataclass
@@ -133,104 +145,113 @@ class Job:
     jobid: str = ""
     wildcards: dict[str, str] = field(default_factory=dict)
     log: str | None = None
-    started_at: float | None = None
+    started_at: float | None = None  # time.time() of its job_info event
 
     def label(self) -> str:
         ped = self.wildcards.get("pedestrian")
         return f"{self.rule} {ped}" if ped else self.rule
 
+    def key(self) -> tuple[str, str | None, str | None]:
+        return self.rule, self.wildcards.get("segment"), self.wildcards.get("pedestrian")
 
-class OutputFollower:
-    """Parses Snakemake's log lines into job starts, finishes, failures and step counts."""
+
+class EventFollower:
+    """Snakemake's log events (the logger plug-in's JSON objects) as job starts, finishes,
+    failures and step counts."""
 
     def __init__(self, run_dir: Path) -> None:
         self.run_dir = run_dir
         self.running: dict[str, Job] = {}
         self.started: dict[str, Job] = {}
-        self.durations: dict[str, list[float]] = {}  # rule -> wall times of its finished jobs
-        self.finished: dict[str, int] = {}
+        self.finished: dict[tuple[str, str | None, str | None], float] = {}  # job key -> wall s
         self.failed: list[Job] = []
         self.done = 0
         self.total = 0
-        self.job_stats: list[str] = []
-        self._block: Job | None = None
-        self._block_is_error = False
-        self._in_stats = False
+        self.job_stats: list[str] = []  # Snakemake's "Job stats" table, one line per row
+        self.planned: dict[str, int] | None = None  # rule -> jobs to run, from the stats
         self.nothing_to_do = False
 
-    def feed(self, line: str) -> str | None:
-        """Take one line; returns an event name ('start', 'finish', 'fail') when one happened."""
-        line = line.rstrip("\n")
-        event = None
-        if line.startswith("Job stats:"):
-            self._in_stats, self.job_stats = True, []
-            return None
-        if self._in_stats:
-            if not line.strip():
-                self._in_stats = False
-            else:
-                self.job_stats.append(line)
-            return None
-        m_rule, m_err = _RULE.match(line), _ERROR.match(line)
-        if m_rule or m_err:
-            event = self._close_block()
-            self._block = Job(rule=(m_rule or m_err).group(1))
-            self._block_is_error = bool(m_err)
-            return event
-        m = _FIELD.match(line)
-        if m and self._block is not None:
-            key, value = m.groups()
-            if key == "jobid":
-                self._block.jobid = value.strip()
-            elif key == "wildcards":
-                self._block.wildcards = dict(kv.split("=", 1) for kv in value.split(", ") if "=" in kv)
-            elif key == "log":
-                # the rule's log first; a cluster executor may add its own job log after ", "
-                self._block.log = value.split(" (check log file")[0].split(", ")[0].strip()
-            elif key == "resources" and not self._block_is_error:
-                return self._close_block()  # the last field of a job block: the job has started
-            return None
-        event = self._close_block() if line.strip() == "" or not line.startswith(" ") else None
-        if m := _FINISHED.match(line):
-            job = self.running.pop(m.group(1), None)
-            if job is not None and job.started_at is not None:
-                self.durations.setdefault(job.rule, []).append(time.monotonic() - job.started_at)
-                self.finished[job.rule] = self.finished.get(job.rule, 0) + 1
-        if m := _STEPS.match(line):
-            self.done, self.total = int(m.group(1)), int(m.group(2))
-            event = "finish"
-        if line.startswith("Nothing to be done"):
-            self.nothing_to_do = True
-            event = "nothing"
-        return event
-
-    def _close_block(self) -> str | None:
-        job, self._block = self._block, None
-        if job is None:
-            return None
-        if self._block_is_error:
-            started = self.running.pop(job.jobid, None) or self.started.get(job.jobid)
-            if started is not None:
-                job.wildcards = job.wildcards or started.wildcards
-                job.log = job.log or started.log
-            if not any(f.jobid == job.jobid and f.rule == job.rule for f in self.failed):
-                self.failed.append(job)
-            return "fail"
-        if job.rule != "all":
-            job.started_at = time.monotonic()
+    def feed(self, event: dict[str, Any]) -> tuple[str | None, Job | None]:
+        """Take one event; returns what happened ('start', 'finish', 'fail', 'nothing' or None) and its job."""
+        kind = event.get("event")
+        now = float(event.get("time", time.time()))
+        if kind == "job_info":
+            job = Job(rule=str(event["rule_name"]), jobid=str(event["jobid"]),
+                      wildcards={str(k): str(v) for k, v in (event.get("wildcards") or {}).items()},
+                      log=_first(event.get("log")), started_at=now)
+            if job.rule == "all":
+                return None, None
             self.running[job.jobid] = job
             self.started[job.jobid] = job
-            return "start"
-        return None
-
-    def close(self) -> None:
-        self._close_block()
+            return "start", job
+        if kind == "job_finished":
+            job = self.running.pop(str(event.get("job_id")), None)
+            if job is not None and job.started_at is not None:
+                self.finished[job.key()] = now - job.started_at
+            return None, job
+        if kind == "progress":
+            self.done, self.total = int(event["done"]), int(event["total"])
+            return "finish", None
+        if kind == "job_error":
+            jobid = str(event.get("jobid"))
+            started = self.running.pop(jobid, None) or self.started.get(jobid)
+            # the rule's log first; a cluster executor adds its own job log after it
+            job = Job(rule=str(event.get("rule_name")), jobid=jobid, log=_first(event.get("log")),
+                      wildcards=dict(started.wildcards) if started else {})
+            if started is not None:
+                job.log = job.log or started.log
+            if any(f.jobid == job.jobid and f.rule == job.rule for f in self.failed):
+                return None, job
+            self.failed.append(job)
+            return "fail", job
+        if kind == "run_info":
+            lines = str(event.get("msg", "")).splitlines()
+            self.job_stats = [ln for ln in lines[1:] if ln.strip()] if lines[:1] == ["Job stats:"] else lines
+            self.planned = {str(k): int(v) for k, v in (event.get("stats") or {}).items() if k not in ("all", "total")}
+            return None, None
+        if str(event.get("msg", "")).startswith("Nothing to be done"):
+            self.nothing_to_do = True
+            return "nothing", None
+        return None, None
 
     def failures(self) -> list[JobFailure]:
         out = []
         for job in self.failed:
             log = (self.run_dir / job.log) if job.log else None
             out.append(JobFailure(job.rule, job.wildcards, log, error_line(log)))
+        return out
+
+
+def _first(logs: Any) -> str | None:
+    if isinstance(logs, str):
+        return logs or None
+    return str(logs[0]) if logs else None
+
+
+class EventReader:
+    """Reads the JSON lines a running Snakemake appends to the events file, from where it stood
+    when the pass started (complete lines only)."""
+
+    def __init__(self, path: Path) -> None:
+        self.path = path
+        self.offset = path.stat().st_size if path.exists() else 0
+        self._partial = b""
+
+    def read(self) -> list[dict[str, Any]]:
+        if not self.path.exists():
+            return []
+        with open(self.path, "rb") as f:
+            f.seek(self.offset)
+            data = f.read()
+        self.offset += len(data)
+        lines = (self._partial + data).split(b"\n")
+        self._partial = lines.pop()
+        out = []
+        for line in lines:
+            try:
+                out.append(json.loads(line))
+            except ValueError:
+                continue  # not an event (a torn line from a killed Snakemake)
         return out
 
 
@@ -260,56 +281,134 @@ def _disk_note(log: Path | None) -> str:
     return f"; {folder}: no space left on device ({free // 1024} kB free)" if free < LOW_DISK_BYTES else ""
 
 
+# ---- the plan and the ETA ------------------------------------------------------------------------
+
+@dataclass(frozen=True)
+class PlannedJob:
+    rule: str
+    segment: str  # segment folder name
+    pedestrian: str | None  # pedestrian folder name (per-pedestrian jobs)
+    cpu_s: float  # predicted CPU s (pacerplus.pipeline.eta)
+
+    def key(self) -> tuple[str, str | None, str | None]:
+        return self.rule, self.segment, self.pedestrian
+
+
+PER_SEGMENT_RULES = ("ingest", "terrain", "evaluate", "report")
+
+
+def planned_work(run_dir: Path, segments: list[str], until: str, only: tuple[str, ...] = (),
+                 config: dict[str, Any] | None = None) -> list[PlannedJob] | None:
+    """Every job a full run plans with its predicted CPU s; None while a segment's pedestrians are
+    not known yet (ingest's segment.json not written)."""
+    jobs: list[PlannedJob] = []
+    for seg in segments:
+        seg_jobs = _segment_plan(run_dir, seg, until, only, config)
+        if seg_jobs is None:
+            return None
+        jobs += seg_jobs
+    return jobs
+
+
+def _segment_plan(run_dir: Path, segment: str, until: str, only: tuple[str, ...],
+                  config: dict[str, Any] | None) -> list[PlannedJob] | None:
+    upto = STAGES[: STAGES.index(until) + 1]
+    folder = path_component(segment)
+    try:
+        info = read_json(run_dir / folder / "ingest" / "segment.json")
+        peds = [p for p in info["pedestrians"] if not only or p in only]
+    except Exception:  # noqa: BLE001 - not written yet, half-written or bad: no plan for it yet
+        return None
+    seg_seconds = float(info.get("duration_s", 0.0))
+    ped_info = info.get("pedestrian_info", {})
+    seconds = {p: pedestrian_seconds(ped_info[p]) if p in ped_info else seg_seconds for p in peds}
+    jobs = []
+    for rule in [s for s in upto if s in PER_SEGMENT_RULES]:
+        span = seg_seconds if rule in SEGMENT_SECONDS else sum(seconds.values())
+        jobs.append(PlannedJob(rule, folder, None, job_cost(rule, span, config)))
+    for rule in ["ingest_pedestrian"] + [s for s in upto if s not in PER_SEGMENT_RULES]:
+        jobs += [PlannedJob(rule, folder, path_component(p), job_cost(rule, seconds[p], config)) for p in peds]
+    return jobs
+
+
+def planned_jobs(run_dir: Path, segments: list[str], until: str, only: tuple[str, ...] = ()) -> dict[str, int]:
+    """Rule -> jobs a full run plans (pedestrians from ingest's segment.json once written)."""
+    upto = STAGES[: STAGES.index(until) + 1]
+    per_segment = [s for s in upto if s in PER_SEGMENT_RULES]
+    counts = {r: 0 for r in per_segment + ["ingest_pedestrian"] + [s for s in upto if s not in PER_SEGMENT_RULES]}
+    for seg in segments:
+        jobs = _segment_plan(run_dir, seg, until, only, None)
+        for rule in [j.rule for j in jobs] if jobs is not None else per_segment:
+            counts[rule] += 1
+    return counts
+
+
+def remaining_work(plan: list[PlannedJob], follower: EventFollower, now: float) -> list[tuple[str, float]]:
+    """(rule, CPU s still to spend) of the jobs of this pass not finished yet. When Snakemake's
+    job stats already cover the pedestrians' jobs (ingest is not planned: the pedestrians were
+    known when the pass began), only as many jobs per rule as it plans, at the rule's mean cost."""
+    left: list[tuple[str, float]] = []
+    if follower.planned is not None and "ingest" not in follower.planned:
+        costs: dict[str, list[float]] = {}
+        for j in plan:
+            costs.setdefault(j.rule, []).append(j.cpu_s)
+        for rule, count in follower.planned.items():
+            rule_costs = costs.get(rule) or [job_cost(rule, 0.0)]
+            mean = sum(rule_costs) / len(rule_costs)
+            spent = [now - j.started_at for j in follower.running.values() if j.rule == rule and j.started_at]
+            todo = max(count - sum(1 for k in follower.finished if k[0] == rule), 0)
+            left += [(rule, max(mean - (spent[i] if i < len(spent) else 0.0), 0.0)) for i in range(todo)]
+        return left
+    running = {j.key(): j for j in follower.running.values()}
+    for j in plan:
+        if j.key() in follower.finished:
+            continue
+        run = running.get(j.key())
+        spent = now - run.started_at if run is not None and run.started_at is not None else 0.0
+        left.append((j.rule, max(j.cpu_s - spent, 0.0)))
+    return left
+
+
 # ---- progress display ----------------------------------------------------------------------------
 
 class Progress:
     """A rich progress bar (terminal) or one line per event (pipes, tests): stage, pedestrian, ETA."""
 
-    def __init__(self, console: object | None = None, plan: Callable[[], dict[str, int]] | None = None,
+    def __init__(self, console: object | None = None, plan: Callable[[], list[PlannedJob] | None] | None = None,
                  parallel: int = 1) -> None:
         from rich.console import Console
 
-        self.plan = plan  # rule -> planned jobs (for the ETA)
+        self.plan = plan  # the run's jobs with their predicted CPU s (for the ETA)
         self.dry_run = False
         self.parallel = parallel
         self.console = console or Console(stderr=True, soft_wrap=True)
-        self.start = time.monotonic()
         self._live = None
         if self.console.is_terminal:
             from rich.progress import BarColumn, MofNCompleteColumn, Progress as RichProgress
-            from rich.progress import SpinnerColumn, TextColumn, TimeElapsedColumn, TimeRemainingColumn
+            from rich.progress import SpinnerColumn, TextColumn, TimeElapsedColumn
 
             self._live = RichProgress(SpinnerColumn(), TextColumn("{task.description}"), BarColumn(),
-                                      MofNCompleteColumn(), TimeElapsedColumn(), TextColumn("ETA"),
-                                      TimeRemainingColumn(), console=self.console, transient=False)
-            self._task = self._live.add_task("starting", total=None)
+                                      MofNCompleteColumn(), TimeElapsedColumn(), TextColumn("ETA {task.fields[eta]}"),
+                                      console=self.console, transient=False)
+            self._task = self._live.add_task("starting", total=None, eta="-")
             self._live.start()
 
-    def eta(self, follower: OutputFollower) -> str:
-        """Remaining time: the planned jobs not yet finished, each at the mean time of its rule
-        so far (rules not seen yet: RELATIVE_COST scaled by what was seen), over the parallelism."""
-        if self.plan is None:
-            return _fallback_eta(follower, time.monotonic() - self.start)
-        planned = self.plan()
-        seen = {r: sum(d) / len(d) for r, d in follower.durations.items() if d}
-        if not seen:
+    def eta(self, follower: EventFollower) -> str:
+        """Time to go: the jobs not finished at their predicted CPU s (pacerplus.pipeline.eta), over
+        the cores, times the measured / predicted time of the jobs finished so far."""
+        plan = self.plan() if self.plan is not None else None
+        if plan is None:
             return "-"
-        scale = sum(seen[r] / RELATIVE_COST.get(r, 1.0) for r in seen) / len(seen)
-        left = 0.0
-        for rule, count in planned.items():
-            remaining = count - follower.finished.get(rule, 0)
-            if remaining > 0:
-                left += remaining * seen.get(rule, RELATIVE_COST.get(rule, 1.0) * scale)
-        for job in follower.running.values():  # time already spent on running jobs
-            if job.started_at is not None:
-                left -= min(time.monotonic() - job.started_at, seen.get(job.rule, 0.0))
-        return _seconds(max(left, 0.0) / max(self.parallel, 1))
+        now = time.time()
+        predicted = {j.key(): j.cpu_s for j in plan}
+        speed = observed_speed((wall, predicted[k]) for k, wall in follower.finished.items() if k in predicted)
+        return format_seconds(eta_seconds(remaining_work(plan, follower, now), self.parallel, speed))
 
-    def update(self, event: str | None, follower: OutputFollower, job: Job | None = None) -> None:
+    def update(self, event: str | None, follower: EventFollower, job: Job | None = None) -> None:
         running = ", ".join(sorted(j.label() for j in follower.running.values())) or "-"
         if self._live is not None:
             self._live.update(self._task, description=f"running: {running}", completed=follower.done,
-                              total=follower.total or None)
+                              total=follower.total or None, eta=self.eta(follower))
             if event == "nothing":
                 self._live.console.print("up to date: nothing to run")
             if event == "fail" and job is not None:
@@ -317,8 +416,9 @@ class Progress:
             return
         if event in ("start", "fail") and job is not None:
             verb = ("would run" if self.dry_run else "started") if event == "start" else "FAILED "
-            self.console.print(f"[{follower.done}/{follower.total or '?'}] {verb} {job.label()} ({_where(job)}) "
-                               f"eta {self.eta(follower)}", highlight=False)
+            eta = "" if self.dry_run else f" eta {self.eta(follower)}"
+            self.console.print(f"[{follower.done}/{follower.total or '?'}] {verb} {job.label()} ({_where(job)}){eta}",
+                               highlight=False)
         elif event == "nothing":
             self.console.print("up to date: nothing to run", highlight=False)
         elif event == "finish":
@@ -330,75 +430,59 @@ class Progress:
             self._live.stop()
 
 
-# Relative wall time of each rule's job, for the ETA before a rule's first job finished.
-RELATIVE_COST = {"ingest": 1.0, "ingest_pedestrian": 0.5, "terrain": 3.0, "keypoints": 2.0, "pose3d": 6.0,
-                 "masks": 1.5, "simulate": 20.0, "evaluate": 1.5, "report": 8.0}
-
-
-def _seconds(s: float) -> str:
-    s = int(round(s))
-    return f"{s // 60}m{s % 60:02d}s" if s >= 60 else f"{s}s"
-
-
-def _fallback_eta(follower: OutputFollower, elapsed: float) -> str:
-    done, total = follower.done, follower.total
-    if done <= 0 or total <= 0:
-        return "-"
-    return _seconds(elapsed / done * max(total - done, 0))
-
-
-def planned_jobs(run_dir: Path, segments: list[str], until: str, only: tuple[str, ...] = ()) -> dict[str, int]:
-    """Rule -> jobs a full run plans (pedestrians from ingest's segment.json once written)."""
-    upto = STAGES[: STAGES.index(until) + 1]
-    per_segment = [s for s in upto if s in ("ingest", "terrain", "evaluate", "report")]
-    per_ped = ["ingest_pedestrian"] + [s for s in upto if s in ("keypoints", "pose3d", "masks", "simulate")]
-    counts = {r: 0 for r in per_segment + per_ped}
-    for seg in segments:
-        for r in per_segment:
-            counts[r] += 1
-        path = run_dir / path_component(seg) / "ingest" / "segment.json"
-        if path.exists():
-            try:
-                peds = [p for p in read_json(path)["pedestrians"] if not only or p in only]
-            except Exception:  # noqa: BLE001 - a half-written or bad file: no plan for it yet
-                peds = []
-            for r in per_ped:
-                counts[r] += len(peds)
-    return counts
-
-
 def _where(job: Job) -> str:
     return ", ".join(f"{k}={v}" for k, v in job.wildcards.items()) or "-"
 
 
 # ---- running -------------------------------------------------------------------------------------
 
-def _stream(cmd: list[str], follower: OutputFollower, progress: Progress, raw_log: Path,
+def logger_plugin_path() -> Path:
+    """The folder holding the logger plug-in package (the repository, or site-packages)."""
+    return Path(importlib.util.find_spec("pacerplus").origin).resolve().parents[1]  # type: ignore[arg-type, union-attr]
+
+
+def _stream(cmd: list[str], follower: EventFollower, progress: Progress, raw_log: Path, events: Path,
             lock: RunFolderLock) -> int:
-    """Run Snakemake in a process group of its own, following its output; SIGTERM / SIGINT end the
-    whole group and raise Interrupted."""
+    """Run Snakemake in a process group of its own: its text output copied to `raw_log` (a thread),
+    its events (`events`, the logger plug-in's file) followed here; SIGTERM / SIGINT end the whole
+    group and raise Interrupted."""
     env = dict(os.environ, PYTHONUNBUFFERED="1")
     env.setdefault("MUJOCO_GL", "osmesa")  # stages render headless (report videos)
     env.setdefault("PYOPENGL_PLATFORM", env["MUJOCO_GL"])
+    # Snakemake finds logger plug-ins as top-level packages on sys.path (an editable install hides them)
+    env["PYTHONPATH"] = os.pathsep.join([str(logger_plugin_path()), *filter(None, [env.get("PYTHONPATH")])])
     raw_log.parent.mkdir(parents=True, exist_ok=True)
+    reader = EventReader(events)
     tree = ProcessTree(cmd, env, on_start=lock.record_snakemake)
+
+    def show(batch: list[dict[str, Any]]) -> None:
+        for ev in batch:
+            kind, job = follower.feed(ev)
+            if kind is not None:
+                progress.update(kind, follower, job)
+
     with open(raw_log, "a", buffering=1) as raw, tree as proc:
         assert proc.stdout is not None
-        for line in proc.stdout:
-            raw.write(line)
-            event = follower.feed(line)
-            job = None
-            if event == "start":
-                job = list(follower.running.values())[-1]
-            elif event == "fail":
-                job = follower.failed[-1]
-            progress.update(event, follower, job)
-        follower.close()
+        copier = threading.Thread(target=_copy_lines, args=(proc.stdout, raw), daemon=True)
+        copier.start()
+        while proc.poll() is None:
+            show(reader.read())
+            time.sleep(EVENT_POLL_S)
         rc = proc.wait()
+        copier.join()
+        show(reader.read())
     lock.record_snakemake(None)
     if tree.signum is not None:
         raise Interrupted(tree.signum)
     return rc
+
+
+EVENT_POLL_S = 0.2
+
+
+def _copy_lines(src: Any, dst: Any) -> None:
+    for line in src:
+        dst.write(line)
 
 
 def check_inputs(opts: RunOptions) -> tuple[list[str], dict[str, str]]:
@@ -456,22 +540,24 @@ def _run_locked(opts: RunOptions, segments: list[str], segment_problems: dict[st
     opts = replace(opts, config_file=run_config_copy(opts.config_file, run_dir))
     progress = progress or Progress()
     until = opts.until or _last_available_stage()
-    progress.plan = lambda: planned_jobs(run_dir, segments, until, opts.pedestrians)
+    config = load_config(opts.config_file)
+    progress.plan = lambda: planned_work(run_dir, segments, until, opts.pedestrians, config)
     progress.dry_run = opts.dry_run
     progress.parallel = max(1, opts.cores)  # most jobs use one thread (see threads_for in common.smk)
     raw_log = run_dir / "logs" / "snakemake.log"
     failures: list[JobFailure] = []
     skip_segments: set[str] = set()
     skip_pedestrians: set[str] = set()
-    follower = OutputFollower(run_dir)
+    events = events_path(run_dir)
+    follower = EventFollower(run_dir)
     rc = 0
     try:
         for n in range(1, MAX_PASSES + 1):
             if n > 1 and on_pass is not None:
                 on_pass(n)
-            follower = OutputFollower(run_dir)
+            follower = EventFollower(run_dir)
             cmd = snakemake_command(opts, exclude=sorted(skip_pedestrians), skip_segments=sorted(skip_segments))
-            rc = _stream(cmd, follower, progress, raw_log, lock)
+            rc = _stream(cmd, follower, progress, raw_log, events, lock)
             new = follower.failures()
             failures += new
             if opts.dry_run or not new:
