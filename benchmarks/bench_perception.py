@@ -32,7 +32,10 @@ from pacerplus.pipeline.registry import run_stage  # noqa: E402
 from pacerplus.io.waymo.reader import list_segments  # noqa: E402
 from pacerplus.io.waymo.schema import CAMERA_NAMES  # noqa: E402
 from pacerplus.stages.keypoints.facing import project  # noqa: E402
-from pacerplus.stages.keypoints.predict import KeypointEstimator, KeypointsConfig  # noqa: E402
+from pacerplus.core.resources import job_threads  # noqa: E402
+from pacerplus.core.settings import from_section  # noqa: E402
+from pacerplus.stages.keypoints.predict import KeypointEstimator  # noqa: E402
+from pacerplus.stages.keypoints.settings import KeypointsSettings  # noqa: E402
 
 
 def generate(out: Path, seed: int = 0) -> None:
@@ -140,8 +143,8 @@ def summary(name: str, m: dict[str, np.ndarray]) -> str:
 def crops_per_second(config: dict, n: int = 24) -> str:
     out = []
     for threads in (1, 2):
-        cfg = KeypointsConfig.from_config({**config, "keypoints": {**config["keypoints"], "threads": threads}})
-        est = KeypointEstimator.from_config(cfg)
+        capped = job_threads({**config, "keypoints": {**config["keypoints"], "threads": threads}}, "keypoints")
+        est = KeypointEstimator.from_settings(from_section(KeypointsSettings, config["keypoints"], "keypoints"), capped)
         w, h = est.model.input_size
         crops = np.random.default_rng(0).integers(0, 255, (n, h, w, 3), dtype=np.uint8)
         est.model.infer(crops[:2])

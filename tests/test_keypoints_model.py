@@ -18,10 +18,18 @@ from pacerplus.body.skeleton import SKELETON
 from pacerplus.stages.keypoints.adapters import load_model
 from pacerplus.stages.keypoints.crops import crop_for_box, extract
 from pacerplus.stages.keypoints.landmarks import BLAZEPOSE_33, COCO_17, EXTRAPOLATED_FACTOR, joint_mapping
-from pacerplus.stages.keypoints.predict import KeypointEstimator, KeypointsConfig
+from pacerplus.core.resources import job_threads
+from pacerplus.core.settings import from_section
+from pacerplus.stages.keypoints.predict import KeypointEstimator
+from pacerplus.stages.keypoints.settings import KeypointsSettings
 
 K = len(COCO_17)
 pytestmark = pytest.mark.filterwarnings("ignore::DeprecationWarning")  # torch legacy ONNX export
+
+
+def _estimator(config: dict) -> KeypointEstimator:
+    return KeypointEstimator.from_settings(from_section(KeypointsSettings, config["keypoints"], "keypoints"),
+                                           job_threads(config, "keypoints"))
 
 
 def _default_model_cfg() -> dict:
@@ -30,7 +38,7 @@ def _default_model_cfg() -> dict:
 
 @pytest.fixture(scope="module")
 def blazepose() -> KeypointEstimator:
-    return KeypointEstimator.from_config(KeypointsConfig.from_config(load_config()))
+    return _estimator(load_config())
 
 
 class PeakHeatmap(torch.nn.Module):

@@ -17,7 +17,10 @@ from pacerplus.stages.keypoints.facing import (
     project,
     swap_left_right,
 )
-from pacerplus.stages.keypoints.predict import KeypointEstimator, KeypointsConfig
+from pacerplus.core.resources import job_threads
+from pacerplus.core.settings import from_section
+from pacerplus.stages.keypoints.predict import KeypointEstimator
+from pacerplus.stages.keypoints.settings import KeypointsSettings
 
 W, H, FOVY = 480, 640, 45.0
 CAM_POS = np.array([4.0, 0.0, 1.0])
@@ -27,6 +30,11 @@ VEHICLE_FROM_CAMERA[:3, :3] = np.diag([-1.0, -1.0, 1.0])
 VEHICLE_FROM_CAMERA[:3, 3] = CAM_POS
 F_PX = (H / 2) / np.tan(np.deg2rad(FOVY) / 2)
 INTRINSIC = np.array([F_PX, F_PX, W / 2, H / 2, 0, 0, 0, 0, 0])
+
+
+def _estimator(config: dict) -> KeypointEstimator:
+    return KeypointEstimator.from_settings(from_section(KeypointsSettings, config["keypoints"], "keypoints"),
+                                           job_threads(config, "keypoints"))
 
 
 def render_pedestrian(yaw: float) -> tuple[np.ndarray, np.ndarray]:
@@ -45,7 +53,7 @@ def render_pedestrian(yaw: float) -> tuple[np.ndarray, np.ndarray]:
 
 @pytest.fixture(scope="module")
 def estimator() -> KeypointEstimator:
-    return KeypointEstimator.from_config(KeypointsConfig.from_config(load_config()))
+    return _estimator(load_config())
 
 
 @pytest.mark.parametrize("yaw", [0.0, np.pi])  # facing the camera, and facing away

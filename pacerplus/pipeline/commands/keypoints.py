@@ -47,14 +47,17 @@ def read_image(path: Path) -> np.ndarray:
 def run(args: argparse.Namespace) -> int:
     from pacerplus.stages.keypoints.crops import whole_image_box
     from pacerplus.stages.keypoints.overlay import draw_skeleton
-    from pacerplus.stages.keypoints.predict import KeypointEstimator, KeypointsConfig
+    from pacerplus.core.resources import job_threads
+    from pacerplus.core.settings import from_section
+    from pacerplus.stages.keypoints.predict import KeypointEstimator
+    from pacerplus.stages.keypoints.settings import KeypointsSettings
 
     config = load_config(args.config)
-    cfg = KeypointsConfig.from_config(config)
+    cfg = from_section(KeypointsSettings, config["keypoints"], "keypoints")
     image = read_image(args.image)
     box = parse_box(args.box) if args.box else whole_image_box(image.shape)
     margin = cfg.margin if args.box else 0.0
-    est = KeypointEstimator.from_config(cfg)
+    est = KeypointEstimator.from_settings(cfg, job_threads(config, "keypoints"))
     kp = est.predict(image, box[None], margin)
     joints = [
         {"name": n, "u": float(kp.uv[0, j, 0]), "v": float(kp.uv[0, j, 1]), "confidence": float(kp.conf[0, j])}

@@ -25,40 +25,9 @@ import numpy as np
 
 from pacerplus.core.artefacts import file_sha256
 from pacerplus.core.errors import InputError
-from pacerplus.core.paths import REPO_DIR
+from pacerplus.core.settings import from_section
 from pacerplus.stages.keypoints.landmarks import LANDMARK_SETS
-
-IMAGENET_MEAN = (123.675, 116.28, 103.53)
-IMAGENET_STD = (58.395, 57.12, 57.375)
-
-
-@dataclass(frozen=True)
-class ModelConfig:
-    """`keypoints.model` of the config."""
-
-    kind: str  # blazepose | heatmap | simcc
-    path: str  # .onnx file, relative to the repository root or absolute
-    sha256: str  # expected checksum of the file ("" = do not check)
-    input_size: tuple[int, int]  # (width, height) the model expects
-    landmarks: str  # landmark set: blazepose33 | coco17
-    mean: tuple[float, float, float] = IMAGENET_MEAN  # per-channel mean (0..255 RGB), heatmap/simcc
-    std: tuple[float, float, float] = IMAGENET_STD  # per-channel std (0..255 RGB), heatmap/simcc
-
-    @classmethod
-    def from_dict(cls, d: dict[str, Any]) -> "ModelConfig":
-        return cls(
-            kind=str(d["kind"]),
-            path=str(d["path"]),
-            sha256=str(d.get("sha256", "")),
-            input_size=(int(d["input_size"][0]), int(d["input_size"][1])),
-            landmarks=str(d["landmarks"]),
-            mean=tuple(float(v) for v in d.get("mean", IMAGENET_MEAN)),  # type: ignore[arg-type]
-            std=tuple(float(v) for v in d.get("std", IMAGENET_STD)),  # type: ignore[arg-type]
-        )
-
-    def resolved_path(self) -> Path:
-        p = Path(self.path)
-        return p if p.is_absolute() else REPO_DIR / p
+from pacerplus.stages.keypoints.settings import ModelSettings
 
 
 @dataclass(frozen=True)
@@ -98,7 +67,7 @@ class KeypointModel:
     kind = ""
     layout = "nchw"  # the input layout this kind expects
 
-    def __init__(self, cfg: ModelConfig, threads: int = 1) -> None:
+    def __init__(self, cfg: ModelSettings, threads: int = 1) -> None:
         self.cfg = cfg
         self.path = cfg.resolved_path()
         if cfg.landmarks not in LANDMARK_SETS:
@@ -310,9 +279,9 @@ ADAPTERS: dict[str, type[KeypointModel]] = {
 }
 
 
-def load_model(model_cfg: dict[str, Any] | ModelConfig, threads: int = 1) -> KeypointModel:
+def load_model(model_cfg: dict[str, Any] | ModelSettings, threads: int = 1) -> KeypointModel:
     """The adapter for `keypoints.model`, with the file checked (checksum, tensor shapes)."""
-    cfg = model_cfg if isinstance(model_cfg, ModelConfig) else ModelConfig.from_dict(model_cfg)
+    cfg = model_cfg if isinstance(model_cfg, ModelSettings) else from_section(ModelSettings, model_cfg, "keypoints.model")
     if cfg.kind not in ADAPTERS:
         raise InputError(f"keypoints.model.kind: unknown kind '{cfg.kind}' (one of {sorted(ADAPTERS)})")
     return ADAPTERS[cfg.kind](cfg, threads=threads)

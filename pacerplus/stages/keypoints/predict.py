@@ -3,43 +3,13 @@
 from __future__ import annotations
 
 from dataclasses import dataclass
-from typing import Any
 
 import numpy as np
 
-from pacerplus.core.resources import job_threads
-from pacerplus.stages.keypoints.adapters import KeypointModel, ModelConfig, load_model
+from pacerplus.stages.keypoints.adapters import KeypointModel, load_model
 from pacerplus.stages.keypoints.crops import Crop, crop_for_box, extract
 from pacerplus.stages.keypoints.landmarks import JointMapping, joint_mapping
-
-
-@dataclass(frozen=True)
-class KeypointsConfig:
-    """The `keypoints` config section."""
-
-    model: ModelConfig
-    threads: int  # onnxruntime intra-op threads (0 = run.threads)
-    batch_size: int  # crops per onnxruntime call (models with a dynamic batch dimension)
-    margin: float  # crop margin, fraction of the box size added on each side
-    min_box_height: float  # boxes shorter than this (px) are skipped (no keypoints that frame)
-    overlays: int  # overlay PNGs per pedestrian (evenly spaced frames)
-    left_right: str = "box_heading"  # box_heading: fix left/right swaps from the 3D box heading | none
-    min_good_share: float = 0.5  # the pedestrian fails when fewer of its frames with a box have a good image
-
-    @classmethod
-    def from_config(cls, config: dict[str, Any]) -> "KeypointsConfig":
-        k = config["keypoints"]
-        threads = job_threads(config, "keypoints")
-        return cls(
-            model=ModelConfig.from_dict(k["model"]),
-            threads=threads,
-            batch_size=int(k["batch_size"]),
-            margin=float(k["margin"]),
-            min_box_height=float(k["min_box_height"]),
-            overlays=int(k["overlays"]),
-            left_right=str(k["left_right"]),
-            min_good_share=float(k["min_good_share"]),
-        )
+from pacerplus.stages.keypoints.settings import KeypointsSettings
 
 
 @dataclass(frozen=True)
@@ -64,8 +34,9 @@ class KeypointEstimator:
         self.batch_size = batch_size
 
     @classmethod
-    def from_config(cls, cfg: KeypointsConfig) -> "KeypointEstimator":
-        return cls(load_model(cfg.model, threads=cfg.threads), batch_size=cfg.batch_size)
+    def from_settings(cls, s: KeypointsSettings, threads: int) -> "KeypointEstimator":
+        """The estimator of the `keypoints` settings; `threads` = job_threads(config, "keypoints")."""
+        return cls(load_model(s.model, threads=threads), batch_size=s.batch_size)
 
     def crop(self, image: np.ndarray, box: np.ndarray, margin: float) -> tuple[Crop, np.ndarray]:
         c = crop_for_box(box, self.model.input_size, margin)

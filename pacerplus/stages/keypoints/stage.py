@@ -1,13 +1,14 @@
 """The keypoints stage: per pedestrian, per log frame, 24-joint keypoints with confidence.
 
-Inputs: RUN/<segment>/ingest/{tracks,boxes2d}.parquet and cameras.json; camera images streamed
-from the log's camera_image component. For every frame of the pedestrian's track the camera
+Inputs: ingest's TRACKS, BOXES2D, CAMERAS (and EGO_POSES for the left/right check); camera
+images streamed from the log's camera_image component. For every frame of the pedestrian's track the camera
 where it is best seen is chosen (largest box area inside the image, times the share of the box
 that is inside), the box is cropped with margin at the model's aspect ratio, all crops are run
 through the model in batches, and results are mapped back to image pixels.
 
-Output: keypoints/<ped>/keypoints.npz (docs/INTERFACES.md; frames without a usable box have
-camera -1, conf 0 and NaN coordinates) and overlay_<frame>.png for a sample of frames.
+Output: KEYPOINTS (docs/INTERFACES.md; frames without a usable box have camera -1, conf 0 and
+NaN coordinates) and KEYPOINT_OVERLAY pictures for a sample of frames. `run` = read_inputs ->
+estimate -> write.
 A pedestrian with no usable box in any frame is an InputError naming it (its job fails; the run's
 other pedestrians go on). Every needed image is checked (`pacerplus.io.waymo.images`:
 missing, empty, undecodable, decoded with a libjpeg warning, not the calibrated size): a bad
@@ -25,9 +26,11 @@ import numpy as np
 import pyarrow.compute as pc
 
 from pacerplus.core.artefacts import provenance, read_json, read_parquet, write_npz, write_png
+from pacerplus.core.catalogue import BOXES2D, CAMERAS, EGO_POSES, KEYPOINT_OVERLAY, KEYPOINTS, TRACKS
 from pacerplus.core.config import validate
 from pacerplus.core.errors import InputError
 from pacerplus.body.skeleton import SKELETON
+from pacerplus.core.resources import job_threads
 from pacerplus.core.stage import StageContext
 from pacerplus.io.waymo.images import decode_checked, format_counts, problem_counts
 from pacerplus.io.waymo.reader import SegmentReader
@@ -41,11 +44,12 @@ from pacerplus.stages.keypoints.facing import (
     swap_left_right,
 )
 from pacerplus.stages.keypoints.overlay import crop_view, draw_skeleton, enlarged
-from pacerplus.stages.keypoints.predict import KeypointEstimator, Keypoints, KeypointsConfig
+from pacerplus.stages.keypoints.predict import KeypointEstimator, Keypoints
+from pacerplus.stages.keypoints.settings import KeypointsSettings
 
 log = logging.getLogger(__name__)
 IMAGE_COLUMN = "[CameraImageComponent].image"
-META_SCHEMA = "artefacts/keypoints.schema.json"
+META_SCHEMA = str(KEYPOINTS.schema)
 
 
 @dataclass(frozen=True)
@@ -227,17 +231,55 @@ def _pedestrian_rows(table, ped: str) -> dict[str, np.ndarray]:
     return {name: rows.column(name).to_numpy(zero_copy_only=False) for name in rows.column_names}
 
 
-def run(ctx: StageContext) -> None:
-    ped = ctx.pedestrian
-    assert ped is not None
-    cfg = KeypointsConfig.from_config(ctx.config)
-    ingest = ctx.stage_dir("ingest")
-    cameras = read_json(ingest / "cameras.json")
-    sizes = {int(c["camera_name"]): (int(c["width"]), int(c["height"])) for c in cameras["cameras"]}
-    tracks = _pedestrian_rows(read_parquet(ingest / "tracks.parquet"), ped)
+@dataclass
+class Inputs:
+    """What the keypoints of one pedestrian are computed from (ingest's artefacts)."""
+
+    cameras: list[dict]  # CAMERAS' "cameras"
+    tracks: dict[str, np.ndarray]  # the pedestrian's TRACKS rows
+    boxes: dict[str, np.ndarray]  # the pedestrian's BOXES2D rows
+    world_from_vehicle: dict[int, np.ndarray] | None  # frame -> ego pose (for left_right: box_heading)
+    tracks_path: str  # for messages
+    boxes_path: str
+
+
+def read_inputs(ctx: StageContext, ped: str, cfg: KeypointsSettings) -> Inputs:
+    cameras = read_json(ctx.path(CAMERAS))
+    tracks = _pedestrian_rows(read_parquet(ctx.path(TRACKS)), ped)
     if len(tracks.get("frame_index", [])) == 0:
-        raise InputError(f"{ingest / 'tracks.parquet'}: no rows for laser_object_id '{ped}'")
-    boxes = _pedestrian_rows(read_parquet(ingest / "boxes2d.parquet"), ped)
+        raise InputError(f"{ctx.path(TRACKS)}: no rows for laser_object_id '{ped}'")
+    boxes = _pedestrian_rows(read_parquet(ctx.path(BOXES2D)), ped)
+    wfv = None
+    if cfg.left_right == "box_heading":
+        ego = read_parquet(ctx.path(EGO_POSES), ["frame_index", "world_from_vehicle"])
+        wfv = {int(fi): np.asarray(mtx, float).reshape(4, 4) for fi, mtx in
+               zip(ego.column("frame_index").to_pylist(), ego.column("world_from_vehicle").to_pylist())}
+    return Inputs(cameras["cameras"], tracks, boxes, wfv, str(ctx.path(TRACKS)), str(ctx.path(BOXES2D)))
+
+
+@dataclass
+class Estimated:
+    """The pedestrian's keypoint arrays, the metadata fields they give, and the overlay pictures."""
+
+    arrays: dict[str, np.ndarray]
+    meta: dict[str, object]
+    overlays: dict[int, np.ndarray]  # log frame index -> picture
+
+
+@dataclass
+class Frames:
+    """The pedestrian's track frames and, for those with a usable box, the camera chosen."""
+
+    frame_index: np.ndarray  # [F] int64, sorted
+    timestamps: np.ndarray  # [F] int64
+    choices: list[FrameChoice]
+    overlay_at: set[int]  # log frames that get an overlay picture
+
+
+def choose_frames(inputs: Inputs, cfg: KeypointsSettings, ped: str) -> Frames:
+    """The camera and box of every track frame with a usable box, or InputError saying why none is."""
+    sizes = _sizes(inputs.cameras)
+    tracks, boxes = inputs.tracks, inputs.boxes
     order = np.argsort(tracks["frame_index"], kind="stable")
     frame_index = tracks["frame_index"][order].astype(np.int64)
     timestamps = tracks["timestamp_micros"][order].astype(np.int64)
@@ -247,12 +289,22 @@ def run(ctx: StageContext) -> None:
     ]
     if not choices:
         reason = why_never_usable(boxes, frame_index, sizes, cfg.min_box_height)
-        raise InputError(f"{ingest / 'boxes2d.parquet'}: pedestrian {ped}: no usable camera frame in "
+        raise InputError(f"{inputs.boxes_path}: pedestrian {ped}: no usable camera frame in "
                          f"{len(frame_index)} track frames ({reason}); left out of keypoints and later stages")
-    overlay_at = set(overlay_frames([c.frame_index for c in choices], cfg.overlays))
+    return Frames(frame_index, timestamps, choices, set(overlay_frames([c.frame_index for c in choices], cfg.overlays)))
 
-    est = KeypointEstimator.from_config(cfg)
-    reader = SegmentReader(ctx.log_dir, ctx.segment)
+
+def _sizes(cameras: list[dict]) -> dict[int, tuple[int, int]]:
+    return {int(c["camera_name"]): (int(c["width"]), int(c["height"])) for c in cameras}
+
+
+def estimate(inputs: Inputs, frames: Frames, est: KeypointEstimator, reader: SegmentReader, cfg: KeypointsSettings,
+             segment: str, ped: str) -> Estimated:
+    """Run the model on the chosen crops (images streamed from `reader`), fix left/right and
+    unseen joints, and lay the results out per track frame."""
+    sizes = _sizes(inputs.cameras)
+    tracks = inputs.tracks
+    frame_index, timestamps, choices, overlay_at = frames.frame_index, frames.timestamps, frames.choices, frames.overlay_at
     gathered = gather_crops(reader, choices, est, cfg.margin, overlay_at, sizes)
     image_problems = check_good_frames(gathered, choices, str(reader.path("camera_image")), ped, cfg.min_good_share)
     frames_with_box = len(choices)
@@ -261,15 +313,12 @@ def run(ctx: StageContext) -> None:
     kp = est.run_crops(gathered.crops, gathered.pixels)
     swapped = np.zeros(len(choices), bool)
     if cfg.left_right == "box_heading" and choices:
-        ego = read_parquet(ingest / "ego_poses.parquet", ["frame_index", "world_from_vehicle"])
-        wfv = {int(fi): np.asarray(mtx, float).reshape(4, 4) for fi, mtx in
-               zip(ego.column("frame_index").to_pylist(), ego.column("world_from_vehicle").to_pylist())}
-        cams = {int(c["camera_name"]): c for c in cameras["cameras"]}
-        kp, swapped = resolve_left_right(kp, est, choices, tracks, cams, wfv)
+        assert inputs.world_from_vehicle is not None
+        cams = {int(c["camera_name"]): c for c in inputs.cameras}
+        kp, swapped = resolve_left_right(kp, est, choices, tracks, cams, inputs.world_from_vehicle)
     kp = outside_image_unseen(kp, [sizes[c.camera_name] for c in choices])
-    log.info("keypoints %s/%s: %d of %d frames seen (%d skipped for bad images: %s)", ctx.segment, ped, len(choices),
+    log.info("keypoints %s/%s: %d of %d frames seen (%d skipped for bad images: %s)", segment, ped, len(choices),
              len(frame_index), frames_with_box - len(choices), format_counts(image_problems))
-
     F, J, L = len(frame_index), SKELETON.num_joints, len(est.model.landmark_names)
     slot = {fi: k for k, fi in enumerate(frame_index.tolist())}
     rows = np.array([slot[c.frame_index] for c in choices], dtype=int)
@@ -297,9 +346,6 @@ def run(ctx: StageContext) -> None:
             arrays["landmarks3d"][rows] = kp.landmarks3d
             arrays["joints3d"][rows] = kp.joints3d
     meta = {
-        **provenance(ctx.config, ctx.seed),
-        "segment": ctx.segment,
-        "pedestrian": ped,
         "rate_hz": 10.0,
         "joint_names": list(SKELETON.names),
         "landmark_names": list(est.model.landmark_names),
@@ -315,9 +361,24 @@ def run(ctx: StageContext) -> None:
         "frames_left_right_swapped": int(swapped.sum()),
         "frames": F,
     }
-    validate(meta, META_SCHEMA, str(ctx.out_dir / "keypoints.npz"))
-    write_npz(ctx.out_dir / "keypoints.npz", meta=meta, **arrays)
+    overlays = {}
     for k, (bg, offset) in sorted(backgrounds.items()):
         big, f = enlarged(bg)
-        picture = draw_skeleton(big, f * (kp.uv[k] - offset), kp.conf[k], f * (choices[k].box - np.tile(offset, 2)))
-        write_png(ctx.out_dir / f"overlay_{choices[k].frame_index:04d}.png", picture)
+        overlays[choices[k].frame_index] = draw_skeleton(big, f * (kp.uv[k] - offset), kp.conf[k],
+                                                         f * (choices[k].box - np.tile(offset, 2)))
+    return Estimated(arrays, meta, overlays)
+
+
+def run(ctx: StageContext) -> None:
+    ped = ctx.pedestrian
+    assert ped is not None
+    cfg = ctx.settings(KeypointsSettings)
+    inputs = read_inputs(ctx, ped, cfg)
+    frames = choose_frames(inputs, cfg, ped)
+    est = KeypointEstimator.from_settings(cfg, job_threads(ctx.config, "keypoints"))
+    result = estimate(inputs, frames, est, SegmentReader(ctx.log_dir, ctx.segment), cfg, ctx.segment, ped)
+    meta = {**provenance(ctx.config, ctx.seed), "segment": ctx.segment, "pedestrian": ped, **result.meta}
+    validate(meta, META_SCHEMA, str(ctx.path(KEYPOINTS)))
+    write_npz(ctx.path(KEYPOINTS), meta=meta, **result.arrays)
+    for frame, picture in result.overlays.items():
+        write_png(ctx.path(KEYPOINT_OVERLAY, frame=frame), picture)
