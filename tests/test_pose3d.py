@@ -159,7 +159,8 @@ import torch  # noqa: E402
 
 from pacerplus.core.errors import InputError  # noqa: E402
 from pacerplus.core.rotations import to_rotvec  # noqa: E402
-from pacerplus.stages.pose3d.hmr import HMRConfig, HMRModel, smpl_to_local_quat  # noqa: E402
+from pacerplus.stages.pose3d.hmr import HMRModel, smpl_to_local_quat
+from pacerplus.stages.pose3d.settings import HMRSettings  # noqa: E402
 
 KNEE_BEND = 0.5  # rad, about SMPL x (the knee's flexion axis in SMPL's frame)
 
@@ -189,8 +190,8 @@ def _export_hmr(tmp: Path, outputs: int = 72) -> Path:
     return path
 
 
-def _hmr_cfg(path: Path) -> HMRConfig:
-    return HMRConfig(str(path), "", (64, 64), (0.0, 0.0, 0.0), (255.0, 255.0, 255.0), 0.2)
+def _hmr_cfg(path: Path) -> HMRSettings:
+    return HMRSettings(str(path), "", (64, 64), (0.0, 0.0, 0.0), (255.0, 255.0, 255.0), 0.2)
 
 
 def test_smpl_frame_maps_onto_the_humanoid_frame() -> None:
@@ -211,7 +212,7 @@ def test_hmr_adapter_checks_tensors_and_decodes_the_pose(tmp_path: Path) -> None
     with pytest.raises(InputError, match="not an HMR"):
         HMRModel(_hmr_cfg(_export_hmr(tmp_path, outputs=10)))
     with pytest.raises(InputError, match=r"input must be NCHW \[N,3,224,224\]"):
-        HMRModel(HMRConfig(str(_export_hmr(tmp_path)), "", (224, 224), (0, 0, 0), (1, 1, 1), 0.2))
+        HMRModel(HMRSettings(str(_export_hmr(tmp_path)), "", (224, 224), (0, 0, 0), (1, 1, 1), 0.2))
 
 
 @pytest.mark.filterwarnings("ignore::DeprecationWarning")

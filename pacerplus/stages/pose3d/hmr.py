@@ -13,50 +13,18 @@ z up) by R_h = C R_s C^T, with the global orientation left in the optical frame 
 
 from __future__ import annotations
 
-from dataclasses import dataclass
-from pathlib import Path
-from typing import Any
 
 import cv2
 import numpy as np
 from scipy.spatial.transform import Rotation
 
 from pacerplus.core.errors import InputError
-from pacerplus.core.paths import REPO_DIR
 from pacerplus.core.rotations import from_scipy
 from pacerplus.body.skeleton import SKELETON
+from pacerplus.stages.pose3d.settings import HMRSettings
 
 # humanoid <- SMPL body axes: x_h = z_s, y_h = x_s, z_h = y_s.
 HUMANOID_FROM_SMPL = np.array([[0.0, 0.0, 1.0], [1.0, 0.0, 0.0], [0.0, 1.0, 0.0]])
-
-
-@dataclass(frozen=True)
-class HMRConfig:
-    """`pose3d.hmr` of the config."""
-
-    path: str  # .onnx file ("" = no HMR model: pose3d fits the keypoint model's 3D joints)
-    sha256: str
-    input_size: tuple[int, int]  # (width, height)
-    mean: tuple[float, float, float]
-    std: tuple[float, float, float]
-    margin: float  # crop margin around the person box (fraction per side)
-
-    @classmethod
-    def from_dict(cls, d: dict[str, Any]) -> "HMRConfig":
-        return cls(
-            path=str(d["path"]), sha256=str(d["sha256"]),
-            input_size=(int(d["input_size"][0]), int(d["input_size"][1])),
-            mean=tuple(float(v) for v in d["mean"]), std=tuple(float(v) for v in d["std"]),  # type: ignore[arg-type]
-            margin=float(d["margin"]),
-        )
-
-    @property
-    def enabled(self) -> bool:
-        return bool(self.path)
-
-    def resolved_path(self) -> Path:
-        p = Path(self.path)
-        return p if p.is_absolute() else REPO_DIR / p
 
 
 def smpl_to_local_quat(rotmats_smpl: np.ndarray) -> np.ndarray:
@@ -75,7 +43,7 @@ def smpl_to_local_quat(rotmats_smpl: np.ndarray) -> np.ndarray:
 class HMRModel:
     """An HMR ONNX model checked against the expected tensors."""
 
-    def __init__(self, cfg: HMRConfig, threads: int = 1) -> None:
+    def __init__(self, cfg: HMRSettings, threads: int = 1) -> None:
         import onnxruntime as ort
 
         from pacerplus.core.artefacts import file_sha256

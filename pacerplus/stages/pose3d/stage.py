@@ -1,12 +1,12 @@
 """The pose3d stage: per pedestrian, a kinematic reference motion at 30 Hz in the world frame.
 
-Inputs: keypoints/<ped>/keypoints.npz (joints3d in the model's frame, conf, camera, box),
-ingest/{tracks,ego_poses}.parquet, ingest/cameras.json, and terrain/heightgrid.npz if present.
+Inputs: KEYPOINTS (joints3d in the model's frame, conf, camera, box), ingest's TRACKS,
+EGO_POSES and CAMERAS, and terrain's HEIGHTGRID if present.
 Steps: model-frame 3D joints -> world-oriented vectors per frame (camera.py), IK of the fixed
 skeleton's rotations with robust temporal smoothing (ik.py), resampling 10 -> 30 Hz (slerp),
 root at the box track's centre with the box heading, feet on the ground (placement.py).
-Output: pose3d/<ped>/reference.npz: a MotionClip (root_pos, local_quat, joint_pos; meta fps 30,
-t0) plus `conf [T,24]` and `t [T]` at 30 Hz.
+Output: REFERENCE: a MotionClip (root_pos, local_quat, joint_pos; meta fps 30, t0) plus
+`conf [T,24]` and `t [T]` at 30 Hz. `run` = read -> `fit_reference` (pure) -> write.
 """
 
 from __future__ import annotations
@@ -21,6 +21,7 @@ import pyarrow.compute as pc
 
 from pacerplus.core.resources import job_threads
 from pacerplus.core.artefacts import provenance, read_json, read_npz, read_parquet, write_npz
+from pacerplus.core.catalogue import CAMERAS, EGO_POSES, HEIGHTGRID, KEYPOINTS, REFERENCE, TRACKS
 from pacerplus.core.config import validate
 from pacerplus.core.errors import InputError
 from pacerplus.core.heightgrid import HeightGrid
@@ -31,8 +32,9 @@ from pacerplus.io.waymo.reader import SegmentReader
 from pacerplus.io.waymo.schema import CAMERA
 from pacerplus.core.stage import StageContext
 from pacerplus.stages.pose3d.camera import world_from_model
-from pacerplus.stages.pose3d.hmr import HMRConfig, HMRModel
+from pacerplus.stages.pose3d.hmr import HMRModel
 from pacerplus.stages.pose3d.ik import IKConfig, Reprojection, fit_rotations
+from pacerplus.stages.pose3d.settings import Pose3DSettings
 from pacerplus.stages.pose3d.placement import (
     GroundModel,
     feet_on_ground,
@@ -45,33 +47,7 @@ from pacerplus.stages.pose3d.placement import (
 
 log = logging.getLogger(__name__)
 FPS = 30.0
-META_SCHEMA = "artefacts/pose3d.schema.json"
-
-
-@dataclass(frozen=True)
-class Pose3DConfig:
-    """The `pose3d` config section."""
-
-    smoothing: float
-    iterations: int
-    min_confidence: float
-    heading: str  # box | keypoints
-    threads: int
-    reprojection: float
-    hmr: HMRConfig
-
-    @classmethod
-    def from_config(cls, config: dict[str, Any]) -> "Pose3DConfig":
-        p = config["pose3d"]
-        return cls(
-            smoothing=float(p["smoothing"]),
-            iterations=int(p["iterations"]),
-            min_confidence=float(p["min_confidence"]),
-            heading=str(p["heading"]),
-            threads=job_threads(config, "pose3d"),
-            hmr=HMRConfig.from_dict(p["hmr"]),
-            reprojection=float(p["reprojection"]),
-        )
+META_SCHEMA = "artefacts/pose3d.schema.json"  # besides REFERENCE.schema (the MotionClip's)
 
 
 def _rows(table, ped: str) -> dict[str, np.ndarray]:
@@ -160,52 +136,27 @@ def reprojection_evidence(kp: dict[str, np.ndarray], cameras: dict[int, dict[str
     )
 
 
-def run(ctx: StageContext) -> None:
-    ped = ctx.pedestrian
-    assert ped is not None
-    cfg = Pose3DConfig.from_config(ctx.config)
-    import torch
+@dataclass(frozen=True)
+class Fitted:
+    """What `fit_reference` gives: the 30 Hz clip, its confidences and times, where the ground came from."""
 
-    torch.set_num_threads(max(1, cfg.threads))
-    kp_path = ctx.stage_dir("keypoints", ped) / "keypoints.npz"
-    kp, kp_meta = read_npz(kp_path)
-    if "joints3d" not in kp and not cfg.hmr.enabled:
-        raise InputError(f"{kp_path}: no 'joints3d' array (the keypoint model gives no 3D landmarks; "
-                         "use a 3D model such as blazepose)")
-    ingest = ctx.stage_dir("ingest")
-    cameras = {int(c["camera_name"]): c for c in read_json(ingest / "cameras.json")["cameras"]}
-    ego = read_parquet(ingest / "ego_poses.parquet", ["frame_index", "world_from_vehicle"])
-    wfv = {int(fi): np.asarray(m, float).reshape(4, 4) for fi, m in
-           zip(ego.column("frame_index").to_pylist(), ego.column("world_from_vehicle").to_pylist())}
-    track = _rows(read_parquet(ingest / "tracks.parquet"), ped)
-    if len(track.get("frame_index", [])) == 0:
-        raise InputError(f"{ingest / 'tracks.parquet'}: no rows for laser_object_id '{ped}'")
-    order = np.argsort(track["frame_index"], kind="stable")
-    track = {k: v[order] for k, v in track.items()}
-    by_frame = {int(fi): k for k, fi in enumerate(track["frame_index"])}
-    rows = [by_frame.get(int(fi)) for fi in kp["frame_index"]]
-    if any(r is None for r in rows):
-        raise InputError(f"{kp_path}: frames not in {ingest / 'tracks.parquet'} for '{ped}'")
+    clip: MotionClip
+    conf: np.ndarray  # [T, 24] float
+    t: np.ndarray  # [T] s
+    ground: str  # GroundModel.source
+    frames_with_pose: int
 
-    seen = np.asarray(kp["camera"]) >= 0
-    if not seen.any():
-        raise InputError(f"{kp_path}: pedestrian {ped}: seen in no camera in {len(seen)} frames (camera all -1); "
-                         "no reference can be fitted")
-    init = None
-    if cfg.hmr.enabled:
-        targets, init = hmr_targets(ctx, HMRModel(cfg.hmr, cfg.threads), kp, cameras, wfv)
-    else:
-        targets = world_targets(kp, cameras, wfv)
+
+def fit_reference(kp: dict[str, np.ndarray], track: dict[str, np.ndarray], rows: list[int], targets: np.ndarray,
+                  init: np.ndarray | None, reproj: Reprojection, grid: HeightGrid | None, cfg: Pose3DSettings,
+                  seed: int) -> Fitted:
+    """IK of the skeleton's rotations to the world joint `targets` [F, 24, 3] (10 Hz), resampled to
+    30 Hz, the root on the box track (`track` rows `rows` per keypoint frame), feet on the ground."""
     conf = kp["conf"].astype(np.float64)
     weights = np.where(np.isfinite(targets).all(-1), conf, 0.0)
-    if not ((weights >= cfg.min_confidence) & (weights > 0)).any():
-        raise InputError(f"{kp_path}: pedestrian {ped}: no joint with confidence >= pose3d.min_confidence="
-                         f"{cfg.min_confidence:g} in {len(seen)} frames; no reference can be fitted")
     ik_cfg = IKConfig(smoothing=cfg.smoothing, iterations=cfg.iterations, min_weight=cfg.min_confidence,
                       reprojection=cfg.reprojection)
-    anchor = np.stack([np.asarray(track[k], float)[rows] for k in ("center_x", "center_y", "center_z")], -1)
-    reproj = reprojection_evidence(kp, cameras, wfv, anchor)
-    local = fit_rotations(targets, weights, ik_cfg, seed=ctx.seed, init_quat=init, reproj=reproj)
+    local = fit_rotations(targets, weights, ik_cfg, seed=seed, init_quat=init, reproj=reproj)
 
     # 10 Hz -> 30 Hz on the pedestrian's own time base.
     times = kp["timestamp_micros"].astype(np.float64) / 1e6
@@ -218,30 +169,80 @@ def run(ctx: StageContext) -> None:
     if cfg.heading == "box":
         local30[:, 0] = with_heading(local30[:, 0], resample_heading(times, trk["heading"], t30))
 
-    grid_path = ctx.stage_dir("terrain") / "heightgrid.npz"
-    ground = GroundModel(HeightGrid.load(grid_path) if grid_path.exists() else None, bottom30)
+    ground = GroundModel(grid, bottom30)
     root30 = feet_on_ground(xy30, local30, ground)
     clip = MotionClip(root30, local30, fps=FPS, t0=float(t30[0]))
+    return Fitted(clip, conf30, t30, ground.source, int(np.isfinite(targets).all(-1).any(-1).sum()))
+
+
+def run(ctx: StageContext) -> None:
+    ped = ctx.pedestrian
+    assert ped is not None
+    cfg = ctx.settings(Pose3DSettings)
+    threads = job_threads(ctx.config, "pose3d")
+    import torch
+
+    torch.set_num_threads(max(1, threads))
+    kp_path = ctx.path(KEYPOINTS)
+    kp, kp_meta = read_npz(kp_path)
+    if "joints3d" not in kp and not cfg.hmr.enabled:
+        raise InputError(f"{kp_path}: no 'joints3d' array (the keypoint model gives no 3D landmarks; "
+                         "use a 3D model such as blazepose)")
+    cameras = {int(c["camera_name"]): c for c in read_json(ctx.path(CAMERAS))["cameras"]}
+    ego = read_parquet(ctx.path(EGO_POSES), ["frame_index", "world_from_vehicle"])
+    wfv = {int(fi): np.asarray(m, float).reshape(4, 4) for fi, m in
+           zip(ego.column("frame_index").to_pylist(), ego.column("world_from_vehicle").to_pylist())}
+    track = _rows(read_parquet(ctx.path(TRACKS)), ped)
+    if len(track.get("frame_index", [])) == 0:
+        raise InputError(f"{ctx.path(TRACKS)}: no rows for laser_object_id '{ped}'")
+    order = np.argsort(track["frame_index"], kind="stable")
+    track = {k: v[order] for k, v in track.items()}
+    by_frame = {int(fi): k for k, fi in enumerate(track["frame_index"])}
+    rows = [by_frame.get(int(fi)) for fi in kp["frame_index"]]
+    if any(r is None for r in rows):
+        raise InputError(f"{kp_path}: frames not in {ctx.path(TRACKS)} for '{ped}'")
+
+    seen = np.asarray(kp["camera"]) >= 0
+    if not seen.any():
+        raise InputError(f"{kp_path}: pedestrian {ped}: seen in no camera in {len(seen)} frames (camera all -1); "
+                         "no reference can be fitted")
+    init = None
+    if cfg.hmr.enabled:
+        targets, init = hmr_targets(ctx, HMRModel(cfg.hmr, threads), kp, cameras, wfv)
+    else:
+        targets = world_targets(kp, cameras, wfv)
+    weights = np.where(np.isfinite(targets).all(-1), kp["conf"].astype(np.float64), 0.0)
+    if not ((weights >= cfg.min_confidence) & (weights > 0)).any():
+        raise InputError(f"{kp_path}: pedestrian {ped}: no joint with confidence >= pose3d.min_confidence="
+                         f"{cfg.min_confidence:g} in {len(seen)} frames; no reference can be fitted")
+    anchor = np.stack([np.asarray(track[k], float)[rows] for k in ("center_x", "center_y", "center_z")], -1)
+    reproj = reprojection_evidence(kp, cameras, wfv, anchor)
+    grid_path = ctx.path(HEIGHTGRID)
+    grid = HeightGrid.load(grid_path) if grid_path.exists() else None
+    fitted = fit_reference(kp, track, rows, targets, init, reproj, grid, cfg, ctx.seed)  # type: ignore[arg-type]
+
+    clip = fitted.clip
     meta = clip.to_meta({
         **provenance(ctx.config, ctx.seed),
         "source": f"pose3d from the HMR model {cfg.hmr.path}" if cfg.hmr.enabled
         else f"pose3d from {kp_meta.get('model', {}).get('kind', '?')} keypoints",
         "segment": ctx.segment,
         "pedestrian": ped,
-        "ground": ground.source,
+        "ground": fitted.ground,
         "heading": cfg.heading,
-        "frames_with_pose": int(np.isfinite(targets).all(-1).any(-1).sum()),
-        "log_frames": int(len(times)),
+        "frames_with_pose": fitted.frames_with_pose,
+        "log_frames": int(len(kp["timestamp_micros"])),
     })
-    validate(meta, "artefacts/motion_clip.schema.json", str(ctx.out_dir / "reference.npz"))
-    validate(meta, META_SCHEMA, str(ctx.out_dir / "reference.npz"))
+    out = ctx.path(REFERENCE)
+    validate(meta, str(REFERENCE.schema), str(out))
+    validate(meta, META_SCHEMA, str(out))
     write_npz(
-        ctx.out_dir / "reference.npz",
+        out,
         meta=meta,
         root_pos=clip.root_pos,
         local_quat=clip.local_quat,
         joint_pos=clip.joint_positions().astype(np.float32),
-        conf=conf30.astype(np.float32),
-        t=t30,
+        conf=fitted.conf.astype(np.float32),
+        t=fitted.t,
     )
-    log.info("pose3d %s/%s: %d frames at 30 Hz, ground from %s", ctx.segment, ped, len(t30), ground.source)
+    log.info("pose3d %s/%s: %d frames at 30 Hz, ground from %s", ctx.segment, ped, len(fitted.t), fitted.ground)
