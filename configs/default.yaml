@@ -10,73 +10,72 @@ run:
 
 ingest:
   min_track_frames: 5  # drop pedestrian tracks seen in fewer log frames than this
-  origin_shift: none   # subtracted from world positions in artefacts: none (Waymo world as is; ground truth compares directly) | first_pose (first ego position, smaller numbers)
-  boxes2d: auto        # 2D boxes: auto (camera_box via camera_to_lidar_box_association if present, else projected) | camera_box | projected | none
-  min_box2d_px: 4.0    # projected 2D boxes narrower or shorter than this (px, after clipping to the image) are dropped
-  count_lidar_points: true  # decode every range image to count LiDAR points per frame for lidar.json
-  max_box_size: 3.0    # pedestrian boxes with a side longer than this (m) are implausible: dropped and counted (segment.json implausible_boxes), as are non-finite ones
+  origin_shift: none   # subtracted from world positions: none (Waymo world as is) | first_pose (first ego position)
+  boxes2d: auto        # 2D boxes: auto (camera_box if associated, else projected) | camera_box | projected | none
+  min_box2d_px: 4.0    # projected 2D boxes narrower or shorter than this (px, clipped to the image) are dropped
+  count_lidar_points: true  # decode every range image to count LiDAR points per frame (lidar.json)
+  max_box_size: 3.0    # boxes with a side longer than this (m) or non-finite are implausible: dropped, counted
   max_box_range: 150.0 # ... with a centre farther than this (m, xy) from the vehicle
-  max_box_speed: 12.0  # ... reached from the track's neighbouring boxes faster than this (m/s; one box 1 km off is dropped, not its track)
+  max_box_speed: 12.0  # ... reached from the track's neighbouring boxes faster than this (m/s)
 
 terrain:
   cell_size: 0.05      # heightfield cell size (m)
   corridor_radius: 3.0 # keep LiDAR returns within this xy distance (m) of any pedestrian's path
   grid_margin: 0.5     # extra border (m) of the height grid beyond the corridor's bounding box
-  box_margin: 0.3      # grow every labelled object box by this much (m) on each side before dropping its returns
+  box_margin: 0.3      # grow labelled object boxes by this (m) per side before dropping their returns
   max_range: 75.0      # ignore returns farther than this (m, xy) from the vehicle at their frame
-  max_height_from_feet: 1.0  # drop returns more than this (m) above/below the nearest pedestrian foot height (box bottom); 0 = off
-  voxel_size: 0.03     # open3d voxel downsampling size (m) before ground extraction
-  outlier_neighbors: 16      # open3d statistical outlier removal: neighbours per point
+  max_height_from_feet: 1.0  # drop returns farther than this (m) above/below the nearest foot height; 0 = off
+  voxel_size: 0.03     # voxel downsampling size (m) before ground extraction
+  outlier_neighbors: 16      # statistical outlier removal: neighbours per point
   outlier_std_ratio: 3.0     # ... and the std-dev multiple beyond which a return is dropped
-  normal_radius: 0.2         # open3d normal estimation search radius (m)
+  normal_radius: 0.2         # normal estimation search radius (m)
   normal_max_neighbors: 30   # ... and its neighbour cap
-  max_normal_tilt_deg: 35.0  # a ground return's normal is within this angle of vertical (walls, poles, curb faces fail)
+  max_normal_tilt_deg: 35.0  # a ground return's normal is within this angle of vertical
   envelope_cell: 0.25        # cell (m) of the lower-envelope grid used to classify ground
-  envelope_window: 3.0       # morphological opening window (m): wider than a car, so roofs and bonnets are erased
+  envelope_window: 3.0       # morphological opening window (m): wider than a car (roofs are erased)
   max_height_above_envelope: 0.35  # a ground return lies at most this high (m) above the envelope (keeps curbs)
   min_points_per_cell: 1     # ground returns a cell needs to count as observed
-  denoise: true              # replace each observed cell by a median over its observed 3 x 3 neighbourhood, itself weighted 3 (less noise, keeps steps)
-  fill_radius: 0.25          # gaps up to this far (m) from observed cells take their neighbours' median; larger holes are interpolated
-  smooth_sigma_height: 0.03  # final bilateral smoothing: height difference scale (m); steps well above it stay sharp (0 = off)
-  smooth_sigma_space: 0.1    # ... and its distance scale (m); mm-level cell noise makes the simulated humanoid's feet rock
-  foot_prior: true           # where no LiDAR ground fell near a pedestrian's path, its box bottoms (calibrated to the LiDAR ground) constrain the filling
+  denoise: true              # weighted median over each observed cell's 3 x 3 neighbourhood (keeps steps)
+  fill_radius: 0.25          # gaps up to this far (m) take their neighbours' median; larger holes are interpolated
+  smooth_sigma_height: 0.03  # bilateral smoothing: height scale (m); steps well above it stay sharp (0 = off)
+  smooth_sigma_space: 0.1    # ... and its distance scale (m)
+  foot_prior: true           # where no ground fell near a path, its box bottoms constrain the filling
   foot_prior_clearance: 0.3  # ... at path samples with no observed cell within this distance (m)
-  foot_prior_median: 5       # ... after a running median over this many box bottoms (odd; removes label jitter, keeps steps)
-  pedestrian_check_radius: 1.5         # radius (m) around each path where ground returns (after voxel downsampling) are counted
-  min_ground_points_per_pedestrian: 5  # fewer ground returns than this around a pedestrian's path is an error (no terrain to stand on)
-  on_missing_lidar: flat     # log without a lidar component: 'flat' (ground at the pedestrians' feet, said in terrain.json) or 'error'
+  foot_prior_median: 5       # ... after a running median over this many box bottoms (odd)
+  pedestrian_check_radius: 1.5         # radius (m) around each path where ground returns are counted
+  min_ground_points_per_pedestrian: 5  # fewer ground returns than this around a path is an error
+  on_missing_lidar: flat     # no lidar component: flat (ground at the pedestrians' feet) | error
   fallback_size: 10.0        # border (m) around the pedestrians' paths of the flat fallback grid
   mesh_stride: 1             # terrain.ply uses every n-th grid vertex (1 = full resolution) ...
   mesh_max_vertices: 1000000 # ... or a coarser stride, so that the mesh has at most this many vertices
   png_max_side: 2048         # height.png is downscaled to at most this many pixels per side
-  max_grid_cells: 40000000   # refuse (one line naming the path farthest out) a grid over the pedestrians' paths of more cells than this (40e6 = 320 MB per float64 layer, e.g. 400 m x 250 m at 5 cm)
+  max_grid_cells: 40000000   # refuse a grid of more cells than this (40e6 = 320 MB per float64 layer)
 
 keypoints:
-  model:                  # the 2D keypoint model (docs/stages/perception.md: how to plug another)
+  model:                  # the 2D keypoint model (docs/stages/keypoints.md: how to plug another)
     kind: blazepose       # adapter: blazepose | heatmap (ViTPose/HRNet COCO-17) | simcc (RTMPose)
     path: models/blazepose_full.onnx  # .onnx file, relative to the repository root or absolute
     sha256: 1341aaf00e179210787e86d3e5d272d6b9e02820baa6de93522b46170e212b25  # checked at load ("" = skip)
     input_size: [256, 256]  # model input (width, height) in pixels; checked against the file
     landmarks: blazepose33  # the model's landmark set: blazepose33 | coco17
-    mean: [123.675, 116.28, 103.53]  # heatmap/simcc input: (RGB - mean) / std, 0..255 scale (ImageNet);
+    mean: [123.675, 116.28, 103.53]  # heatmap/simcc input: (RGB - mean) / std, 0..255 scale (ImageNet)
     std: [58.395, 57.12, 57.375]     # blazepose ignores mean/std (its input is RGB / 255)
   threads: 0              # onnxruntime intra-op threads (0 = run.threads)
   batch_size: 8           # crops per onnxruntime call, for models with a dynamic batch dimension
   margin: 0.25            # crop margin: fraction of the box size added on every side
   min_box_height: 24      # skip frames whose person box is shorter than this (pixels)
   overlays: 4             # overlay PNGs written per pedestrian (evenly spaced frames)
-  left_right: box_heading # box_heading: relabel left/right where the 3D box heading says the model saw a
-                          # front view as a back view (or back as front) | none: keep the model's labels
-  min_good_share: 0.5     # frames whose image is missing, empty, undecodable, has decoder warnings or not the calibrated size are skipped and counted; the pedestrian fails when fewer than this share of its frames with a box remain
+  left_right: box_heading # box_heading: relabel left/right where the 3D box heading says they are swapped | none
+  min_good_share: 0.5     # the pedestrian fails when fewer than this share of its frames with a box have a good image
 
 pose3d:
   smoothing: 1.0       # weight of the robust (Charbonnier) penalty on joint accelerations in the IK fit (0 = none)
   iterations: 300      # Adam iterations of the whole-clip IK fit
   min_confidence: 0.05 # joints below this keypoint confidence are left out of the IK data term
-  reprojection: 1.0    # weight of the IK term pulling the projected joints (pelvis at the box centre) onto the 2D keypoints (0 = 3D only)
+  reprojection: 1.0    # weight of the IK term pulling the projected joints onto the 2D keypoints (0 = 3D only)
   heading: box         # root heading from the 3D box track (box) or from the fitted 3D keypoints (keypoints)
-  threads: 1           # torch threads for the IK fit (0 = run.threads); the fit is small, 1 avoids thread spin on a busy machine
-  hmr:                 # optional human mesh recovery ONNX model with SMPL pose output (docs/stages/perception.md)
+  threads: 1           # torch threads for the IK fit (0 = run.threads); 1 avoids thread spin on a busy machine
+  hmr:                 # optional human mesh recovery ONNX model with SMPL pose output (docs/stages/pose3d.md)
     path: ""           # .onnx file; "" = off (fit the keypoint model's 3D joints instead)
     sha256: ""         # checked at load ("" = skip)
     input_size: [224, 224]  # model input (width, height), NCHW

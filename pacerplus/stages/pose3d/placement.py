@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import numpy as np
 
+from pacerplus.core.catalogue import HEIGHTGRID
 from pacerplus.core.heightgrid import HeightGrid
 from pacerplus.core.rotations import quat_mul, slerp_series, yaw_of, yaw_quat
 from pacerplus.body.skeleton import fk_numpy, foot_box_corners
@@ -63,4 +64,4 @@ class GroundModel:
 
     @property
     def source(self) -> str:
-        return "terrain/heightgrid.npz" if self.grid is not None else "box bottom"
+        return f"{HEIGHTGRID.stage}/{HEIGHTGRID.name}" if self.grid is not None else "box bottom"

@@ -80,7 +80,7 @@ def write_mesh_ply(path: Path, grid: HeightGrid, stride: int = 1) -> Path:
     """Binary PLY of `grid_mesh`, written atomically (open3d needs a .ply name, so via a temp dir)."""
     mesh = grid_mesh(grid, stride)
     with tempfile.TemporaryDirectory(prefix=".terrain_ply_", dir=Path(path).parent) as tmp:
-        tmp_path = Path(tmp) / "terrain.ply"
+        tmp_path = Path(tmp) / Path(path).name  # open3d picks the format by the .ply suffix
         if not o3d.io.write_triangle_mesh(str(tmp_path), mesh, write_ascii=False, write_vertex_normals=False):
             raise RuntimeError(f"{path}: open3d could not write the mesh")
         data = tmp_path.read_bytes()
