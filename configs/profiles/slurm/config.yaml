@@ -2,7 +2,7 @@
 # (`pacerplus run LOG --out RUN --profile slurm`).
 # Needs: `pip install snakemake-executor-plugin-slurm` (the `cluster` extra of pyproject.toml), a
 # shared filesystem holding the project's venv, the log and RUN at the same paths on every node.
-# Run for real on a one-node cluster (scripts/slurm_local.sh, tests/test_io_slurm.py; docs/stages/io.md).
+# Run for real on a one-node cluster (scripts/slurm_local.sh, tests/test_io_slurm.py; docs/waymo_io.md).
 # Account and partition: left out, the plugin guesses the account from your past jobs (sacct) or
 # submits without one, and sbatch takes the cluster's default partition. To set them, uncomment:
 #   default-resources: add `slurm_account: "NAME"` and `slurm_partition: "NAME"`

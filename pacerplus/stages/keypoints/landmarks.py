@@ -2,7 +2,7 @@
 
 Each 24-joint position is a fixed linear combination of the model's landmarks (a matrix
 `weights [24, L]`, rows summing to 1), so the same mapping applies to pixels and to 3D
-landmarks. Confidence of a joint (documented rule, see docs/stages/perception.md):
+landmarks. Confidence of a joint (documented rule, see docs/stages/keypoints.md):
 
 * a joint the model has (shoulder, elbow, knee...) takes that landmark's confidence;
 * a joint derived from several landmarks (Pelvis, hips, Torso, Spine, Chest, Neck, Head,
