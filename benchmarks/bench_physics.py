@@ -15,8 +15,8 @@ reference the controller gets is the same clip: no perception noise).
 
 `--controller policy` runs `simulate.controller: policy` (the ONNX network alone, one rollout, no
 search; `--policy-model` picks the file) and adds a table of where its CPU time goes (observation
-building, network, physics, fall checks). `search` = the config's search as it is; pd / balance /
-speed / stance = the search around that feedback controller.
+building, network, physics, fall checks). `search` = the config's search as it is; pd / speed = the
+search around that feedback controller.
 """
 
 from __future__ import annotations
@@ -41,7 +41,9 @@ from pacerplus.motion.procedural import PedestrianSpec, Stop, Style, generate  #
 from pacerplus.body.skeleton import SKELETON, fk_numpy  # noqa: E402
 from pacerplus.stages.evaluate import metrics  # noqa: E402
 from pacerplus.body.feet import foot_points_and_ground  # noqa: E402
-from pacerplus.stages.simulate import run_variant, start_frame  # noqa: E402
+from pacerplus.core.settings import from_section  # noqa: E402
+from pacerplus.stages.simulate.settings import SimulateSettings  # noqa: E402
+from pacerplus.stages.simulate.stage import run_variant, start_frame  # noqa: E402
 from pacerplus.stages.simulate.prior import linear_interpolation_baseline  # noqa: E402
 
 
@@ -158,10 +160,10 @@ def main() -> None:
     ap.add_argument("--beam", type=int, default=None)
     ap.add_argument("--samples", type=int, default=None)
     ap.add_argument("--lookahead", type=int, default=None, help="lookahead control steps")
-    ap.add_argument("--controller", nargs="+", default=None, choices=["pd", "balance", "speed", "stance", "search", "policy"],
+    ap.add_argument("--controller", nargs="+", default=None, choices=["pd", "speed", "search", "policy"],
                     help="one row set per controller: search (the config's), a feedback controller inside the search, "
                          "or policy (the learned network alone); several = side by side on the same cases and seeds")
-    ap.add_argument("--policy-model", default=None, help="the ONNX policy for --controller policy (default: simulate.policy.model)")
+    ap.add_argument("--policy-model", default=None, help="the ONNX policy for --controller policy (default: simulate.controller_params.policy.model)")
     ap.add_argument("--leg-armature", type=float, default=None, help="hinge armature of the legs (kg m^2), e.g. 0.3")
     ap.add_argument("--sigma", type=float, default=None, help="std of the sampled PD-target offsets (rad)")
     ap.add_argument("--no-feedforward", action="store_true", help="PD around rest velocity (no reference-rate feedforward)")
@@ -186,7 +188,7 @@ def main() -> None:
     controllers = args.controller or ["search"]
     inner = [c for c in controllers if c not in ("search", "policy")]
     if len(inner) > 1:
-        ap.error("give at most one feedback controller (pd | balance | speed | stance) with --controller")
+        ap.error("give at most one feedback controller (pd | speed) with --controller")
     if inner:
         over["simulate"]["controller"] = inner[0]
     if args.leg_armature is not None:
@@ -200,14 +202,14 @@ def main() -> None:
     section = load_config(args.config, overrides=over)["simulate"]
     sections = {c: section for c in controllers if c != "policy"}
     if "policy" in controllers:
-        pol = {"controller": "policy", **({"policy": {"model": args.policy_model}} if args.policy_model else {})}
+        pol = {"controller": "policy", **({"controller_params": {"policy": {"model": args.policy_model}}} if args.policy_model else {})}
         sections["policy"] = load_config(args.config, overrides={"simulate": {**over["simulate"], **pol}})["simulate"]
         from pacerplus.stages.simulate.budget import check_policy_model
 
-        check_policy_model(sections["policy"])
-        print(f"# policy: {sections['policy']['policy']['model']} (one rollout, no search; falls reset like the search's)")
+        check_policy_model(from_section(SimulateSettings, sections["policy"], "simulate"))
+        print(f"# policy: {sections['policy']['controller_params']['policy']['model']} (one rollout, no search; falls reset like the search's)")
     s = section["search"]
-    print(f"# bench_physics: {duration:.0f} s clips, controller={section['controller']} (speed feedback {section.get('speed_feedback')}), beam={s['beam']} x samples={s['samples']}, "
+    print(f"# bench_physics: {duration:.0f} s clips, controller={section['controller']} (speed params {section['controller_params']['speed']}), beam={s['beam']} x samples={s['samples']}, "
           f"segment={s['segment_steps']} + lookahead={s['lookahead_steps']} steps @30 Hz, sigma={s['sigma']}, physics dt={section['timestep']:.5f} s ({section['integrator']}), "
           f"velocity feedforward={section['velocity_feedforward']}, leg armature={section['leg_armature']}, armature={section['armature']}, "
           f"fallback={section.get('fallback') or []}, trajectory smoothing={section['trajectory_smoothing']} s, "
@@ -235,7 +237,8 @@ def main() -> None:
         for seed, ctrl_name in ((sd, c) for sd in args.seed for c in sections):
             t_wall = time.time()
             with _profiled(ctrl_name == "policy") as prof:
-                res, arrays, _ = run_variant(gt, mask, variant, sections[ctrl_name], terrain, seed, args.threads, k0)
+                res, arrays, _ = run_variant(gt, mask, variant, from_section(SimulateSettings, sections[ctrl_name], "simulate"),
+                                             terrain, seed, args.threads, k0)
             wall = time.time() - t_wall
             ev = evaluate(arrays["qpos"], gt, mask, terrain, k0)
             label = name if len(args.seed) == 1 else f"{name}/s{seed}"

@@ -89,47 +89,49 @@ masks:
   whole_body_fraction: 1.0   # frames with at least this share of trusted joints track the whole body
   min_run_frames: 5          # trusted runs shorter than this (30 Hz frames) are dropped
   fill_gap_frames: 0         # untrusted gaps shorter than this between trusted runs are filled
-  edits: []                  # on-demand edits: [{part: lower|upper|left_arm|right_arm|whole|<joint>, action: force|drop, start: s, end: s}]
+  edits: []                  # on-demand edits: [{part: lower|upper|left_arm|right_arm|whole|<joint>,
+                             #   action: force|drop, start: s, end: s}] (docs/stages/masks.md)
   edits_file: null           # optional YAML file with more edits (same form), applied after `edits`
 
 simulate:
-  controller: speed          # feedback controller inside the beam search: speed (reference PD + speed feedback faded in from 1.8 to 2.2 m/s: the plain PD at walking speeds; a 2.5 m/s run keeps its pace, traj 3.2 -> 0.3 m) | pd (reference PD) | balance (PD + tuned balance feedback; experimental) | stance | policy (the learned tracker alone, no search: see `policy`)
-  policy: {model: models/policy/policy.onnx, threads: 1}  # controller policy: the ONNX network (`pacerplus train export`; relative to the repository root) and its onnxruntime threads
-  speed_feedback: {scale: 4.0, from_speed: 1.8, full_speed: 2.2, outputs: [swing_hip], position_rate: 5.0, stance_ankle_position: 0.818}  # controller speed, faded in from_speed -> full_speed (m/s): scale x the tuned velocity column on these targets (stance_hip, swing_hip, stance_ankle), fed velocity error + position_rate (1/s) x position error; stance_ankle_position (rad/m, the tuned gain's size) x the forward position error on the stance ankle (push-off). 10 s run, seeds 0/1/2: traj 0.12/0.10/0.10 m, 4.9-8.1 CPU s/s (velocity alone: 0.26/0.54/0.25 m, 9-13 CPU s/s, the whole backtrack budget)
-  velocity_feedforward: true  # PD around the reference hinge rate (target += kd/kp * rate): removes the actuators' 0.1 s lag (kinematic-root test: MPJPE 44 -> 6 mm)
-  trajectory_smoothing: 0.2  # s: Gaussian low-pass of the goal root xy (the box track jitters at 10 Hz; demo masked MPJPE 228 -> 201 mm, G-MPJPE 516 -> 432, Traj 0.37 -> 0.30 m); 0 = off
-  target_ramp: false         # move the targets on toward the next frame's reference across the physics steps of a frame (first-order hold; off = held for the 30 Hz frame). Straight walk FS (implicitfast) 7.4 -> 7.5 at 1/120 s, 5.5 -> 5.1 at 1/240 s; (discrete, 1/60 s) 4.2 -> 4.5
+  controller: speed          # inside the search: speed (PD + pace feedback above 1.8 m/s) | pd (reference PD);
+                             # policy = the learned tracker alone, no search (docs/stages/policy.md)
+  controller_params:         # each controller's parameters, by name (docs/stages/simulate.md)
+    speed: {scale: 4.0, from_speed: 1.8, full_speed: 2.2, outputs: [swing_hip], position_rate: 5.0, stance_ankle_position: 0.818}
+    policy: {model: models/policy/policy.onnx, threads: 1}  # ONNX file (relative: from the repository root), its threads
+  velocity_feedforward: true  # PD around the reference hinge rate (target += kd/kp * rate): no 0.1 s actuator lag
+  trajectory_smoothing: 0.2  # s: Gaussian low-pass of the goal root xy (perceived box tracks jitter at 10 Hz); 0 = off
+  target_ramp: false         # targets move on toward the next frame's within a frame (off = held for the 30 Hz frame)
   variants: [masked, full]   # masked = track mask-1 joints + trajectory, infill the rest; full = track the whole reference
-  timestep: 0.016666666666666666  # physics step (s): 1/60 with the discrete integrator (with implicitfast use 1/120: its contacts are soft at 1/60, PHYSICS_NOTES.md)
-  integrator: discrete       # MuJoCo integrator: discrete (contact solve and implicit PD stiffness + damping in one step: loaded feet slip 0.02 vs 0.11 m/s, benchmark FS 7-12 -> 3-5 mm/frame) | implicitfast
-  gain_scale: 2.0            # multiplies the skeleton yaml's PD gains (kp, kd) of every hinge (2 = stiffer tracking, fewer falls)
-  armature: 0.01             # hinge armature (kg m^2) of the upper body: the humanoid's default
-  leg_armature: 0.3          # hinge armature (kg m^2) of hips, knees, ankles, toes: under implicitfast 0.3 stopped the heel-strike bounce (FS 21 -> 7 vs 0.01); under discrete 0.01 slides ~20 % more (benchmark FS 3.3-4.2 vs 2.8-4.1); where it falls, the fallback below takes over
-  fallback:                  # settings tried in order where the main one falls (partial simulate sections merged over this one); [] = none
-    - {leg_armature: 0.01, search: {sigma: 0.15}}   # light legs, wide sampling: fewer falls on noisy references, ~3x the foot sliding
-  fallback_lead: 2.0         # a fallback starts this many s before the main setting's fall (never before the last reset; null = from the last reset)
-  fallback_hold: 2.0         # ... and runs this many s past it before the main setting takes over again (null = to the clip end)
+  timestep: 0.016666666666666666  # physics step (s): 1/60 with discrete (implicitfast needs 1/120)
+  integrator: discrete       # MuJoCo integrator: discrete | implicitfast
+  gain_scale: 2.0            # multiplies the skeleton's PD gains (kp, kd) of every hinge
+  armature: 0.01             # hinge armature (kg m^2) of the upper body
+  leg_armature: 0.3          # hinge armature (kg m^2) of hips, knees, ankles, toes (null = armature)
+  fallback:                  # settings tried in order where the main one falls (partial sections merged over this one)
+    - {leg_armature: 0.01, search: {sigma: 0.15}}   # light legs, wide sampling: fewer falls, more foot sliding
+  fallback_lead: 2.0         # a fallback starts this many s before the fall (null = from the last reset)
+  fallback_hold: 2.0         # ... and runs this many s past it (null = to the clip end)
   contact:                   # MuJoCo contact solver (physics only, no added force)
     cone: pyramidal          # friction cone: pyramidal | elliptic
-    impratio: 1.0            # frictional / normal impedance ratio (>1 = harder friction, use with elliptic)
-    noslip_iterations: 0     # noslip post-solver iterations against contact slip (0 = off)
-    foot_friction: 1.5       # sliding friction of the foot geoms (null = the body's 1.0; the larger of foot and ground is used): straight walk FS 4.4 -> 3.3 mm/frame, 2.0 gives 2.4 but FL 5.3 mm
+    impratio: 1.0            # frictional / normal impedance ratio (>1 = harder friction, with elliptic)
+    noslip_iterations: 0     # noslip post-solver iterations (0 = off)
+    foot_friction: 1.5       # sliding friction of the foot geoms (null = the body's 1.0)
   threads: 1                 # rollout threads for the search (0 = run.threads); results do not depend on it
   fall_height: 0.5           # pelvis height above the terrain below which the humanoid has fallen (m)
-  reset_delay: 0.5           # after a fall, seconds under the plain controller before the reset to the reference pose
-  search:                    # the search budget: CPU cost ~ beam * samples * (segment_steps + lookahead_steps)
-    beam: 8                  # K states kept per 0.1 s segment (demo setting; 10-20 for quality)
-    samples: 16              # N offset samples per beam state. 8 -> 16 (2026-12-18; six walks x seeds 0-5, 36 rows): FS mean 2.91 -> 2.68 mm/frame,
-                             # rows over 3 mm/frame 11 -> 1, G-MPJPE mean 62 -> 49 mm, 2.2-3.5 -> 4.5-7.5 CPU s/s; run FS 6.7 -> 6.2-6.3, traj 0.10 -> 0.06-0.09 m; 24: no better
+  reset_delay: 0.5           # after a fall, seconds under the plain controller before the reset to the reference
+  search:                    # the search budget: CPU ~ beam * samples * (segment_steps + lookahead_steps)
+    beam: 8                  # K states kept per 0.1 s segment
+    samples: 16              # N offset samples per beam state
     segment_steps: 3         # 30 Hz control steps per segment (3 = 0.1 s)
-    lookahead_steps: 15      # control steps simulated past the segment in each sample's score (15 = 0.5 s: stop-and-go's restart needs it, 1 fall at 9; fewer backtracks, so cheaper there)
-    sigma: 0.05              # std of the sampled leg/torso PD-target offsets (rad): 0.05 with heavy legs (clean clips: MPJPE 27 vs 49 mm at 0.15)
-    ankle_sigma_scale: null  # sigma multiplier of the ankle hinges (null = 0.3: wide ankle offsets rock the planted foot)
+    lookahead_steps: 15      # control steps simulated past the segment in each sample's score
+    sigma: 0.05              # std of the sampled leg / torso PD-target offsets (rad)
+    ankle_sigma_scale: null  # sigma multiplier of the ankle hinges (null = 0.3)
     mean_carry: 0.6          # share of the previous segment's elite mean offset used as the next sampling mean
-    ramp_offsets: false      # ramp each sample's offset linearly from its parent's over the segment (no 0.1 s torque steps)
+    ramp_offsets: false      # ramp each sample's offset from its parent's over the segment (no 0.1 s torque steps)
     backtrack_cost: 2.0      # mean per-step cost above which the search goes back and retries with 2x samples
-    backtrack_segments: 10   # segments to go back when the best state has fallen (10 = 1 s: the drift before a fall starts ~1 s earlier)
-    cost_backtrack_segments: null  # ... when only the cost is above backtrack_cost (null = backtrack_segments). 3 on the demo: ped_wave 21.5 -> 13.4 CPU s/s, 0 falls; ped_curb 33 -> 16 but 0 -> 6 falls
+    backtrack_segments: 10   # segments to go back when the best state has fallen (10 = 1 s)
+    cost_backtrack_segments: null  # ... when only the cost is above backtrack_cost (null = backtrack_segments)
     max_retries: 2           # retries from one place before the result is accepted (or a fall is recorded)
     max_backtracks_per_s: 2.0  # overall cap on backtracks per simulated second (bounds the cost)
   weights:                   # cost weights of the search score (per step)
@@ -142,7 +144,8 @@ simulate:
     com: 2.0                 # centre-of-mass xy offset from the root vs the reference's (per m)
     fall: 50.0               # penalty when the pelvis is within 0.15 m of the fall height
     foot_height: 0.0         # foot (ankle, toe) height error vs the reference (per m)
-    foot_slide: 30.0         # per m of foot sliding per 30 Hz step, as evaluate's FS measures it (sole centre moving while the box's lowest corner is within 2 cm), times how steadily the reference walks on planted feet (target.steady: 0 around starts, stops, standing, and where the reference's own feet skate, as perceived references' do). 10 s benchmark, 0 -> 30: FS straight 3.3 -> 2.6, turn90 3.2 -> 2.8, wave 3.4 -> 2.9, curb 4.2 -> 3.9, run 10.3 -> 6.7 mm/frame; ungated, stop-and-go fell in 3 of 4 runs
+    foot_slide: 30.0         # per m of foot sliding per 30 Hz step (evaluate's FS), times the target's `steady`
+                             #   (0 around starts, stops, standing and where the reference's own feet skate)
     offset: 0.0              # mean squared sampled offset / sigma^2 (> 0 prefers the plain controller)
 
 evaluate:

@@ -4,6 +4,7 @@ machine, and the search's memory checked against the machine before a job starts
 from __future__ import annotations
 
 import logging
+from dataclasses import replace
 import resource
 from pathlib import Path
 
@@ -14,7 +15,9 @@ from pacerplus.core.errors import ConfigError, EnvironmentProblem
 from pacerplus.core.resources import job_threads, machine_cores
 from pacerplus.pipeline.snakemake_driver import RunOptions, check_inputs
 from pacerplus.io.waymo.testing import write_test_log
+from pacerplus.core.settings import from_section
 from pacerplus.stages.simulate import budget
+from pacerplus.stages.simulate.settings import SimulateSettings
 
 
 def _config(tmp_path: Path, text: str) -> Path:
@@ -68,9 +71,10 @@ def test_an_oversized_config_file_is_refused(tmp_path) -> None:
 
 def test_the_search_memory_estimate_grows_with_the_budget_and_is_checked(monkeypatch) -> None:
     config = load_config()
-    small = budget.search_bytes(config["simulate"])
+    s = from_section(SimulateSettings, config["simulate"], "simulate")
+    small = budget.search_bytes(s)
     assert 20e6 < small < 300e6  # ~84 MiB for the default 8 x 16 search over 60 s
-    big = {**config["simulate"], "search": {**config["simulate"]["search"], "beam": 64, "samples": 512}}
+    big = replace(s, search=replace(s.search, beam=64, samples=512))
     assert budget.search_bytes(big) > 30 * small
     budget.check(config)  # the default fits any machine this runs on
     monkeypatch.setattr(budget, "available_memory", lambda: int(small))  # a machine with ~84 MiB free

@@ -2,7 +2,7 @@
 
 The model here is a small random MLP exported as the product's ONNX format (what it does is not
 the point: the mode's plumbing is). Checked: two runs are equal, the result is physically honest
-(the replay check of tests/test_physics_replay.py reproduces it through plain mj_step, falls and
+(the replay check of tests/test_simulate_replay.py reproduces it through plain mj_step, falls and
 resets included, and no external force was read), a missing model is one line before any job,
 and the mode runs without torch.
 """
@@ -28,7 +28,7 @@ from pacerplus.policy.export import onnx_bytes
 from pacerplus.policy.net import PolicyMLP
 from pacerplus.policy.observations import OBS_DIM, layout_signature
 
-from test_physics_replay import TOLERANCE_M, replay  # the physics-honesty check the search's results pass
+from test_simulate_replay import TOLERANCE_M, replay  # the physics-honesty check the search's results pass
 
 FRAMES = 30
 
@@ -47,14 +47,14 @@ def _inputs(run_dir: Path) -> None:
     clip = generate(PedestrianSpec(path=[(0.0, 0.0), (20.0, 0.0)], speed=1.3, duration=FRAMES / 30.0), None)
     mask = np.ones((clip.num_frames, 24), bool)
     mask[:, 17:24:2] = False
-    write_npz(run_dir / "seg" / "pose3d" / "p" / "reference.npz", meta={"fps": 30.0, "t0": clip.t0},
+    write_npz(run_dir / "seg" / "pose3d" / "p" / "reference.npz", meta=clip.to_meta(),
               root_pos=clip.root_pos, local_quat=clip.local_quat, conf=mask.astype(float))
     write_npz(run_dir / "seg" / "masks" / "p" / "mask.npz", meta={"fps": 30.0}, mask=mask, t=clip.times)
 
 
 def _run(run_dir: Path, model: Path, **over) -> tuple[dict, dict[str, dict], dict]:
     _inputs(run_dir)
-    cfg = load_config(overrides={"simulate": {"controller": "policy", "policy": {"model": str(model)}, **over}})
+    cfg = load_config(overrides={"simulate": {"controller": "policy", "controller_params": {"policy": {"model": str(model)}}, **over}})
     run_stage(StageContext("simulate", cfg, run_dir, run_dir, "seg", "p"))
     out = {v: read_npz(run_dir / "seg" / "simulate" / "p" / v / "sim.npz") for v in cfg["simulate"]["variants"]}
     return cfg, {v: a for v, (a, _) in out.items()}, {v: m for v, (_, m) in out.items()}
@@ -88,7 +88,7 @@ def test_policy_falls_are_reset_like_the_search_and_replay(tmp_path: Path) -> No
 def test_a_missing_policy_model_is_one_line_before_any_job(tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None:
     _inputs(tmp_path / "run")
     user = tmp_path / "user.yaml"
-    user.write_text(yaml.safe_dump({"simulate": {"controller": "policy", "policy": {"model": str(tmp_path / "none.onnx")}}}))
+    user.write_text(yaml.safe_dump({"simulate": {"controller": "policy", "controller_params": {"policy": {"model": str(tmp_path / "none.onnx")}}}}))
     code = main(["stage", "simulate", "--log", str(tmp_path), "--run", str(tmp_path / "run"), "--segment", "seg",
                  "--pedestrian", "p", "--config", str(user)])
     err = capsys.readouterr().err.strip().splitlines()
@@ -102,8 +102,11 @@ def test_policy_mode_runs_without_torch(tmp_path: Path) -> None:
 import sys, numpy as np
 from pacerplus.core.config import load_config
 from pacerplus.motion.procedural import PedestrianSpec, generate
-from pacerplus.stages.simulate import run_variant
-sec = load_config(overrides={{"simulate": {{"controller": "policy", "policy": {{"model": {str(model)!r}}}}}}})["simulate"]
+from pacerplus.core.settings import from_section
+from pacerplus.stages.simulate.settings import SimulateSettings
+from pacerplus.stages.simulate.stage import run_variant
+sec = load_config(overrides={{"simulate": {{"controller": "policy", "controller_params": {{"policy": {{"model": {str(model)!r}}}}}}}}})["simulate"]
+sec = from_section(SimulateSettings, sec, "simulate")
 clip = generate(PedestrianSpec(path=[(0, 0), (9, 0)], speed=1.3, duration=0.3), None)
 res, arrays, _ = run_variant(clip, np.ones((clip.num_frames, 24), bool), "full", sec, None, 0, 1, 0)
 print(arrays["qpos"].shape[0] == clip.num_frames, "torch" in sys.modules)
@@ -117,7 +120,9 @@ def test_the_rollouts_goals_and_fall_test_are_the_searchs(tmp_path: Path) -> Non
     import mujoco
 
     from pacerplus.core.heightgrid import HeightGrid
-    from pacerplus.stages.simulate import setting
+    from pacerplus.core.settings import from_section
+    from pacerplus.stages.simulate.settings import SimulateSettings
+    from pacerplus.stages.simulate.stage import setting
     from pacerplus.stages.simulate.runner import _fallen, target_goals
     from pacerplus.stages.simulate.search import fall_reason
     from pacerplus.stages.simulate.target import build_target
@@ -130,7 +135,7 @@ def test_the_rollouts_goals_and_fall_test_are_the_searchs(tmp_path: Path) -> Non
         ref = target.goal(k, terrain)
         for field in ("root_future", "root_pos", "joint_pos", "hinge_ref", "mask", "height_map", "foot_contact", "com"):
             assert np.array_equal(getattr(g, field), getattr(ref, field)), (k, field)
-    sim = setting(load_config()["simulate"], terrain, 1).sim
+    sim = setting(from_section(SimulateSettings, load_config()["simulate"], "simulate"), terrain, 1).sim
     d = mujoco.MjData(sim.model)
     is_ground, is_foot = np.zeros(sim.model.ngeom + 1, bool), np.zeros(sim.model.ngeom + 1, bool)
     is_ground[sim.ground_geom_ids], is_foot[sim.foot_geom_ids] = True, True

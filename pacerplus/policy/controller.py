@@ -10,7 +10,6 @@ from __future__ import annotations
 
 from collections.abc import Callable
 from pathlib import Path
-from typing import Any
 
 import mujoco
 import numpy as np
@@ -25,18 +24,19 @@ from pacerplus.stages.simulate.model import SimModel
 Net = Callable[[np.ndarray], np.ndarray]
 
 
-def model_path(section: dict[str, Any]) -> Path:
-    """The ONNX file a `simulate` section's `policy.model` names (relative paths: from the repository root)."""
-    p = Path(str((section.get("policy") or {}).get("model", "")))
+def resolve_model(model: str) -> Path:
+    """The ONNX file `model` names (relative paths: from the repository root)."""
+    p = Path(str(model))
     return p if p.is_absolute() else REPO_DIR / p
 
 
-def policy_from_section(section: dict[str, Any], sim: SimModel, terrain: HeightGrid | None) -> "PolicyController":
-    """`controller: policy`: the section's ONNX policy (normaliser folded in) behind the Controller interface."""
+def policy_controller(model: str, threads: int, sim: SimModel, terrain: HeightGrid | None,
+                      velocity_feedforward: bool) -> "PolicyController":
+    """`controller: policy`: the ONNX policy `model` (normaliser folded in) behind the Controller interface."""
     from pacerplus.policy.runtime import OnnxPolicy
 
-    net = OnnxPolicy(model_path(section), int((section.get("policy") or {}).get("threads", 1)))
-    return PolicyController(sim, terrain, action_lead(sim, section), None, net)
+    net = OnnxPolicy(resolve_model(model), int(threads))
+    return PolicyController(sim, terrain, action_lead(sim, {"velocity_feedforward": velocity_feedforward}), None, net)
 
 
 class PolicyController:

@@ -2,7 +2,7 @@
 that labels any state (`Labeller.label`), which DAgger reuses on the states a student visits.
 
 Everything comes from the product's `simulate` config section through the stage's own builders
-(`setting`, `fallback_sections`, `build_controller`, `infill`, `smooth_trajectory`), so the
+(`setting`, `fallback_settings`, `build_controller`, `infill`, `smooth_trajectory`), so the
 teacher is exactly the tracker the pipeline runs.
 """
 
@@ -15,8 +15,10 @@ from typing import Any
 import numpy as np
 
 from pacerplus.core.heightgrid import HeightGrid
-from pacerplus.stages.simulate import fallback_sections, setting, smooth_trajectory, start_frame
+from pacerplus.core.settings import from_section
 from pacerplus.stages.simulate.controllers import build_controller
+from pacerplus.stages.simulate.settings import SimulateSettings
+from pacerplus.stages.simulate.stage import fallback_settings, setting, smooth_trajectory, start_frame
 from pacerplus.stages.simulate.interface import Controller
 from pacerplus.stages.simulate.prior import infill
 from pacerplus.stages.simulate.runner import Setting, SimResult, simulate
@@ -41,23 +43,26 @@ class Teacher:
 
 def teacher_target(ref: Reference, section: dict[str, Any]) -> TrackingTarget:
     """The target the simulate stage's `masked` variant builds: infill prior, smoothed trajectory."""
-    nominal = smooth_trajectory(infill(ref.clip, ref.mask, ref.terrain), float(section.get("trajectory_smoothing", 0.0)))
+    s = from_section(SimulateSettings, section, "simulate")
+    nominal = smooth_trajectory(infill(ref.clip, ref.mask, ref.terrain), s.trajectory_smoothing)
     return build_target(nominal, ref.mask, ref.terrain)
 
 
 def build_teacher(ref: Reference, section: dict[str, Any]) -> Teacher:
     """The product's tracker for `ref` (one rollout thread)."""
-    return Teacher(teacher_target(ref, section), setting(section, ref.terrain, 1),
-                   [setting(fb, ref.terrain, 1) for fb in fallback_sections(section)],
-                   build_controller(section), section, ref.terrain, start_frame(ref.mask))
+    s = from_section(SimulateSettings, section, "simulate")
+    return Teacher(teacher_target(ref, section), setting(s, ref.terrain, 1),
+                   [setting(fb, ref.terrain, 1) for fb in fallback_settings(s)],
+                   build_controller(s, name="pd" if s.controller == "policy" else None), section, ref.terrain,
+                   start_frame(ref.mask))
 
 
 def clean_path(teacher: Teacher, seed: int) -> SimResult:
     """The full beam search over the reference (with the stage's fall handling and fallbacks)."""
-    s = teacher.section
+    s = from_section(SimulateSettings, teacher.section, "simulate")
     return simulate(teacher.main.sim, teacher.target, teacher.controller, teacher.main.cfg, teacher.terrain, seed,
-                    start_frame=teacher.start_frame, reset_delay=float(s["reset_delay"]), fallbacks=teacher.fallbacks,
-                    fallback_lead=s.get("fallback_lead", 2.0), fallback_hold=s.get("fallback_hold", 2.0))
+                    start_frame=teacher.start_frame, reset_delay=s.reset_delay, fallbacks=teacher.fallbacks,
+                    fallback_lead=s.fallback_lead, fallback_hold=s.fallback_hold)
 
 
 def frame_settings(res: SimResult, num_frames: int) -> np.ndarray:

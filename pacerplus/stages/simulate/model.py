@@ -16,6 +16,7 @@ from pacerplus.core.heightgrid import HeightGrid
 from pacerplus.core.rotations import from_euler, to_euler
 from pacerplus.body.skeleton import FOOT_JOINT_NAMES, SKELETON
 from pacerplus.body.feet import foot_boxes
+from pacerplus.stages.simulate.settings import ContactSettings
 
 N_HINGES = 69
 FOOT_JOINTS = FOOT_JOINT_NAMES
@@ -44,21 +45,14 @@ def _humanoid_module():
     return humanoid
 
 
-@dataclass(frozen=True)
-class ContactOptions:
-    """MuJoCo contact-solver options (physics only: no force is added)."""
-
-    cone: str = "pyramidal"  # friction cone: pyramidal | elliptic
-    impratio: float = 1.0  # frictional-to-normal impedance ratio (> 1 makes friction harder, with elliptic cones)
-    noslip_iterations: int = 0  # post-solver iterations that remove contact slip (0 = off)
-    foot_friction: float | None = None  # sliding friction of the foot geoms (None: the body's; MuJoCo takes the larger of a pair's)
+PLAIN_CONTACT = ContactSettings(foot_friction=None)  # MuJoCo's solver defaults and the body's own friction
 
 
 INTEGRATORS = {"implicitfast": mujoco.mjtIntegrator.mjINT_IMPLICITFAST, "discrete": mujoco.mjtIntegrator.mjINT_DISCRETE}
 
 
 def build_sim_model(terrain: HeightGrid | None, timestep: float, gain_scale: float = 1.0, humanoid_module=None,
-                    contact: ContactOptions | None = None, armature: float | None = None,
+                    contact: ContactSettings | None = None, armature: float | None = None,
                     leg_armature: float | None = None, integrator: str = "implicitfast") -> SimModel:
     """Compile the humanoid (on `terrain`, or flat ground; PD gains x `gain_scale`; hinge armature
     `armature` kg m^2, None = the body core's default; `leg_armature` for the hip, knee, ankle and
@@ -73,7 +67,7 @@ def build_sim_model(terrain: HeightGrid | None, timestep: float, gain_scale: flo
         extra = {} if armature is None else {"armature": float(armature)}
         spec = hm.build_humanoid_spec(terrain=terrain, timestep=timestep, options=hm.HumanoidOptions(gain_scale=gain_scale, **extra))
     spec.option.integrator = INTEGRATORS[integrator]
-    contact = contact or ContactOptions()
+    contact = contact or PLAIN_CONTACT
     spec.option.cone = mujoco.mjtCone.mjCONE_ELLIPTIC if contact.cone == "elliptic" else mujoco.mjtCone.mjCONE_PYRAMIDAL
     spec.option.impratio = float(contact.impratio)
     spec.option.noslip_iterations = int(contact.noslip_iterations)

@@ -15,7 +15,7 @@ to any body (`xfrc_applied` stays zero, the root has no actuator).
 
 from __future__ import annotations
 
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, fields
 
 import mujoco
 import numpy as np
@@ -28,6 +28,7 @@ from pacerplus.stages.simulate.interface import Controller, Goal, Observation
 from pacerplus.body.feet import CONTACT_HEIGHT
 from pacerplus.stages.simulate.model import FOOT_POINTS, SimModel
 from pacerplus.stages.simulate.recorder import applied_force
+from pacerplus.stages.simulate.settings import CostWeights, SearchSettings, SimulateSettings
 from pacerplus.stages.simulate.target import TrackingTarget
 
 FOOT_IDX = np.array(SKELETON.indices(FOOT_JOINT_NAMES))
@@ -45,41 +46,39 @@ def sampled_hinges() -> np.ndarray:
     return np.concatenate([3 * (SKELETON.index(n) - 1) + np.arange(3) for n in SAMPLED_JOINTS])
 
 
-@dataclass(frozen=True)
-class CostWeights:
-    pose: float = 4.0  # mean root-relative position error of tracked joints (per m)
-    infill: float = 0.5  # the same for infilled (mask 0) joints against the infill prior
-    root_xy: float = 3.0  # root xy distance to the target trajectory (per m)
-    root_z: float = 6.0  # root height error (per m)
-    upright: float = 4.0  # 1 - cos(tilt) of the pelvis relative to the reference
-    root_vel: float = 0.5  # root horizontal velocity error (per m/s)
-    com: float = 2.0  # centre of mass xy ahead of / behind the reference root (per m, heading frame)
-    foot_height: float = 0.0  # foot joint height error vs the reference (per m, world z)
-    foot_slide: float = 0.0  # per m of foot-body sole-centre motion per control step where the body's lowest corner is down (evaluate's FS), times the target's `steady` (pace and planted reference feet)
-    offset: float = 0.0  # mean squared target offset in units of sigma^2 (prefers the plain controller)
-    fall: float = 50.0  # penalty once the pelvis is below fall_height above the ground
+_SEARCH, _SIM = SearchSettings(), SimulateSettings()  # the config's defaults
 
 
 @dataclass(frozen=True)
 class SearchConfig:
-    beam: int = 6  # K states kept per segment
-    samples: int = 8  # N samples per beam state
-    segment_steps: int = 3  # 30 Hz control steps per segment (3 = 0.1 s)
-    lookahead_steps: int = 6  # control steps simulated past the segment for the score
-    sigma: float = 0.08  # std of the sampled hinge-target offsets (rad)
-    mean_carry: float = 0.6  # share of the previous segment's elite mean used as the next mean
-    backtrack_cost: float = 2.5  # mean per-step cost above which the search backtracks
-    backtrack_segments: int = 5  # how many segments to go back when the best state has fallen
-    cost_backtrack_segments: int | None = None  # ... and when the best cost is above backtrack_cost (None: backtrack_segments)
-    max_retries: int = 2  # backtracks from one place before accepting
-    max_backtracks_per_s: float = 1.0  # overall cap on backtracks per simulated second
-    fall_height: float = 0.5  # pelvis height above the ground counted as a fall (m)
-    ankle_sigma_scale: float | None = None  # sigma multiplier of the ankle hinges (None: SIGMA_SCALE)
-    velocity_feedforward: bool = False  # PD around (q_ref, qdot_ref): target += (kd / kp) * reference hinge rate
-    ramp_offsets: bool = False  # ramp each sample's offset linearly from its parent's over the segment (no torque steps)
-    target_ramp: bool = False  # within a 30 Hz frame the reference part of the targets moves on toward the next frame's
+    """What one beam search runs with: `simulate.search`, `simulate.weights` and the section's stepping
+    knobs (built from the settings by `SearchConfig.of`; defaults = the config's)."""
+
+    beam: int = _SEARCH.beam  # K states kept per segment
+    samples: int = _SEARCH.samples  # N samples per beam state
+    segment_steps: int = _SEARCH.segment_steps  # 30 Hz control steps per segment (3 = 0.1 s)
+    lookahead_steps: int = _SEARCH.lookahead_steps  # control steps simulated past the segment for the score
+    sigma: float = _SEARCH.sigma  # std of the sampled hinge-target offsets (rad)
+    mean_carry: float = _SEARCH.mean_carry  # share of the previous segment's elite mean used as the next mean
+    backtrack_cost: float = _SEARCH.backtrack_cost  # mean per-step cost above which the search backtracks
+    backtrack_segments: int = _SEARCH.backtrack_segments  # how many segments to go back when the best state has fallen
+    cost_backtrack_segments: int | None = _SEARCH.cost_backtrack_segments  # ... when the cost is too high (None: backtrack_segments)
+    max_retries: int = _SEARCH.max_retries  # backtracks from one place before accepting
+    max_backtracks_per_s: float = _SEARCH.max_backtracks_per_s  # overall cap on backtracks per simulated second
+    fall_height: float = _SIM.fall_height  # pelvis height above the ground counted as a fall (m)
+    ankle_sigma_scale: float | None = _SEARCH.ankle_sigma_scale  # sigma multiplier of the ankle hinges (None: SIGMA_SCALE)
+    velocity_feedforward: bool = _SIM.velocity_feedforward  # PD around (q_ref, qdot_ref): target += (kd / kp) * reference hinge rate
+    ramp_offsets: bool = _SEARCH.ramp_offsets  # ramp each sample's offset linearly from its parent's over the segment
+    target_ramp: bool = _SIM.target_ramp  # within a 30 Hz frame the reference part of the targets moves on toward the next frame's
     threads: int = 1  # rollout threads
     weights: CostWeights = field(default_factory=CostWeights)
+
+    @classmethod
+    def of(cls, s: SimulateSettings, threads: int) -> "SearchConfig":
+        """The search a `simulate` section describes, with `threads` rollout threads."""
+        return cls(**{f.name: getattr(s.search, f.name) for f in fields(SearchSettings)},
+                   fall_height=s.fall_height, velocity_feedforward=s.velocity_feedforward, target_ramp=s.target_ramp,
+                   threads=int(threads), weights=s.weights)
 
 
 @dataclass

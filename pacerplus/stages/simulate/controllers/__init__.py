@@ -1,27 +1,67 @@
-"""Controllers behind the `Controller` interface, by the name the config uses."""
+"""Controllers as plug-ins: each a name, a frozen params dataclass (its field of
+`settings.ControllerParams`, config `simulate.controller_params.<name>`; None = no parameters) and a
+factory. `searched` controllers give the beam search its feedback targets (the search adds the
+velocity lead and its sampled offsets); the others drive alone, one rollout (runner.simulate_policy),
+with `pd` as the plain controller of their fall handling.
+"""
 
 from __future__ import annotations
 
+from collections.abc import Callable
+from dataclasses import dataclass
 from typing import Any
 
-from pacerplus.stages.simulate.controllers.balance import BalancePD, SpeedPD
+from pacerplus.core.heightgrid import HeightGrid
 from pacerplus.stages.simulate.controllers.pd import ReferencePD
-from pacerplus.stages.simulate.controllers.stance import StanceIK
+from pacerplus.stages.simulate.controllers.speed import SpeedPD
 from pacerplus.stages.simulate.interface import Controller
-
-CONTROLLERS = {"pd": ReferencePD, "balance": BalancePD, "speed": SpeedPD, "stance": StanceIK}
-
-
-def build_controller(section: dict[str, Any]) -> Controller:
-    """The controller a `simulate` config section names, with its settings."""
-    name = section["controller"]
-    if name == "policy":  # the learned tracker drives (runner.simulate_policy); the plain PD is what its fall handling runs
-        return ReferencePD()
-    if name == "speed" and section.get("speed_feedback"):
-        fb = section["speed_feedback"]
-        return SpeedPD(float(fb["scale"]), (float(fb["from_speed"]), float(fb["full_speed"])), tuple(fb["outputs"]),
-                       float(fb.get("position_rate", 0.0)), float(fb.get("stance_ankle_position", 0.0)))
-    return CONTROLLERS[name]()
+from pacerplus.stages.simulate.model import SimModel
+from pacerplus.stages.simulate.settings import PolicyParams, SimulateSettings, SpeedParams
 
 
-__all__ = ["CONTROLLERS", "BalancePD", "ReferencePD", "SpeedPD", "StanceIK", "build_controller"]
+@dataclass(frozen=True)
+class ControllerPlugin:
+    name: str  # the config's `simulate.controller`
+    params: type | None  # its frozen params dataclass (None: no parameters)
+    make: Callable[[Any, SimModel | None, HeightGrid | None, SimulateSettings], Controller]  # (params, sim, terrain, settings)
+    searched: bool = True  # inside the beam search (False: drives alone, no search)
+
+
+def _pd(params: None, sim: SimModel | None, terrain: HeightGrid | None, s: SimulateSettings) -> Controller:
+    return ReferencePD()
+
+
+def _speed(p: SpeedParams, sim: SimModel | None, terrain: HeightGrid | None, s: SimulateSettings) -> Controller:
+    return SpeedPD(float(p.scale), (float(p.from_speed), float(p.full_speed)), tuple(p.outputs), float(p.position_rate),
+                   float(p.stance_ankle_position))
+
+
+def _policy(p: PolicyParams, sim: SimModel | None, terrain: HeightGrid | None, s: SimulateSettings) -> Controller:
+    from pacerplus.policy.controller import policy_controller
+
+    if sim is None:
+        raise ValueError("controller policy needs the body model")
+    return policy_controller(p.model, p.threads, sim, terrain, s.velocity_feedforward)
+
+
+CONTROLLERS: dict[str, ControllerPlugin] = {c.name: c for c in (
+    ControllerPlugin("pd", None, _pd),
+    ControllerPlugin("speed", SpeedParams, _speed),
+    ControllerPlugin("policy", PolicyParams, _policy, searched=False),
+)}
+
+
+def controller_params(s: SimulateSettings, name: str | None = None) -> Any:
+    """The params of controller `name` (default: the configured one), None where it takes none."""
+    name = name or s.controller
+    return getattr(s.controller_params, name) if CONTROLLERS[name].params is not None else None
+
+
+def build_controller(s: SimulateSettings, sim: SimModel | None = None, terrain: HeightGrid | None = None,
+                     name: str | None = None) -> Controller:
+    """Controller `name` (default: the configured one) with its params."""
+    name = name or s.controller
+    return CONTROLLERS[name].make(controller_params(s, name), sim, terrain, s)
+
+
+__all__ = ["CONTROLLERS", "ControllerPlugin", "ReferencePD", "SpeedPD", "build_controller", "controller_params"]

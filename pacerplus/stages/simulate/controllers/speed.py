@@ -1,13 +1,12 @@
-"""Reference PD with balance feedback realised only through hinge targets (SIMBICON-like).
+"""Controller `speed`: reference PD with pace feedback, realised only through hinge targets (SIMBICON-like).
 
-Eight feedback signals, each in the reference heading frame: pelvis tilt (forward / left, from
-the pelvis up axis against the reference's), pelvis tilt rate, root position error and root
-velocity error (forward / left). A gain matrix maps them onto six target corrections: the stance
-hip, the swing hip and the stance ankle, pitch (y hinge) and roll (x hinge) each, weighted by
-the goal's reference foot contacts (stance = 1, swing = 0; both count as stance in double support).
-Sagittal signals feed the pitch hinges and lateral signals the roll hinges. No force is applied to
-the pelvis or any body: only the PD targets change. The default gains were found by
-`controllers/tune.py` (cross-entropy search of closed-loop survival on procedural walks).
+The feedback machinery: eight signals in the reference heading frame (pelvis tilt forward / left
+against the reference's, tilt rate, root position error and root velocity error, forward / left)
+map through a gain matrix onto six target corrections: the stance hip, the swing hip and the stance
+ankle, pitch (y hinge) and roll (x hinge) each, weighted by the goal's reference foot contacts
+(stance = 1, swing = 0). No force is applied to any body: only the PD targets change. The tuned
+gains come from a cross-entropy search of closed-loop survival on procedural walks (git history);
+`speed` uses their velocity column alone.
 """
 
 from __future__ import annotations
@@ -21,8 +20,6 @@ from pacerplus.body.skeleton import SKELETON
 from pacerplus.stages.simulate.interface import Goal, Observation
 
 # rows: stance hip, swing hip, stance ankle; columns: tilt, tilt rate, position error, velocity error
-# (tune.py --generations 12 --population 48 --elite 8 --duration 5 --seed 0: mean survival of the
-# plain controller on its three training walks 0.9 s -> 1.4 s; balance still needs the search)
 TUNED_SAGITTAL = ((-0.065, 0.743, -0.573, -0.359), (-0.222, -0.625, 1.66, 0.583), (-0.811, 1.201, -0.818, 0.598))
 TUNED_LATERAL = ((0.295, -1.203, 0.09, 0.707), (0.125, 1.269, 0.345, 1.403), (0.674, -0.018, 0.753, 0.671))
 
@@ -40,37 +37,20 @@ class BalanceGains:
     lateral: tuple = field(default=TUNED_LATERAL)  # [3 outputs, 4 signals] onto the x (roll) hinges
     limit: float = 0.6  # clip of every correction (rad)
 
-    @classmethod
-    def from_vector(cls, v: np.ndarray, limit: float = 0.6) -> "BalanceGains":
-        v = np.asarray(v, float).reshape(2, 3, 4)
-        return cls(tuple(map(tuple, v[0])), tuple(map(tuple, v[1])), limit)
-
-    def vector(self) -> np.ndarray:
-        return np.concatenate([np.ravel(self.sagittal), np.ravel(self.lateral)])
-
     def only(self, signals: tuple[int, ...], scale: float = 1.0, outputs: tuple[str, ...] = OUTPUTS) -> "BalanceGains":
         """These gains with every signal column but `signals` (0 tilt, 1 tilt rate, 2 position error,
         3 velocity error) and every output row but `outputs` (names in OUTPUTS) zeroed, the rest
         multiplied by `scale`."""
         unknown = set(outputs) - set(OUTPUTS)
         if unknown:
-            raise ValueError(f"unknown balance outputs {sorted(unknown)}; known: {list(OUTPUTS)}")
+            raise ValueError(f"unknown feedback outputs {sorted(unknown)}; known: {list(OUTPUTS)}")
         keep = np.isin(np.arange(4), signals)[None] * np.isin(OUTPUTS, outputs)[:, None] * scale
         sag, lat = np.asarray(self.sagittal) * keep, np.asarray(self.lateral) * keep
         return BalanceGains(tuple(map(tuple, sag)), tuple(map(tuple, lat)), self.limit)
 
 
-class BalancePD:
-    """`act` as in the interface; `population(vectors)` gives one gain matrix per batch row (for tuning)."""
-
-    name = "balance"
-
-    @classmethod
-    def population(cls, vectors: np.ndarray, limit: float = 0.6) -> "BalancePD":
-        ctl = cls(BalanceGains(limit=limit))
-        v = np.asarray(vectors, float).reshape(-1, 2, 3, 4)
-        ctl._sag, ctl._lat = v[:, 0], v[:, 1]
-        return ctl
+class TunedFeedback:
+    """The reference PD plus the gains' corrections (not a controller of its own: `SpeedPD` builds on it)."""
 
     def __init__(self, gains: BalanceGains | None = None):
         self.g = gains or BalanceGains()
@@ -112,7 +92,7 @@ class BalancePD:
         return out
 
 
-class SpeedPD(BalancePD):
+class SpeedPD(TunedFeedback):
     """Reference PD with pace feedback for running, faded in with the reference's speed (0 up to
     `speeds[0]`, full from `speeds[1]`, m/s). Two terms, in the reference heading frame:
 
@@ -143,7 +123,7 @@ class SpeedPD(BalancePD):
         self._sag[self.STANCE_ANKLE, self.POSITION] = float(stance_ankle_position)
 
     def signals(self, obs: Observation, goal: Goal) -> tuple[np.ndarray, np.ndarray]:
-        """The balance signals with `position_rate` x the position error added to the velocity error."""
+        """The feedback signals with `position_rate` x the position error added to the velocity error."""
         sag, lat = super().signals(obs, goal)
         if self.position_rate:
             sag[:, self.VELOCITY] += self.position_rate * sag[:, self.POSITION]

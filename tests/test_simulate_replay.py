@@ -22,7 +22,9 @@ from pacerplus.motion.procedural import PedestrianSpec, generate
 from pacerplus.body.skeleton import a_pose_local_quat, standing_root_height
 from pacerplus.core.stage import StageContext
 from pacerplus.pipeline.registry import run_stage
-from pacerplus.stages.simulate import fallback_sections, setting
+from pacerplus.core.settings import from_section
+from pacerplus.stages.simulate.settings import SimulateSettings
+from pacerplus.stages.simulate.stage import fallback_settings, setting
 from pacerplus.stages.simulate.search import BeamSearch
 
 FRAMES = 24
@@ -38,7 +40,7 @@ def _walk_inputs(run_dir: Path) -> None:
     T = clip.num_frames
     mask = np.ones((T, 24), bool)
     mask[:, 17:24:2] = False  # some arm joints infilled
-    write_npz(run_dir / "seg" / "pose3d" / "p" / "reference.npz", meta={"fps": 30.0, "t0": clip.t0},
+    write_npz(run_dir / "seg" / "pose3d" / "p" / "reference.npz", meta=clip.to_meta(),
               root_pos=clip.root_pos, local_quat=clip.local_quat, conf=mask.astype(float))
     write_npz(run_dir / "seg" / "masks" / "p" / "mask.npz", meta={"fps": 30.0}, mask=mask, t=clip.times)
 
@@ -49,7 +51,7 @@ def _fling_inputs(run_dir: Path) -> None:
     clip = MotionClip.static(lq, np.array([0.0, 0.0, standing_root_height(lq) + 0.005]), 45)
     clip.root_pos[2:, 1] = 0.35
     mask = np.ones((45, 24), bool)
-    write_npz(run_dir / "seg" / "pose3d" / "p" / "reference.npz", meta={"fps": 30.0, "t0": 0.0},
+    write_npz(run_dir / "seg" / "pose3d" / "p" / "reference.npz", meta={**clip.to_meta(), "t0": 0.0},
               root_pos=clip.root_pos, local_quat=clip.local_quat, conf=mask.astype(float))
     write_npz(run_dir / "seg" / "masks" / "p" / "mask.npz", meta={"fps": 30.0}, mask=mask, t=clip.times)
 
@@ -71,7 +73,8 @@ def _simulate(run_dir: Path, fling: bool = False) -> dict:
 def replay(arrays: dict[str, np.ndarray], meta: dict, section: dict) -> np.ndarray:
     """[T, nq] qpos of a plain mj_step replay of a sim.npz (settings rebuilt from the config section)."""
     assert not section.get("target_ramp"), "with target_ramp the targets move within a frame: ctrl alone does not replay"
-    settings = [setting(section, None, 1), *(setting(fb, None, 1) for fb in fallback_sections(section))]
+    s = from_section(SimulateSettings, section, "simulate")
+    settings = [setting(s, None, 1), *(setting(fb, None, 1) for fb in fallback_settings(s))]
     datas = [mujoco.MjData(s.sim.model) for s in settings]
     T = len(arrays["t"])
     owner = np.zeros(T, int)  # which setting simulated from each frame: its window's, else the one before
@@ -106,7 +109,7 @@ def test_reset_frames_and_states_are_in_the_artefact(tmp_path: Path) -> None:
     assert meta["reset_frames"][0] == meta["start_frame"]
     delay = round(cfg["simulate"]["reset_delay"] * 30)
     assert meta["reset_frames"][1:] == [f["frame"] + delay for f in meta["falls"] if f["frame"] + delay < FRAMES - 1]
-    assert arrays["reset_state"].shape == (len(meta["reset_frames"]), setting(cfg["simulate"], None, 1).sim.nstate)
+    assert arrays["reset_state"].shape == (len(meta["reset_frames"]), setting(from_section(SimulateSettings, cfg["simulate"], "simulate"), None, 1).sim.nstate)
     assert meta["external_force"] == 0.0 and isinstance(meta["external_force"], float)
 
 
@@ -190,7 +193,7 @@ def test_a_push_through_the_rollout_is_measured_on_the_live_data_and_refused(tmp
 def test_a_push_the_guard_missed_would_not_replay(tmp_path: Path, monkeypatch: pytest.MonkeyPatch) -> None:
     """The replay is a second, independent check: with the live-data guard switched off, a 50 N push is
     still found, as frames that plain mj_step does not reproduce."""
-    import pacerplus.stages.simulate as stage
+    import pacerplus.stages.simulate.stage as stage
 
     _push(monkeypatch, mujoco.mjtState.mjSTATE_XFRC_APPLIED, 50.0)
     monkeypatch.setattr(stage, "check_no_applied_force", lambda value: None)

@@ -1,4 +1,4 @@
-"""Pieces of the physics tracker: PD around the reference rate, leg armature, stance-leg IK, ramped offsets."""
+"""Pieces of the physics tracker: PD around the reference rate, leg armature, the controllers, ramped offsets."""
 
 from __future__ import annotations
 
@@ -13,21 +13,17 @@ from pacerplus.motion.procedural import PedestrianSpec, generate
 from pacerplus.core.rotations import yaw_of
 from pacerplus.body.skeleton import SKELETON, fk_numpy
 from pacerplus.body.feet import foot_points
-from pacerplus.stages.simulate import smooth_trajectory
+from pacerplus.core.settings import from_section
 from pacerplus.stages.simulate.controllers import CONTROLLERS, ReferencePD, SpeedPD, build_controller
-from pacerplus.stages.simulate.controllers.stance import ANKLE, StanceIK, ground_at
+from pacerplus.stages.simulate.controllers.speed import BalanceGains
+from pacerplus.stages.simulate.settings import ContactSettings, SimulateSettings, SpeedParams
+from pacerplus.stages.simulate.stage import smooth_trajectory
 from pacerplus.stages.simulate.interface import Observation
-from pacerplus.stages.simulate.model import (FOOT_POINTS, ContactOptions, build_sim_model, integrator_name, leg_dofs, local_quat_from_hinges,
+from pacerplus.stages.simulate.model import (FOOT_POINTS, build_sim_model, integrator_name, leg_dofs, local_quat_from_hinges,
                                              qpos_from_pose)
 from pacerplus.stages.simulate.runner import reference_state, simulate
 from pacerplus.stages.simulate.search import SearchConfig, velocity_lead
 from pacerplus.stages.simulate.target import build_target
-
-
-def _curb() -> HeightGrid:
-    xs = np.arange(-2.0, 8.0, 0.02)
-    h = np.where((xs >= 1.5) & (xs < 4.0), 0.10, 0.0)[None].repeat(150, 0)
-    return HeightGrid(origin=(-2.0, -1.5), cell=0.02, heights=h)
 
 
 def _walk(terrain: HeightGrid | None, duration: float = 3.0):
@@ -67,56 +63,17 @@ def test_leg_armature_sets_only_the_leg_hinges() -> None:
     np.testing.assert_allclose(m.dof_armature[:6], 0.0)  # the free root stays unactuated and bare
 
 
-def test_stance_ik_reproduces_the_reference_on_the_reference_state() -> None:
-    terrain = _curb()
-    clip, target = _walk(terrain)
-    ctl = StanceIK()
-    stance_frames = 0
-    for k in range(0, clip.num_frames, 7):
-        goal = target.goal(k, terrain)
-        stance_frames += int(goal.foot_contact.max() > 0.5)
-        q = qpos_from_pose(clip.root_pos[k], clip.local_quat[k])
-        q[7:] = target.hinge[k]
-        obs = Observation(q[None], np.zeros((1, 75)), terrain.height_at(q[None, :2]))
-        dev = (ctl.act(obs, goal)[0] - target.hinge[k] + np.pi) % (2 * np.pi) - np.pi
-        assert np.abs(dev).max() < 1e-6, k
-    assert stance_frames > 5
+def test_the_registry_holds_the_controllers_and_their_params() -> None:
+    assert set(CONTROLLERS) == {"pd", "speed", "policy"}
+    assert CONTROLLERS["pd"].params is None and CONTROLLERS["speed"].params is SpeedParams
+    assert CONTROLLERS["speed"].searched and not CONTROLLERS["policy"].searched
+    assert type(build_controller(SimulateSettings(controller="pd"))) is ReferencePD
 
 
-def test_stance_ik_puts_a_displaced_stance_foot_back_on_the_ground() -> None:
-    clip, target = _walk(None)
-    k = next(k for k in range(clip.num_frames) if target.foot_contact[k, 0] > 0.5 and target.foot_contact[k, 1] < 0.5)
-    goal = target.goal(k, None)
-    q = qpos_from_pose(clip.root_pos[k], clip.local_quat[k])
-    q[7:] = target.hinge[k]
-    q[2] += 0.03  # the simulated pelvis 3 cm high: with the reference angles the foot would hover
-    ctl = StanceIK()
-    u = ctl.act(Observation(q[None], np.zeros((1, 75)), np.zeros(1)), goal)
-    ref_pos, _ = fk_numpy(q[None, :3], local_quat_from_hinges(q[None, 3:7], target.hinge[k][None]))
-    # the virtual pelvis rises by at most max_shift towards the reference (here: back down 3 cm)
-    virtual = q.copy()
-    virtual[2] -= min(0.03, ctl.g.max_shift)
-    pos, _ = fk_numpy(virtual[None, :3], local_quat_from_hinges(virtual[None, 3:7], u))
-    a = ANKLE["L"]
-    assert abs(pos[0, a, 2] - goal.joint_pos[a, 2]) < 2e-3  # ankle at the reference height above the ground
-    np.testing.assert_allclose(pos[0, a, :2], ref_pos[0, a, :2], atol=2e-3)  # where the simulated foot is
-    swing = 3 * (SKELETON.index("R_Hip") - 1)
-    np.testing.assert_allclose(u[0, swing:swing + 3], target.hinge[k, swing:swing + 3])  # the swing leg untouched
-
-
-def test_ground_at_reads_the_goal_height_map() -> None:
-    terrain = _curb()
-    clip, target = _walk(terrain)
-    k = int(np.argmin(np.abs(clip.root_pos[:, 0] - 1.6)))  # the curb edge (x = 1.5 m) in the map
-    goal = target.goal(k, terrain)
-    xy = goal.root_pos[None, :2] + np.array([[0.3, 0.1], [-0.35, -0.2], [0.0, 0.0]])
-    got = ground_at(goal, xy)
-    np.testing.assert_allclose(got, terrain.height_at(xy), atol=1e-6)
-    assert got[0] > 0.09 and got[1] < 0.01  # on the curb, in the street
-
-
-def test_stance_controller_is_registered() -> None:
-    assert CONTROLLERS["stance"] is StanceIK and CONTROLLERS["pd"] is ReferencePD
+def _settings(speed: dict | None = None) -> SimulateSettings:
+    """The default simulate settings, `speed` merged over the speed controller's params."""
+    section = load_config(None, overrides={"simulate": {"controller_params": {"speed": speed or {}}}})["simulate"]
+    return from_section(SimulateSettings, section, "simulate")
 
 
 def _speed_act(speed: float, feedback: dict | None = None) -> tuple[np.ndarray, object]:
@@ -133,7 +90,7 @@ def _speed_act(speed: float, feedback: dict | None = None) -> tuple[np.ndarray, 
     v[:, :3] = target.root_vel[k]
     v[1, 0] -= 0.5
     v[2, 0] += 0.5
-    ctl = build_controller(load_config(None, overrides={"simulate": {"speed_feedback": feedback or {}}})["simulate"])  # the default: speed
+    ctl = build_controller(_settings(feedback))  # the default: speed
     return ctl.act(Observation(np.repeat(q[None], 3, axis=0), v, np.zeros(3)), goal), goal
 
 
@@ -153,8 +110,8 @@ def test_speed_controller_makes_up_a_lag_by_foot_placement_and_push_off() -> Non
     position_rate x d too slow, plus a harder push-off on the stance ankle."""
     clip = generate(PedestrianSpec(path=[(0, 0), (30, 0)], speed=2.5, duration=3.0))
     target = build_target(clip, np.ones((clip.num_frames, 24), bool))
-    ctl = build_controller(load_config(None)["simulate"])
-    fb = load_config(None)["simulate"]["speed_feedback"]
+    ctl = build_controller(_settings())
+    fb = load_config(None)["simulate"]["controller_params"]["speed"]
     assert fb["position_rate"] > 0 and fb["stance_ankle_position"] > 0
     lag = 0.02  # small enough that no correction is clipped
     contact = target.foot_contact[20:] > 0.5
@@ -179,16 +136,16 @@ def test_speed_controller_makes_up_a_lag_by_foot_placement_and_push_off() -> Non
 def test_speed_feedback_settings_reach_the_controller() -> None:
     fb = {"scale": 0.5, "from_speed": 1.0, "full_speed": 3.0, "outputs": ["stance_hip", "stance_ankle"],
           "position_rate": 2.0, "stance_ankle_position": 0.3}
-    section = load_config(None, overrides={"simulate": {"speed_feedback": fb}})["simulate"]
-    ctl = build_controller(section)
+    s = _settings(fb)
+    ctl = build_controller(s)
     assert ctl.speeds == (1.0, 3.0) and ctl.position_rate == 2.0
-    tuned = np.asarray(CONTROLLERS["balance"]()._sag)
+    tuned = np.asarray(BalanceGains().sagittal)
     assert np.allclose(ctl._sag[:, 3], [0.5 * tuned[0, 3], 0.0, 0.5 * tuned[2, 3]])  # rows: stance hip, swing hip, stance ankle
     position = np.zeros((3, 3))
     position[2, 2] = 0.3  # the stance ankle's push-off from the position error, alone
     assert np.allclose(ctl._sag[:, :3], position) and np.allclose(ctl._lat[:, :3], 0.0)
-    assert type(build_controller({**section, "controller": "pd"})) is ReferencePD
-    with pytest.raises(ValueError, match="unknown balance outputs"):
+    assert type(build_controller(s, name="pd")) is ReferencePD
+    with pytest.raises(ValueError, match="unknown feedback outputs"):
         SpeedPD(outputs=("knee",))
 
 
@@ -271,7 +228,7 @@ def test_discrete_integrator_is_selected_and_lets_loaded_feet_slip_less() -> Non
 
 def test_foot_friction_sets_only_the_foot_geoms() -> None:
     base = build_sim_model(None, 1 / 60)
-    sim = build_sim_model(None, 1 / 60, contact=ContactOptions(foot_friction=1.5))
+    sim = build_sim_model(None, 1 / 60, contact=ContactSettings(foot_friction=1.5))
     feet = sim.foot_geom_ids
     assert len(feet) >= 4
     np.testing.assert_allclose(sim.model.geom_friction[feet, 0], 1.5)

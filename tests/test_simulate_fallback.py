@@ -9,7 +9,9 @@ from pacerplus.core.config import load_config
 from pacerplus.core.errors import ConfigError
 from pacerplus.motion.clip import MotionClip
 from pacerplus.body.skeleton import a_pose_local_quat, standing_root_height
-from pacerplus.stages.simulate import fallback_sections, run_variant
+from pacerplus.core.settings import from_section
+from pacerplus.stages.simulate.settings import SimulateSettings
+from pacerplus.stages.simulate.stage import fallback_settings, run_variant
 from pacerplus.stages.simulate.controllers import ReferencePD
 from pacerplus.stages.simulate.model import build_sim_model
 from pacerplus.stages.simulate.recorder import record
@@ -64,11 +66,11 @@ def test_window_that_does_not_fall_never_runs_the_fallback() -> None:
 
 def test_fallback_entries_merge_over_the_section_and_bad_keys_are_named() -> None:
     section = load_config(overrides={"simulate": {"leg_armature": 0.3, "fallback": [{"leg_armature": 0.01, "search": {"sigma": 0.2}}]}})["simulate"]
-    (fb,) = fallback_sections(section)
-    assert fb["leg_armature"] == 0.01 and fb["search"]["sigma"] == 0.2
-    assert fb["search"]["beam"] == section["search"]["beam"] and not any(k.startswith("fallback") for k in fb)
+    (fb,) = fallback_settings(from_section(SimulateSettings, section, "simulate"))
+    assert fb.leg_armature == 0.01 and fb.search.sigma == 0.2
+    assert fb.search.beam == section["search"]["beam"] and fb.fallback == ()
     with pytest.raises(ConfigError, match=r"fallback\[0\].*sigmaa"):
-        fallback_sections({**section, "fallback": [{"search": {"sigmaa": 0.2}}]})
+        fallback_settings(from_section(SimulateSettings, {**section, "fallback": [{"search": {"sigmaa": 0.2}}]}, "simulate"))
     with pytest.raises(ConfigError):
         load_config(overrides={"simulate": {"fallback": [{"timestep": 0.01}]}})
 
@@ -78,7 +80,8 @@ def test_stage_records_fallback_frames_with_the_fallback_gains() -> None:
     clip = MotionClip.static(lq, np.array([0.0, 0.0, standing_root_height(lq) + 0.005]), 30)
     tiny = {"beam": 1, "samples": 2, "lookahead_steps": 2, "max_retries": 0}
     section = load_config(overrides={"simulate": {"gain_scale": 0.02, "search": tiny, "fallback": [{"gain_scale": 2.0}]}})["simulate"]
-    res, arrays, meta = run_variant(clip, np.ones((30, 24), bool), "full", section, None, 0, 1, 0)
+    res, arrays, meta = run_variant(clip, np.ones((30, 24), bool), "full", from_section(SimulateSettings, section, "simulate"),
+                                    None, 0, 1, 0)
     assert meta["windows"] == [{"start": 0, "end": 29, "setting": 1}] and meta["n_falls"] == 0
     strong = build_sim_model(None, section["timestep"], gain_scale=2.0)
     weak = build_sim_model(None, section["timestep"], gain_scale=0.02)

@@ -35,7 +35,7 @@ def standing_clip(frames: int, t0: float = 0.0) -> MotionClip:
 
 
 def _write_inputs(run_dir: Path, ped: str, clip: MotionClip, mask: np.ndarray) -> None:
-    write_npz(run_dir / "seg" / "pose3d" / ped / "reference.npz", meta={"fps": 30.0, "t0": clip.t0},
+    write_npz(run_dir / "seg" / "pose3d" / ped / "reference.npz", meta=clip.to_meta(),
               root_pos=clip.root_pos, local_quat=clip.local_quat, conf=mask.astype(float))
     write_npz(run_dir / "seg" / "masks" / ped / "mask.npz", meta={"fps": 30.0}, mask=mask, t=clip.times)
 
@@ -70,7 +70,7 @@ def test_no_actuator_on_root_and_check_catches_one() -> None:
 
 
 def test_simulate_code_never_writes_external_forces() -> None:
-    """A first, cheap screen (the replay in test_physics_replay.py is the check that counts)."""
+    """A first, cheap screen (the replay in test_simulate_replay.py is the check that counts)."""
     sources = [inspect.getsource(m) for m in _package_modules()]
     assert sources
     for src in sources:
@@ -106,7 +106,7 @@ def test_stage_writes_both_variants_deterministically(tmp_path: Path) -> None:
     np.testing.assert_allclose(arrays["t"], 5.0 + np.arange(16) / 30)
     assert arrays["foot_contact"][-1].any()  # standing on the ground
     assert meta["physics_timestep"] == pytest.approx(cfg["simulate"]["timestep"])
-    assert meta["external_force"] == 0.0 and meta["reset_frames"] == [0]  # measured on the live data (test_physics_replay.py)
+    assert meta["external_force"] == 0.0 and meta["reset_frames"] == [0]  # measured on the live data (test_simulate_replay.py)
     assert meta["integrator"] == cfg["simulate"]["integrator"]
     full, _ = read_npz(out / "full" / "sim.npz")
     assert full["mask"].all()
@@ -145,7 +145,7 @@ def test_fall_is_recorded_then_reset_and_run_continues() -> None:
 
 def test_missing_mask_is_a_named_input_error(tmp_path: Path) -> None:
     clip = standing_clip(5)
-    write_npz(tmp_path / "seg" / "pose3d" / "p" / "reference.npz", meta={"fps": 30.0, "t0": 0.0},
+    write_npz(tmp_path / "seg" / "pose3d" / "p" / "reference.npz", meta={**clip.to_meta(), "t0": 0.0},
               root_pos=clip.root_pos, local_quat=clip.local_quat)
     ctx = StageContext("simulate", _config(), tmp_path, tmp_path, "seg", "p")
     with pytest.raises(InputError, match=r"mask\.npz: file not found"):
