@@ -7,7 +7,7 @@ from scipy.spatial.transform import Rotation
 from pacerplus.core.heightgrid import HeightGrid
 from pacerplus.motion.clip import MotionClip
 from pacerplus.body.skeleton import SKELETON, foot_box_corners
-from pacerplus.stages.evaluate.feet import foot_points, foot_points_and_ground
+from pacerplus.body.feet import foot_points, foot_points_and_ground
 
 
 def rest_clip(ankle_pitch_deg: float = 0.0) -> MotionClip:

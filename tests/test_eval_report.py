@@ -90,7 +90,7 @@ def test_report_needs_the_evaluation(tmp_path):
 
 
 def test_pedestrian_breakdown_shows_the_fs_split_and_na_where_an_older_evaluate_lacks_it():
-    from pacerplus.stages.report import pedestrian_table
+    from pacerplus.stages.report.stage import pedestrian_table
 
     base = {"pedestrian": "ped_a", "joints": "all", "reference": "ground_truth", "reference_joints": "all 24",
             "n_frames": 10, "mpjpe_mm": 1.0, "g_mpjpe_mm": 2.0, "pa_mpjpe_mm": 0.5, "accel_mm": 0.1, "fs_mm": 3.0,

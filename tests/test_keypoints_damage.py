@@ -102,7 +102,7 @@ def test_every_frame_bad_exits_3_from_the_stage_command(tmp_path, capsys):
 
 def test_a_pedestrian_outside_the_damaged_frames_is_byte_identical(tmp_path):
     """ped_01 appears from frame 1 on: damage in frame 0 leaves its keypoints.npz as it was."""
-    from pacerplus.stages.report import _skipped_frames
+    from pacerplus.stages.report.stage import _skipped_frames
 
     config = load_config(overrides=KP)
     out = {}

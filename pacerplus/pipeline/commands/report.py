@@ -11,6 +11,7 @@ from pathlib import Path
 from typing import Any
 
 from pacerplus.core.artefacts import read_parquet, write_bytes
+from pacerplus.core.catalogue import EVAL_TABLE_CSV, EVAL_TABLE_MD, EVAL_TABLE_TEX, METRICS
 from pacerplus.core.errors import InputError
 
 NAME = "report"
@@ -22,8 +23,8 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
     p.add_argument("run_dir", type=Path, help="run folder (the --out of `pacerplus run`)")
     p.add_argument("--format", choices=("text", "md", "csv", "tex"), default="text", help="how to print the tables")
     p.add_argument("--split", action="store_true", help="also print the tracked vs infilled table")
-    p.add_argument("--rerun", type=Path, default=None, metavar="FILE.rrd",
-                   help="also export the run (terrain, LiDAR, boxes, skeletons) as a rerun recording")
+    p.add_argument("--rerun", type=Path, default=None, metavar="RRD",
+                   help="also export the run (terrain, LiDAR, boxes, skeletons) as a rerun recording (an .rrd file)")
     p.add_argument("--log", type=Path, default=None, help="the run's log folder (LiDAR and ground truth for --rerun)")
 
 
@@ -31,9 +32,9 @@ def run_records(run_dir: Path) -> tuple[list[dict[str, Any]], list[str]]:
     """Every segment's per-pedestrian records, and the segments they came from."""
     if not run_dir.is_dir():
         raise InputError(f"{run_dir}: run folder not found")
-    paths = sorted(run_dir.glob("*/evaluate/metrics.parquet"))
+    paths = sorted(run_dir.glob(f"*/{METRICS.stage}/{METRICS.name}"))
     if not paths:
-        raise InputError(f"{run_dir}: no <segment>/evaluate/metrics.parquet (run the evaluate stage first)")
+        raise InputError(f"{run_dir}: no <segment>/{METRICS.stage}/{METRICS.name} (run the evaluate stage first)")
     records: list[dict[str, Any]] = []
     for path in paths:
         records += read_parquet(path).to_pylist()
@@ -48,9 +49,9 @@ def run(args: argparse.Namespace) -> int:
     title = f"pacerplus evaluation: run {args.run_dir.name} ({', '.join(segments)})"
     if len(segments) > 1:
         out = args.run_dir / "summary"
-        write_bytes(out / "table.md", T.to_markdown(shown, title).encode())
-        write_bytes(out / "table.csv", T.to_csv(shown).encode())
-        write_bytes(out / "table.tex", T.to_latex(shown).encode())
+        write_bytes(out / EVAL_TABLE_MD.name, T.to_markdown(shown, title).encode())
+        write_bytes(out / EVAL_TABLE_CSV.name, T.to_csv(shown).encode())
+        write_bytes(out / EVAL_TABLE_TEX.name, T.to_latex(shown).encode())
     printed = shown if args.split else [t for t in shown if t.name == "main"]
     text = {
         "text": lambda: T.to_terminal(printed),

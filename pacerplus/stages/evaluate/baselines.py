@@ -14,6 +14,7 @@ from __future__ import annotations
 
 import numpy as np
 
+from pacerplus.core.catalogue import MASK, SIM
 from pacerplus.stages.evaluate.inputs import PedestrianData, Track
 
 ROWS = ("kinematic", "interpolated", "physics_full", "physics_masked")
@@ -56,7 +57,7 @@ def build_rows(data: PedestrianData, wanted: tuple[str, ...] | list[str] = ROWS)
             rows[name] = Track(ref.t, ref.joints, rot=ref.rot)
         elif name == "interpolated":
             if data.mask is None:
-                missing[name] = "no masks/<ped>/mask.npz"
+                missing[name] = f"no {MASK.stage}/<ped>/{MASK.name}"
             else:
                 # joint positions infilled; foot orientations (for the lowest foot point) as estimated
                 rows[name] = Track(ref.t, interpolate_masked(ref.joints, data.mask), rot=ref.rot)
@@ -65,5 +66,5 @@ def build_rows(data: PedestrianData, wanted: tuple[str, ...] | list[str] = ROWS)
             if variant in data.sims:
                 rows[name] = data.sims[variant]
             else:
-                missing[name] = f"no simulate/<ped>/{variant}/sim.npz"
+                missing[name] = f"no {SIM.stage}/<ped>/{SIM.name.format(variant=variant)}"
     return rows, missing

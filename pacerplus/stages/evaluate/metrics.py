@@ -15,7 +15,8 @@ import warnings
 import numpy as np
 from scipy.spatial.transform import Rotation
 
-CONTACT_HEIGHT = 0.02  # m: a foot point within this height of the terrain is in contact
+from pacerplus.body.feet import CONTACT_HEIGHT, foot_contact, foot_heights  # the contact test: the ground floor's
+
 FALL_HEIGHT = 0.5  # m: a pelvis below this height above the terrain is a fall
 
 
@@ -137,16 +138,6 @@ def jitter(pred: np.ndarray, select: np.ndarray | None = None) -> float:
     """Jitter (m/frame^2): mean norm of the second difference of the prediction alone."""
     sel = _select(pred.shape[:2], select)
     return _masked_mean(np.linalg.norm(second_difference(pred), axis=-1), _diff_select(sel, 2))
-
-
-def foot_heights(foot_points: np.ndarray, ground: np.ndarray) -> np.ndarray:
-    """[T, F] height (m) of each foot's lowest point above the terrain below it."""
-    return foot_points[..., 2] - ground
-
-
-def foot_contact(foot_points: np.ndarray, ground: np.ndarray, contact_height: float = CONTACT_HEIGHT) -> np.ndarray:
-    """[T, F] bool: the foot's lowest point is within `contact_height` of the terrain (or below it)."""
-    return foot_heights(foot_points, ground) <= contact_height
 
 
 def _contact_steps(foot_points: np.ndarray, ground: np.ndarray, contact_height: float) -> tuple[np.ndarray, np.ndarray, np.ndarray]:

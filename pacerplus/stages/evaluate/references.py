@@ -11,24 +11,15 @@
 from __future__ import annotations
 
 from dataclasses import dataclass
-from pathlib import Path
 
 import numpy as np
-import pyarrow.compute as pc
 
-from pacerplus.core.artefacts import read_parquet
 from pacerplus.core.errors import InputError
 from pacerplus.body.skeleton import SKELETON
 from pacerplus.stages.evaluate.inputs import FPS, PedestrianData, Track, frame_keys
 
 REFERENCE_KINDS = ("ground_truth", "lidar_hkp", "tracked")
 
-# Waymo keypoints.KeypointType -> skeleton joint (the labels cover no pelvis, spine or hands).
-HKP_TO_JOINT: dict[int, str] = {
-    5: "L_Shoulder", 6: "L_Elbow", 7: "L_Wrist", 8: "L_Hip", 9: "L_Knee", 10: "L_Ankle",
-    13: "R_Shoulder", 14: "R_Elbow", 15: "R_Wrist", 16: "R_Hip", 17: "R_Knee", 18: "R_Ankle",
-    20: "Head",
-}
 HIPS = (SKELETON.index("L_Hip"), SKELETON.index("R_Hip"))
 
 
@@ -47,45 +38,15 @@ def reference_root(joints: np.ndarray, root: str) -> np.ndarray:
     return joints[:, 0]
 
 
-def read_lidar_hkp(seg_dir: Path, ped: str) -> Track | None:
-    """The pedestrian's lidar_hkp labels as a 30 Hz track (labelled frames only), or None.
-
-    Reads ingest/hkp_lidar.parquet (long form, one row per keypoint): `t` (s, the shared time
-    base), `laser_object_id`, `type` (Waymo KeypointType), `x`, `y`, `z` (world frame, m).
-    """
-    path = seg_dir / "ingest" / "hkp_lidar.parquet"
-    if not path.exists():
-        return None
-    need = ["t", "laser_object_id", "type", "x", "y", "z"]
-    table = read_parquet(path)
-    missing = [c for c in need if c not in table.column_names]
-    if missing:
-        raise InputError(f"{path}: missing columns {missing} (expected {need})")
-    table = table.select(need).filter(pc.equal(table["laser_object_id"], ped))
-    if table.num_rows == 0:
-        return None
-    t_rows = table["t"].to_numpy()
-    t, rows = np.unique(t_rows, return_inverse=True)
-    joints = np.zeros((len(t), SKELETON.num_joints, 3))
-    valid = np.zeros((len(t), SKELETON.num_joints), dtype=bool)
-    types = table["type"].to_numpy().astype(int)
-    xyz = np.stack([table[c].to_numpy().astype(float) for c in ("x", "y", "z")], axis=1)
-    for row, kp, p in zip(rows, types, xyz):
-        if kp in HKP_TO_JOINT and np.all(np.isfinite(p)):
-            j = SKELETON.index(HKP_TO_JOINT[kp])
-            joints[row, j] = p
-            valid[row, j] = True
-    return Track(t, joints, valid)
-
-
-def select_reference(data: PedestrianData, seg_dir: Path, prefer: str = "auto") -> Reference:
-    """The reference for one pedestrian (`prefer`: auto or one of REFERENCE_KINDS)."""
+def select_reference(data: PedestrianData, prefer: str = "auto") -> Reference:
+    """The reference for one pedestrian (`prefer`: auto or one of REFERENCE_KINDS); the lidar_hkp
+    labels are `data.lidar_hkp` (inputs.read_pedestrian reads them where `prefer` may pick them)."""
     if prefer not in ("auto", *REFERENCE_KINDS):
         raise InputError(f"evaluate.reference: '{prefer}' is not auto or one of {REFERENCE_KINDS}")
     if prefer in ("auto", "ground_truth") and data.ground_truth is not None:
         return Reference("ground_truth", data.ground_truth, "all 24 joints", "pelvis")
     if prefer in ("auto", "lidar_hkp"):
-        hkp = read_lidar_hkp(seg_dir, data.pedestrian)
+        hkp = data.lidar_hkp
         if hkp is not None:
             names = ", ".join(SKELETON.names[j] for j in np.flatnonzero(hkp.valid.any(axis=0)))
             return Reference("lidar_hkp", hkp, f"the joints lidar_hkp labels ({names})", "mid_hips")
@@ -124,4 +85,4 @@ def on_frames(track: Track, keys: np.ndarray, origin: float) -> Track:
     return Track(origin + keys / FPS, joints, valid, fall, rot)
 
 
-__all__ = ["FPS", "REFERENCE_KINDS", "Reference", "common_frames", "on_frames", "read_lidar_hkp", "reference_root", "select_reference"]
+__all__ = ["FPS", "REFERENCE_KINDS", "Reference", "common_frames", "on_frames", "reference_root", "select_reference"]

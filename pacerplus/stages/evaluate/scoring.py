@@ -2,22 +2,21 @@
 
 Joint sets: `all` (every joint-frame the reference holds), `tracked` (those with mask = 1) and
 `infilled` (mask = 0). Foot, trajectory and fall metrics are whole-body and only on `all`.
-Foot points: see feet.py.
+Foot points: pacerplus.body.feet.
 """
 
 from __future__ import annotations
 
 from dataclasses import dataclass
-from pathlib import Path
 from typing import Any
 
 import numpy as np
 
+from pacerplus.body.feet import FOOT_INDEX, foot_points_and_ground
 from pacerplus.core.errors import InputError
 from pacerplus.core.heightgrid import HeightGrid
 from pacerplus.stages.evaluate import metrics as M
 from pacerplus.stages.evaluate.baselines import build_rows
-from pacerplus.stages.evaluate.feet import FOOT_INDEX, foot_points_and_ground
 from pacerplus.stages.evaluate.inputs import FPS, PedestrianData, Track
 from pacerplus.stages.evaluate.references import (
     HIPS,
@@ -94,13 +93,12 @@ def _joint_errors(row: Track, ref: Reference, ref_track: Track, select: np.ndarr
 
 def score_pedestrian(
     data: PedestrianData,
-    seg_dir: Path,
     rows_wanted: tuple[str, ...] | list[str],
     feet: FootContext,
     prefer_reference: str = "auto",
 ) -> PedestrianScore:
     """Metrics of every available row of one pedestrian on their common frames."""
-    reference = select_reference(data, seg_dir, prefer_reference)
+    reference = select_reference(data, prefer_reference)
     rows, missing = build_rows(data, rows_wanted)
     origin = float(data.reference.t[0])
     keys = common_frames([data.reference, *rows.values()], origin)

@@ -150,7 +150,7 @@ def encode_mp4(path: Path, frames: list[np.ndarray], fps: float = 30.0) -> Path:
     import imageio.v2 as imageio
 
     with tempfile.TemporaryDirectory(dir=path.parent) as tmp:
-        out = Path(tmp) / "video.mp4"
+        out = Path(tmp) / f"video{path.suffix}"
         writer = imageio.get_writer(
             out,
             fps=fps,

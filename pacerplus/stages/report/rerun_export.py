@@ -13,9 +13,18 @@ from pathlib import Path
 
 import numpy as np
 
-from pacerplus.core.artefacts import read_json, read_npz, read_parquet
+from pacerplus.core.artefacts import read_npz, read_parquet
+from pacerplus.core.catalogue import (
+    HEIGHTGRID,
+    REFERENCE,
+    SEGMENT,
+    SIM,
+    TRACKS,
+    ground_truth_clip_path,
+    read_segment,
+)
 from pacerplus.core.errors import InputError
-from pacerplus.core.names import name_of
+from pacerplus.core.names import is_path_component, name_of
 from pacerplus.core.heightgrid import HeightGrid
 from pacerplus.motion.clip import MotionClip
 from pacerplus.body.skeleton import SKELETON
@@ -73,12 +82,12 @@ def _log_lidar(rr, rec, log_dir: Path, segment: str, seg_dir: Path, max_points: 
 
 def origin_shift(seg_dir: Path) -> np.ndarray:
     """[3] ingest's origin shift (log world frame -> run frame); 0 without segment.json."""
-    path = seg_dir / "ingest" / "segment.json"
-    return np.asarray((read_json(path).get("origin_shift") if path.exists() else None) or [0.0, 0.0, 0.0], float)
+    shift = read_segment(seg_dir).get("origin_shift") if SEGMENT.path(seg_dir).exists() else None
+    return np.asarray(shift or [0.0, 0.0, 0.0], float)
 
 
 def _log_boxes(rr, rec, segment: str, seg_dir: Path) -> None:
-    path = seg_dir / "ingest" / "tracks.parquet"
+    path = TRACKS.path(seg_dir)
     if not path.exists():
         return
     cols = ["t", "laser_object_id", "center_x", "center_y", "center_z", "length", "width", "height", "heading"]
@@ -101,32 +110,34 @@ def export_rerun(run_dir: Path, log_dir: Path | None, out: Path, max_points: int
         import rerun as rr
     except ImportError as exc:
         raise InputError("rerun export needs the optional package rerun-sdk (pip install 'pacerplus[viz]')") from exc
-    segments = sorted(p.parent.name for p in run_dir.glob("*/pose3d"))
+    segments = sorted(p.parent.name for p in run_dir.glob(f"*/{REFERENCE.stage}"))
     if not segments:
-        raise InputError(f"{run_dir}: no <segment>/pose3d folder to export")
+        raise InputError(f"{run_dir}: no <segment>/{REFERENCE.stage} folder to export")
     rec = rr.RecordingStream("pacerplus", recording_id=f"pacerplus-{run_dir.name}")
     rec.save(str(out))
     counts = {"segments": len(segments), "pedestrians": 0, "lidar_frames": 0}
     for segment in segments:
         seg_dir = run_dir / segment
-        grid = seg_dir / "terrain" / "heightgrid.npz"
+        grid = HEIGHTGRID.path(seg_dir)
         if grid.exists():
             verts, tris = terrain_mesh(HeightGrid.load(grid))
             rec.log(f"{segment}/terrain", rr.Mesh3D(vertex_positions=verts, triangle_indices=tris,
                                                     albedo_factor=(170, 160, 140)), static=True)
-        if log_dir is not None and (seg_dir / "ingest" / "segment.json").exists():
+        if log_dir is not None and SEGMENT.path(seg_dir).exists():
             counts["lidar_frames"] += _log_lidar(rr, rec, log_dir, name_of(segment, "segment"), seg_dir, max_points)
         _log_boxes(rr, rec, segment, seg_dir)
-        for ref_path in sorted(seg_dir.glob("pose3d/*/reference.npz")):
-            ped = ref_path.parent.name
+        for ref_path in sorted(seg_dir.glob(f"{REFERENCE.stage}/*/{REFERENCE.name}")):
+            ped = ref_path.parent.name  # the pedestrian's folder: the entity name
+            if not is_path_component(ped):
+                continue  # not a folder the pipeline wrote
             clip = MotionClip.load(ref_path)
             _log_skeletons(rr, rec, f"{segment}/{ped}/reference", clip.times, clip.joint_positions(), COLOURS["reference"])
             for variant in ("masked", "full"):
-                sim_path = seg_dir / "simulate" / ped / variant / "sim.npz"
+                sim_path = SIM.path(seg_dir, name_of(ped, "pedestrian"), variant=variant)
                 if sim_path.exists():
                     sim, _ = read_npz(sim_path)
                     _log_skeletons(rr, rec, f"{segment}/{ped}/sim_{variant}", sim["t"], sim["joint_pos"], COLOURS[f"sim_{variant}"])
-            gt_path = None if log_dir is None else log_dir / "ground_truth" / segment / "pedestrians" / f"{ped}.npz"
+            gt_path = None if log_dir is None else ground_truth_clip_path(log_dir, segment, name_of(ped, "pedestrian"))
             if gt_path is not None and gt_path.exists():
                 gt = MotionClip.load(gt_path)
                 gt_joints = gt.joint_positions() - origin_shift(seg_dir)
