@@ -17,7 +17,7 @@ from pacerplus.core.errors import EXIT_INPUT, InputError
 from pacerplus.core.stage import StageContext
 from pacerplus.pipeline.registry import run_stage
 from pacerplus.io.waymo.testing import write_test_log
-from test_eval_stage import SEG, make_run
+from test_evaluate_stage import SEG, make_run
 
 EMPTY = "Segment seg_none has no pedestrians (ingest/segment.json lists none): nothing to evaluate."
 

@@ -24,6 +24,7 @@ COMMAND_MODULES: tuple[str, ...] = (
     "motion",
     "keypoints",
     "report",
+    "results",
     "train",
 )
 

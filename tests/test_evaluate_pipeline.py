@@ -5,7 +5,7 @@ flat boxes that the keypoint model gives zero confidence, which pose3d refuses (
 be fitted). The lidar keypoint labels are forced as the reference, as for a Waymo log without
 ground truth.
 
-Slow (the simulate stage searches): `make test-slow` or `pytest -m slow tests/test_eval_pipeline.py`.
+Slow (the simulate stage searches): `make test-slow` or `pytest -m slow tests/test_evaluate_pipeline.py`.
 """
 
 import numpy as np

@@ -12,7 +12,7 @@ from pacerplus.core.config import load_config
 from pacerplus.core.stage import StageContext
 from pacerplus.pipeline.registry import run_stage
 from pacerplus.io.waymo.testing import write_test_log
-from test_eval_stage import SEG, T, T0, evaluate, make_run
+from test_evaluate_stage import SEG, T, T0, evaluate, make_run
 
 SMALL = {"report": {"panel_width": 64, "panel_height": 96, "max_video_seconds": 0.5}}
 

@@ -15,7 +15,7 @@ from pacerplus.pipeline.cli import main
 from pacerplus.io.waymo.testing import write_test_log
 from pacerplus.stages.report.rerun_export import bone_strips, terrain_mesh
 from pacerplus.core.heightgrid import HeightGrid
-from test_eval_stage import SEG, T0, evaluate, make_run
+from test_evaluate_stage import SEG, T0, evaluate, make_run
 
 HAVE_RERUN = importlib.util.find_spec("rerun") is not None
 

@@ -11,8 +11,8 @@ from pathlib import Path
 import cv2
 import pytest
 
-from test_eval_report import add_keypoints, report
-from test_eval_stage import evaluate, make_run
+from test_report_stage import add_keypoints, report
+from test_evaluate_stage import evaluate, make_run
 
 CHROMIUM = shutil.which("chromium") or "/usr/bin/chromium"
 FLAGS = [

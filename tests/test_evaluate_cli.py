@@ -3,7 +3,7 @@
 import shutil
 
 from pacerplus.pipeline.cli import main
-from test_eval_stage import SEG, evaluate, make_run
+from test_evaluate_stage import SEG, evaluate, make_run
 
 
 def test_report_prints_the_main_table(tmp_path, capsys):
