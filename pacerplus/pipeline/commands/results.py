@@ -24,7 +24,7 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
     p.add_argument("run_dir", type=Path, help="run folder (the --out of `pacerplus run`), e.g. runs/demo")
     p.add_argument("--bench", type=Path, default=None,
                    help="Markdown with the physics benchmark's table(s) (benchmarks/bench_physics.py output)")
-    p.add_argument("--out", type=Path, required=True, help="the page to write, e.g. docs/results.md")
+    p.add_argument("--out", type=Path, required=True, help="the page to write (docs/results.md for the repository)")
 
 
 def _demote(markdown: str, levels: int = 2) -> str:
