@@ -175,7 +175,7 @@ def add_terrain(spec: mujoco.MjSpec, terrain: HeightGrid | None = None, name: st
     Boxes because MuJoCo's box-against-heightfield contacts (general convex collision with the
     grid's prisms) let the feet slide more than box-against-box or box-against-plane ones: the
     benchmark's curb walk slides 3.9 mm/frame on a 2 cm heightfield and 3.0 on boxes, at 40 % of
-    the CPU (docs/stages/physics.md)."""
+    the CPU (docs/stages/simulate.md)."""
     tex = spec.add_texture(name=f"{name}_tex", type=mujoco.mjtTexture.mjTEXTURE_2D, builtin=mujoco.mjtBuiltin.mjBUILTIN_CHECKER,
                            rgb1=[0.55, 0.55, 0.55], rgb2=[0.45, 0.45, 0.45], width=256, height=256)
     mat = spec.add_material(name=f"{name}_mat", texrepeat=[1, 1], texuniform=True)

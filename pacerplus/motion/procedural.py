@@ -267,7 +267,7 @@ MAX_FOOT_TWIST = 0.9  # rad between a planted foot's yaw and the body heading be
 # step then swings at the cadence of the speed INITIATION_LOOKAHEAD s ahead, not of the slow start
 # (that swing takes 0.7 s and lands as a lunge). A foot lifted at once leaves the centre of mass
 # 9 cm behind the stance foot at 0.2 m/s, a start no ankle torque can follow: the simulated
-# stop-and-go lagged and backtracked there (docs/stages/physics.md).
+# stop-and-go lagged and backtracked there (docs/stages/simulate.md).
 GAIT_INITIATION = 0.35
 INITIATION_LOOKAHEAD = 0.5
 
