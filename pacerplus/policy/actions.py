@@ -21,7 +21,7 @@ N_ACTIONS = 69
 
 
 def action_lead(sim: SimModel, section: dict[str, Any]) -> np.ndarray:
-    """[69] the velocity lead (s) the simulate section's search adds to its targets."""
+    """[69] the velocity lead (s) the simulate section's controllers add to their targets (`pd_targets`)."""
     return velocity_lead(sim.model) if section.get("velocity_feedforward", False) else np.zeros(sim.model.nu)
 
 

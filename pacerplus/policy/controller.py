@@ -9,6 +9,7 @@ arrays returning [B, 69] actions (a torch module wrapped, `runtime.OnnxPolicy`, 
 from __future__ import annotations
 
 from collections.abc import Callable
+from dataclasses import replace
 from pathlib import Path
 
 import mujoco
@@ -18,7 +19,7 @@ from pacerplus.core.heightgrid import HeightGrid
 from pacerplus.core.paths import REPO_DIR
 from pacerplus.policy.actions import action_lead, ctrl_from_action
 from pacerplus.policy.observations import ObsNormalizer, body_state_from_qpos, observe, reference_from_goal, terrain_ground
-from pacerplus.stages.simulate.interface import Goal, Observation
+from pacerplus.stages.simulate.interface import Goal, Observation, pd_targets
 from pacerplus.stages.simulate.model import SimModel
 
 Net = Callable[[np.ndarray], np.ndarray]
@@ -56,5 +57,5 @@ class PolicyController:
         x = self.observation(obs, goal)
         x = (x if self.normalizer is None else self.normalizer.normalize(x)).astype(np.float32)
         action = np.asarray(self.net(x), float).reshape(obs.batch, -1)
-        nominal = np.repeat((goal.hinge_ref + self.lead * goal.hinge_vel)[None], obs.batch, axis=0)
+        nominal = pd_targets(replace(obs, lead=self.lead), goal)  # the searched controllers' composition, no feedback
         return ctrl_from_action(action, nominal, self.sim)

@@ -2,7 +2,9 @@
 
 A controller maps a batch of humanoid states and one goal (the same 30 Hz frame for every state
 of the batch) to PD targets for the 69 hinges. It never applies forces itself: the targets go to
-the position actuators of the humanoid (no actuator on the root, no `xfrc_applied`).
+the position actuators of the humanoid (no actuator on the root, no `xfrc_applied`). Every
+controller composes its targets with `pd_targets` (nominal angles + its feedback, then the velocity
+lead); the beam search only adds its sampled offsets and clips.
 """
 
 from __future__ import annotations
@@ -23,6 +25,7 @@ class Observation:
     qpos: np.ndarray  # [B, 76] root xyz, root quat wxyz, 69 hinge angles
     qvel: np.ndarray  # [B, 75] root linear (world), root angular (local), 69 hinge rates
     ground_z: np.ndarray  # [B] terrain height under the pelvis (m)
+    lead: np.ndarray | None = None  # [69] kd / kp of the stepped model's actuators (s) with velocity feedforward, else None
 
     @property
     def batch(self) -> int:
@@ -57,3 +60,15 @@ class Controller(Protocol):
     name: str
 
     def act(self, obs: Observation, goal: Goal) -> np.ndarray: ...
+
+
+def pd_targets(obs: Observation, goal: Goal, feedback: np.ndarray | None = None) -> np.ndarray:
+    """[B, 69] PD targets: (the goal's nominal hinge angles + `feedback` [B, 69]) + `obs.lead` x the
+    nominal hinge rates, in that order. With the lead the actuator force is kp (q_ref - q) +
+    kd (qdot_ref - qdot), a PD around the reference rate instead of around rest."""
+    ctrl = np.repeat(goal.hinge_ref[None], obs.batch, axis=0).astype(float)
+    if feedback is not None:
+        ctrl = ctrl + feedback
+    if obs.lead is not None:
+        ctrl += obs.lead * goal.hinge_vel
+    return ctrl

@@ -153,7 +153,7 @@ class BeamSearch:
     def observe(self, states: np.ndarray) -> Observation:
         qpos = states[:, 1:1 + self.nq]
         qvel = states[:, 1 + self.nq:1 + self.nq + self.nv]
-        return Observation(qpos=qpos, qvel=qvel, ground_z=self.ground_z(qpos[:, :2]))
+        return Observation(qpos=qpos, qvel=qvel, ground_z=self.ground_z(qpos[:, :2]), lead=self.lead)
 
     def step(self, states: np.ndarray, ctrl: np.ndarray, k: int | None = None) -> tuple[np.ndarray, np.ndarray]:
         """One 30 Hz control step from frame k for every state: (next states [B, nstate], sensors [B, nsens]).
@@ -212,9 +212,9 @@ class BeamSearch:
         return (np.linalg.norm(pts[1, :, :, 0, :2] - pts[0, :, :, 0, :2], axis=-1) * down).sum(axis=1)
 
     def targets(self, states: np.ndarray, k: int, offsets: np.ndarray) -> np.ndarray:
-        goal = self.goal(k)
-        ctrl = self.controller.act(self.observe(states), goal)
-        ctrl += self.lead * goal.hinge_vel
+        """[B, 69] the controller's PD targets (`interface.pd_targets`: its feedback and this model's
+        velocity lead included) plus the sampled offsets on the searched hinges, clipped."""
+        ctrl = self.controller.act(self.observe(states), self.goal(k))
         ctrl[:, self.hinges] += offsets
         return self.clip(ctrl)
 

@@ -1,8 +1,9 @@
 """Controllers as plug-ins: each a name, a frozen params dataclass (its field of
 `settings.ControllerParams`, config `simulate.controller_params.<name>`; None = no parameters) and a
-factory. `searched` controllers give the beam search its feedback targets (the search adds the
-velocity lead and its sampled offsets); the others drive alone, one rollout (runner.simulate_policy),
-with `pd` as the plain controller of their fall handling.
+factory. Every controller returns whole PD targets, composed by `interface.pd_targets` (nominal
+angles + its feedback, then the velocity lead of the model stepped). `searched` controllers run
+inside the beam search, which adds only its sampled offsets; the others drive alone, one rollout
+(runner.simulate_policy), with `pd` as the plain controller of their fall handling.
 """
 
 from __future__ import annotations

@@ -1,14 +1,14 @@
-"""The plainest controller: PD targets = the nominal hinge angles of the goal frame."""
+"""The plainest controller: PD targets = the nominal hinge angles of the goal frame (+ the velocity lead)."""
 
 from __future__ import annotations
 
 import numpy as np
 
-from pacerplus.stages.simulate.interface import Goal, Observation
+from pacerplus.stages.simulate.interface import Goal, Observation, pd_targets
 
 
 class ReferencePD:
     name = "pd"
 
     def act(self, obs: Observation, goal: Goal) -> np.ndarray:
-        return np.repeat(goal.hinge_ref[None], obs.batch, axis=0).astype(float)
+        return pd_targets(obs, goal)

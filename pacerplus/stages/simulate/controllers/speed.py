@@ -17,7 +17,7 @@ import numpy as np
 
 from pacerplus.core.rotations import up_axis, yaw_of
 from pacerplus.body.skeleton import SKELETON
-from pacerplus.stages.simulate.interface import Goal, Observation
+from pacerplus.stages.simulate.interface import Goal, Observation, pd_targets
 
 # rows: stance hip, swing hip, stance ankle; columns: tilt, tilt rate, position error, velocity error
 TUNED_SAGITTAL = ((-0.065, 0.743, -0.573, -0.359), (-0.222, -0.625, 1.66, 0.583), (-0.811, 1.201, -0.818, 0.598))
@@ -70,7 +70,7 @@ class TunedFeedback:
         return sag, lat
 
     def act(self, obs: Observation, goal: Goal) -> np.ndarray:
-        return goal.hinge_ref[None] + self.corrections(obs, goal)
+        return pd_targets(obs, goal, self.corrections(obs, goal))
 
     def corrections(self, obs: Observation, goal: Goal) -> np.ndarray:
         """[B, 69] the feedback's changes to the nominal hinge targets."""
@@ -138,8 +138,7 @@ class SpeedPD(TunedFeedback):
 
     def act(self, obs: Observation, goal: Goal) -> np.ndarray:
         w = self.weight(goal)
-        ref = np.repeat(goal.hinge_ref[None], obs.batch, axis=0).astype(float)
-        return ref if w == 0.0 else ref + w * self.corrections(obs, goal)
+        return pd_targets(obs, goal, None if w == 0.0 else w * self.corrections(obs, goal))
 
 
 def _apply(gain: np.ndarray, signal: np.ndarray) -> np.ndarray:
