@@ -7,6 +7,7 @@ run:
   seed: 0              # seed for every random choice in the pipeline
   threads: 2           # CPU threads a single job may use (onnxruntime, MuJoCo rollouts)
   pedestrians: []      # restrict to these pedestrian ids (empty = all pedestrians)
+  contact_height: 0.02 # m: a foot this close to the terrain (or below) is down (simulate: target, slide cost; evaluate: FS, Float)
 
 ingest:
   min_track_frames: 5  # drop pedestrian tracks seen in fewer log frames than this
@@ -151,7 +152,6 @@ simulate:
 evaluate:
   baselines: [kinematic, interpolated, physics_full, physics_masked]  # rows of the tables, in this order
   reference: auto      # auto (ground_truth, else lidar_hkp, else tracked) or force one of those
-  contact_height: 0.02 # m: a foot point this close to the terrain (or below) is in contact (FS, Float)
   fall_height: 0.5     # m: a pelvis lower than this above the terrain counts as a fall frame
 
 report:

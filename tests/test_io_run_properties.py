@@ -91,7 +91,7 @@ def test_a_changed_section_reruns_its_readers_and_what_follows_them(first_run: t
 
     assert rerun_with("report", {"panel_width": 96}) == set()  # no stage up to evaluate reads `report`
     assert {p: p.stat().st_mtime_ns for p in artefact_paths(run)} == mtimes
-    assert rerun_with("evaluate", {"contact_height": 0.03}) == {"evaluate"}
+    assert rerun_with("evaluate", {"fall_height": 0.45}) == {"evaluate"}
     changed = {p for p in artefact_paths(run) if p.stat().st_mtime_ns != mtimes.get(p)}
     assert changed and all(p.relative_to(run).parts[1] == "evaluate" for p in changed)
     assert rerun_with("simulate", {"search": {"beam": 1, "samples": 3, "lookahead_steps": 1}}) == {"simulate", "evaluate"}

@@ -22,11 +22,12 @@ from typing import Callable
 import numpy as np
 
 from pacerplus.core.rotations import to_scipy
+from pacerplus.core.settings import RunSettings
 from pacerplus.body.skeleton import FOOT_JOINT_NAMES, SKELETON, foot_box_corners
 
 FOOT_JOINTS = tuple(FOOT_JOINT_NAMES)
 FOOT_INDEX = SKELETON.indices(FOOT_JOINTS)
-CONTACT_HEIGHT = 0.02  # m: a foot point within this height of the terrain is in contact
+CONTACT_HEIGHT = RunSettings.contact_height  # m: the default of config run.contact_height (one threshold)
 
 
 def foot_heights(foot_points: np.ndarray, ground: np.ndarray) -> np.ndarray:

@@ -71,3 +71,4 @@ class RunSettings:
     seed: int = 0  # seed for every random choice in the pipeline
     threads: int = 2  # CPU threads a single job may use (onnxruntime, MuJoCo rollouts)
     pedestrians: tuple[str, ...] = ()  # restrict to these pedestrian ids (empty = all)
+    contact_height: float = 0.02  # m: a foot within this of the terrain is down (simulate and evaluate)

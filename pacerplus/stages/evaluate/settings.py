@@ -11,5 +11,4 @@ class EvaluateSettings:
 
     baselines: tuple[str, ...] = ("kinematic", "interpolated", "physics_full", "physics_masked")  # table rows, in order
     reference: str = "auto"  # auto (ground_truth, else lidar_hkp, else tracked) or one of those
-    contact_height: float = 0.02  # m: a foot point this close to the terrain (or below) is in contact
     fall_height: float = 0.5  # m: a pelvis lower than this above the terrain is a fall frame

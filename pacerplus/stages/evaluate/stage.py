@@ -12,6 +12,7 @@ from typing import Any
 import numpy as np
 import pyarrow as pa
 
+from pacerplus.body.feet import CONTACT_HEIGHT
 from pacerplus.core.artefacts import provenance, write_bytes, write_json, write_npz, write_parquet
 from pacerplus.core.catalogue import (
     EVAL_CURVES,
@@ -116,9 +117,10 @@ def empty_result(segment: str, listed: list[Any] | None, only: list[str] | None,
     return "No pedestrian could be scored (see 'Not evaluated' below)."
 
 
-def evaluate_segment(inputs: SegmentInputs, s: EvaluateSettings) -> EvaluateResult:
-    """Score every pedestrian's rows (metrics: docs/CONVENTIONS.md) and build the tables."""
-    feet = FootContext(inputs.terrain, s.contact_height, s.fall_height)
+def evaluate_segment(inputs: SegmentInputs, s: EvaluateSettings, contact_height: float = CONTACT_HEIGHT) -> EvaluateResult:
+    """Score every pedestrian's rows (metrics: docs/CONVENTIONS.md) and build the tables; `contact_height`:
+    run.contact_height, the foot contact threshold simulate uses too."""
+    feet = FootContext(inputs.terrain, contact_height, s.fall_height)
     records: list[dict[str, Any]] = []
     curves: dict[str, dict[str, np.ndarray]] = {}
     summary_peds: dict[str, Any] = {}
@@ -153,7 +155,7 @@ def evaluate_segment(inputs: SegmentInputs, s: EvaluateSettings) -> EvaluateResu
         "rows_left_out": rows_left_out,
         "pedestrians": summary_peds,
         "pedestrians_left_out": inputs.left_out,
-        "contact_height_m": s.contact_height,
+        "contact_height_m": contact_height,
         "fall_height_m": s.fall_height,
     }
     return EvaluateResult(records, curves, markdown, to_csv(tables), to_latex(tables),
@@ -174,4 +176,4 @@ def write_result(ctx: StageContext, result: EvaluateResult) -> None:
 
 def run(ctx: StageContext) -> None:
     s = ctx.settings(EvaluateSettings)
-    write_result(ctx, evaluate_segment(read_inputs(ctx, s), s))
+    write_result(ctx, evaluate_segment(read_inputs(ctx, s), s, ctx.settings(RunSettings, "run").contact_height))

@@ -71,14 +71,15 @@ class SearchConfig:
     ramp_offsets: bool = _SEARCH.ramp_offsets  # ramp each sample's offset linearly from its parent's over the segment
     target_ramp: bool = _SIM.target_ramp  # within a 30 Hz frame the reference part of the targets moves on toward the next frame's
     threads: int = 1  # rollout threads
+    contact_height: float = CONTACT_HEIGHT  # m: run.contact_height, a foot body's lowest corner this close to the ground is down
     weights: CostWeights = field(default_factory=CostWeights)
 
     @classmethod
-    def of(cls, s: SimulateSettings, threads: int) -> "SearchConfig":
-        """The search a `simulate` section describes, with `threads` rollout threads."""
+    def of(cls, s: SimulateSettings, threads: int, contact_height: float = CONTACT_HEIGHT) -> "SearchConfig":
+        """The search a `simulate` section describes, with `threads` rollout threads and the run's contact height."""
         return cls(**{f.name: getattr(s.search, f.name) for f in fields(SearchSettings)},
                    fall_height=s.fall_height, velocity_feedforward=s.velocity_feedforward, target_ramp=s.target_ramp,
-                   threads=int(threads), weights=s.weights)
+                   threads=int(threads), contact_height=float(contact_height), weights=s.weights)
 
 
 @dataclass
@@ -205,10 +206,10 @@ class BeamSearch:
 
     def foot_slide(self, prev_sens: np.ndarray, sens: np.ndarray) -> np.ndarray:
         """[B] sum over the 4 foot bodies of the sole centre's horizontal step (m) where the box's
-        lowest corner is within CONTACT_HEIGHT of the ground at both steps (evaluate's FS per step)."""
+        lowest corner is within `contact_height` of the ground at both steps (evaluate's FS per step)."""
         pts = np.stack([x[:, self.sim.sensor_foot_points].reshape(x.shape[0], 4, FOOT_POINTS, 3) for x in (prev_sens, sens)])
         ground = self.ground_z(pts[1, :, :, 0, :2].reshape(-1, 2)).reshape(pts.shape[1], 4)
-        down = (pts[..., 1:, 2].min(axis=-1) - ground <= CONTACT_HEIGHT).all(axis=0)  # lowest corner, both steps
+        down = (pts[..., 1:, 2].min(axis=-1) - ground <= self.cfg.contact_height).all(axis=0)  # lowest corner, both steps
         return (np.linalg.norm(pts[1, :, :, 0, :2] - pts[0, :, :, 0, :2], axis=-1) * down).sum(axis=1)
 
     def targets(self, states: np.ndarray, k: int, offsets: np.ndarray) -> np.ndarray:

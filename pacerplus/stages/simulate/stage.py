@@ -10,6 +10,7 @@ from typing import Any
 import numpy as np
 from scipy.ndimage import gaussian_filter1d
 
+from pacerplus.body.feet import CONTACT_HEIGHT
 from pacerplus.body.skeleton import SKELETON
 from pacerplus.core.artefacts import provenance, write_npz
 from pacerplus.core.catalogue import HEIGHTGRID, REFERENCE, SIM, read_heightgrid, read_mask, read_reference
@@ -17,7 +18,7 @@ from pacerplus.core.config import deep_merge, validate
 from pacerplus.core.errors import InputError
 from pacerplus.core.heightgrid import HeightGrid
 from pacerplus.core.resources import job_threads
-from pacerplus.core.settings import from_section, to_section
+from pacerplus.core.settings import RunSettings, from_section, to_section
 from pacerplus.core.stage import StageContext
 from pacerplus.motion.clip import MotionClip
 from pacerplus.stages.simulate.controllers import CONTROLLERS, build_controller, controller_params
@@ -33,11 +34,11 @@ log = logging.getLogger(__name__)
 SECTION_SCHEMA = "config/simulate.schema.json"
 
 
-def setting(s: SimulateSettings, terrain: HeightGrid | None, threads: int) -> Setting:
-    """The body model and search config the settings describe."""
+def setting(s: SimulateSettings, terrain: HeightGrid | None, threads: int, contact_height: float = CONTACT_HEIGHT) -> Setting:
+    """The body model and search config the settings describe (`contact_height`: run.contact_height)."""
     sim = build_sim_model(terrain, s.timestep, s.gain_scale, contact=s.contact, armature=s.armature,
                           leg_armature=s.leg_armature, integrator=s.integrator)
-    return Setting(sim, SearchConfig.of(s, threads))
+    return Setting(sim, SearchConfig.of(s, threads, contact_height))
 
 
 def fallback_settings(s: SimulateSettings) -> list[SimulateSettings]:
@@ -79,15 +80,17 @@ def smooth_trajectory(clip: MotionClip, sigma_s: float) -> MotionClip:
 
 
 def run_variant(reference: MotionClip, mask: np.ndarray, variant: str, s: SimulateSettings, terrain: HeightGrid | None,
-                seed: int, threads: int, k0: int) -> tuple[SimResult, dict[str, np.ndarray], dict[str, Any]]:
-    """Simulate one variant; returns the result, the sim.npz arrays and the settings metadata."""
+                seed: int, threads: int, k0: int, contact_height: float = CONTACT_HEIGHT,
+                ) -> tuple[SimResult, dict[str, np.ndarray], dict[str, Any]]:
+    """Simulate one variant; returns the result, the sim.npz arrays and the settings metadata.
+    `contact_height` (run.contact_height): where a foot is down, for the target's contacts and the slide cost."""
     used_mask = mask if variant == "masked" else np.ones_like(mask)
     nominal = infill(reference, used_mask, terrain) if variant == "masked" else reference
     nominal = smooth_trajectory(nominal, s.trajectory_smoothing)
-    target = build_target(nominal, used_mask, terrain)
-    main = setting(s, terrain, threads)
+    target = build_target(nominal, used_mask, terrain, contact_height)
+    main = setting(s, terrain, threads, contact_height)
     sim, cfg = main.sim, main.cfg
-    fallbacks = [setting(fb, terrain, threads) for fb in fallback_settings(s)]
+    fallbacks = [setting(fb, terrain, threads, contact_height) for fb in fallback_settings(s)]
     plugin = CONTROLLERS[s.controller]
     if plugin.searched:
         res = simulate(sim, target, build_controller(s, sim, terrain), cfg, terrain, seed, start_frame=k0,
@@ -135,7 +138,8 @@ def run(ctx: StageContext) -> None:
     k0 = start_frame(mask)
     threads = job_threads(ctx.config, "simulate")
     for variant in s.variants:
-        res, arrays, settings = run_variant(reference, mask, variant, s, terrain, ctx.seed, threads, k0)
+        res, arrays, settings = run_variant(reference, mask, variant, s, terrain, ctx.seed, threads, k0,
+                                            ctx.settings(RunSettings, "run").contact_height)
         meta = {**provenance(ctx.config, ctx.seed), "pedestrian": ped, "fps": 30.0, "t0": reference.t0,
                 "terrain": "heightgrid" if terrain is not None else "flat", **settings}
         out = ctx.path(SIM, variant=variant)

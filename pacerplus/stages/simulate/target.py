@@ -12,10 +12,9 @@ from pacerplus.motion.clip import MotionClip
 from pacerplus.core.rotations import quat_apply, yaw_of
 from pacerplus.body.skeleton import SKELETON, centre_of_mass, foot_lowest_points, joint_linear_velocity
 from pacerplus.stages.simulate.interface import Goal
-from pacerplus.body.feet import foot_contact, foot_points
+from pacerplus.body.feet import CONTACT_HEIGHT, foot_contact, foot_points
 from pacerplus.stages.simulate.model import hinge_angles
 
-FOOT_CONTACT_HEIGHT = 0.03  # a reference foot whose lowest point is this close to the terrain is planted (m)
 PACE_SMOOTHING = 1.0  # s: the root speed is averaged over this window (about a stride) before judging the pace
 PACE_WINDOW = (0.5, 1.0)  # s before / after a frame over which the pace must hold for it to count as steady
 PACE_RATIO = (0.5, 0.8)  # slowest / fastest averaged speed in the window: steadiness ramps from 0 to 1 across these
@@ -69,8 +68,10 @@ def local_height_map(terrain: HeightGrid | None, centre: np.ndarray, yaw: float,
     return terrain.height_at(xy)
 
 
-def build_target(nominal: MotionClip, mask: np.ndarray, terrain: HeightGrid | None = None) -> TrackingTarget:
-    """The tracking target from a nominal clip at 30 Hz (mask-0 joints already infilled) and its mask."""
+def build_target(nominal: MotionClip, mask: np.ndarray, terrain: HeightGrid | None = None,
+                 contact_height: float = CONTACT_HEIGHT) -> TrackingTarget:
+    """The tracking target from a nominal clip at 30 Hz (mask-0 joints already infilled) and its mask; a
+    reference foot body whose lowest point is within `contact_height` (run.contact_height) of the terrain is down."""
     mask = np.asarray(mask, bool)
     if mask.shape != (nominal.num_frames, SKELETON.num_joints):
         raise ValueError(f"mask shape {mask.shape} does not match the clip ({nominal.num_frames} frames)")
@@ -81,17 +82,18 @@ def build_target(nominal: MotionClip, mask: np.ndarray, terrain: HeightGrid | No
     hinge_vel = np.gradient(hinge, 1.0 / fps, axis=0) if nominal.num_frames > 1 else np.zeros_like(hinge)
     low = foot_lowest_points(pos, rot)  # [T, 4, 3] L_Ankle, L_Toe, R_Ankle, R_Toe
     ground = np.zeros(low.shape[:2]) if terrain is None else terrain.height_at(low[..., :2])
-    near = low[..., 2] - ground < FOOT_CONTACT_HEIGHT
+    near = low[..., 2] - ground <= contact_height
     contact = np.stack([near[:, 0] | near[:, 1], near[:, 2] | near[:, 3]], axis=1).astype(float)
     return TrackingTarget(
         fps=fps, t=nominal.times, root_pos=nominal.root_pos, root_quat=nominal.root_quat, root_vel=vel[:, 0],
         joint_pos=pos, joint_rot=rot, joint_vel=vel, local_quat=nominal.local_quat, hinge=hinge,
         hinge_vel=hinge_vel, mask=mask, foot_contact=contact, com=centre_of_mass(pos, rot),
-        steady=steady_pace(nominal.root_pos, fps) * planted_feet(pos, rot, terrain, fps),
+        steady=steady_pace(nominal.root_pos, fps) * planted_feet(pos, rot, terrain, fps, contact_height),
     )
 
 
-def planted_feet(joint_pos: np.ndarray, joint_rot: np.ndarray, terrain: HeightGrid | None, fps: float) -> np.ndarray:
+def planted_feet(joint_pos: np.ndarray, joint_rot: np.ndarray, terrain: HeightGrid | None, fps: float,
+                 contact_height: float = CONTACT_HEIGHT) -> np.ndarray:
     """[T] in [0, 1]: how well the reference's own feet stay put where they are down.
 
     The reference's FS as the evaluate stage measures it (sole-centre steps of the foot bodies in
@@ -105,7 +107,7 @@ def planted_feet(joint_pos: np.ndarray, joint_rot: np.ndarray, terrain: HeightGr
         return np.ones(T)
     pts = foot_points(joint_pos, joint_rot)  # [T, 4, 3]
     ground = np.zeros(pts.shape[:2]) if terrain is None else terrain.height_at(pts[..., :2])
-    down = foot_contact(pts, ground)
+    down = foot_contact(pts, ground, contact_height)
     events = down[:-1] & down[1:]
     step = np.linalg.norm(np.diff(pts[..., :2], axis=0), axis=-1) * events
     size = max(1, int(round(PACE_SMOOTHING * fps)))
