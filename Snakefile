@@ -5,18 +5,12 @@
 #             [until=STAGE] [pedestrians=ID,...] [exclude=SEG:ID,...] python=PYTHON
 # Every rule runs `pacerplus stage NAME --log LOG --run RUN --segment SEG [--pedestrian ID] [--config F]`.
 # Wildcards: segment (from the log's files), pedestrian (from the ingest checkpoint's segment.json).
+# The rules are built from the stage declarations (workflow/rules/stages.smk).
 # Outputs are paths relative to RUN (the working directory); logs go to RUN/logs/, per-job wall time
 # and peak memory (Snakemake benchmark files) to RUN/benchmarks/.
 
 include: "workflow/rules/common.smk"
-include: "workflow/rules/ingest.smk"
-include: "workflow/rules/terrain.smk"
-include: "workflow/rules/keypoints.smk"
-include: "workflow/rules/pose3d.smk"
-include: "workflow/rules/masks.smk"
-include: "workflow/rules/simulate.smk"
-include: "workflow/rules/evaluate.smk"
-include: "workflow/rules/report.smk"
+include: "workflow/rules/stages.smk"
 
 
 rule all:

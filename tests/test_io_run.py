@@ -211,7 +211,7 @@ def test_slurm_profile_is_accepted_with_its_per_rule_resources(two_segments, tmp
     assert proc.returncode == 0, proc.stderr
     log = (run_dir / "logs" / "snakemake.log").read_text()
     assert "configs/profiles/slurm" in log
-    assert "mem_mb=2000, " in log and ", runtime=15" in log  # set-resources of the ingest rule
+    assert "mem_mb=1000, " in log and ", runtime=15" in log  # the ingest declaration's memory, the profile's run time
     assert not list(run_dir.glob("seg_*"))
 
 

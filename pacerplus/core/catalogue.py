@@ -186,3 +186,15 @@ def ground_truth_clip_path(log_dir: Path, segment: str, pedestrian: str) -> Path
 def ground_truth_terrain_path(log_dir: Path, segment: str) -> Path:
     """LOG/ground_truth/<segment>/terrain.npz: the scene's height grid in the log's frame."""
     return Path(log_dir) / "ground_truth" / segment / "terrain.npz"
+
+
+# Snakemake's own files of each job under RUN (not stage artefacts): its log and its benchmark
+# (wall s, peak memory, CPU s: what pacerplus.pipeline.eta's cost table was measured from).
+JOB_FILE_SUFFIX = {"logs": ".log", "benchmarks": ".tsv"}
+
+
+def job_file(kind: str, stage: str, per_pedestrian: bool) -> str:
+    """The pattern, relative to RUN, of a job's `kind` file ("logs" or "benchmarks"):
+    <kind>/{segment}/<stage>[/{pedestrian}]<suffix>."""
+    middle = f"{stage}/{{pedestrian}}" if per_pedestrian else stage
+    return f"{kind}/{{segment}}/{middle}{JOB_FILE_SUFFIX[kind]}"

@@ -23,7 +23,8 @@ from dataclasses import dataclass, field, replace
 from pathlib import Path
 from typing import Any
 
-from pacerplus.core.artefacts import read_json, write_bytes
+from pacerplus.core.artefacts import write_bytes
+from pacerplus.core.catalogue import SEGMENT, read_segment
 from pacerplus.core.config import load_config
 from pacerplus.core.errors import UsageError
 from pacerplus.core.paths import CONFIG_DIR, SNAKEFILE
@@ -315,7 +316,7 @@ def _segment_plan(run_dir: Path, segment: str, until: str, only: tuple[str, ...]
     upto = STAGES[: STAGES.index(until) + 1]
     folder = path_component(segment)
     try:
-        info = read_json(run_dir / folder / "ingest" / "segment.json")
+        info = read_segment(run_dir / folder)
         peds = [p for p in info["pedestrians"] if not only or p in only]
     except Exception:  # noqa: BLE001 - not written yet, half-written or bad: no plan for it yet
         return None
@@ -463,14 +464,18 @@ def _stream(cmd: list[str], follower: EventFollower, progress: Progress, raw_log
 
     with open(raw_log, "a", buffering=1) as raw, tree as proc:
         assert proc.stdout is not None
-        copier = threading.Thread(target=_copy_lines, args=(proc.stdout, raw), daemon=True)
+        copier = _LineCopier(proc.stdout, raw)
         copier.start()
         while proc.poll() is None:
             show(reader.read())
+            if copier.error is not None:  # e.g. a full disk: end the run as a write error
+                raise copier.error
             time.sleep(EVENT_POLL_S)
         rc = proc.wait()
         copier.join()
         show(reader.read())
+        if copier.error is not None:
+            raise copier.error
     lock.record_snakemake(None)
     if tree.signum is not None:
         raise Interrupted(tree.signum)
@@ -480,9 +485,25 @@ def _stream(cmd: list[str], follower: EventFollower, progress: Progress, raw_log
 EVENT_POLL_S = 0.2
 
 
-def _copy_lines(src: Any, dst: Any) -> None:
-    for line in src:
-        dst.write(line)
+class _LineCopier(threading.Thread):
+    """Copies Snakemake's text output to the raw log; after a write error it keeps reading (so
+    Snakemake never blocks on a full pipe) and keeps the error for the caller."""
+
+    def __init__(self, src: Any, dst: Any) -> None:
+        super().__init__(daemon=True)
+        self.src, self.dst = src, dst
+        self.error: OSError | None = None
+
+    def run(self) -> None:
+        try:
+            for line in self.src:
+                if self.error is None:
+                    try:
+                        self.dst.write(line)
+                    except OSError as exc:
+                        self.error = exc
+        except (OSError, ValueError):  # the pipe closed under us: the run is being ended
+            pass
 
 
 def check_inputs(opts: RunOptions) -> tuple[list[str], dict[str, str]]:
@@ -494,7 +515,7 @@ def check_inputs(opts: RunOptions) -> tuple[list[str], dict[str, str]]:
         if value is not None and value not in STAGES and value != "ingest_pedestrian":
             raise UsageError(f"{name} {value}: not a stage (stages: {', '.join(STAGES)})")
     found = scan_segments(opts.log)
-    until = opts.until or _last_available_stage()
+    until = opts.until or STAGES[-1]
     preflight(config, STAGES[: STAGES.index(until) + 1])
     return found
 
@@ -539,11 +560,11 @@ def _run_locked(opts: RunOptions, segments: list[str], segment_problems: dict[st
                 lock: RunFolderLock, progress: Progress | None, on_pass: Callable[[int], None] | None) -> RunResult:
     opts = replace(opts, config_file=run_config_copy(opts.config_file, run_dir))
     progress = progress or Progress()
-    until = opts.until or _last_available_stage()
+    until = opts.until or STAGES[-1]
     config = load_config(opts.config_file)
     progress.plan = lambda: planned_work(run_dir, segments, until, opts.pedestrians, config)
     progress.dry_run = opts.dry_run
-    progress.parallel = max(1, opts.cores)  # most jobs use one thread (see threads_for in common.smk)
+    progress.parallel = max(1, opts.cores)  # most jobs use one thread (uses_threads in their declaration)
     raw_log = run_dir / "logs" / "snakemake.log"
     failures: list[JobFailure] = []
     skip_segments: set[str] = set()
@@ -589,9 +610,8 @@ def refused_pedestrians(run_dir: Path, segments: list[str]) -> list[str]:
     """One line per pedestrian ingest left out because its id cannot name a folder."""
     out = []
     for seg in segments:
-        path = run_dir / path_component(seg) / "ingest" / "segment.json"
-        if path.exists():
-            for pid, why in read_json(path).get("refused_pedestrians", {}).items():
+        if SEGMENT.path(run_dir / path_component(seg)).exists():
+            for pid, why in read_segment(run_dir / path_component(seg)).get("refused_pedestrians", {}).items():
                 out.append(f"segment {seg}: {why}")
     return out
 
@@ -605,24 +625,12 @@ def _worth_another_pass(new: list[JobFailure], until: str) -> bool:
     return any(f.pedestrian is not None for f in new) and until in AGGREGATE_STAGES
 
 
-def _last_available_stage() -> str:
-    import importlib.util
-
-    last = STAGES[0]
-    for name in STAGES:
-        if importlib.util.find_spec(f"pacerplus.stages.{name}") is None:
-            break
-        last = name
-    return last
-
-
 def _unknown_pedestrians(opts: RunOptions, run_dir: Path, segments: list[str]) -> list[str]:
     if not opts.pedestrians:
         return []
     known: set[str] = set()
     for seg in segments:
-        path = run_dir / path_component(seg) / "ingest" / "segment.json"
-        if not path.exists():
+        if not SEGMENT.path(run_dir / path_component(seg)).exists():
             return []  # cannot tell yet (dry run, or ingest failed)
-        known |= set(read_json(path)["pedestrians"])
+        known |= set(read_segment(run_dir / path_component(seg))["pedestrians"])
     return [p for p in opts.pedestrians if p not in known]

@@ -17,21 +17,10 @@ shared-fs-usage:
   - software-deployment
   - sources
   - source-cache
+# Memory per job: the stage declarations' mem_mb (STAGE in pacerplus/stages/<stage>/__init__.py).
 default-resources:
-  mem_mb: 1000
   disk_mb: 2000
 set-threads:
   keypoints: 2
   pose3d: 2
   simulate: 4
-set-resources:
-  terrain:
-    mem_mb: 4000
-  keypoints:
-    mem_mb: 3000
-  pose3d:
-    mem_mb: 3000
-  simulate:
-    mem_mb: 4000
-  report:
-    mem_mb: 4000

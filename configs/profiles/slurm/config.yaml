@@ -17,34 +17,25 @@ max-jobs-per-second: 5
 # switches to sacct when the cluster forgets finished jobs too soon (MinJobAge < 3 x the interval below).
 slurm-status-command: squeue
 slurm-init-seconds-before-status-checks: 15  # first status check after submitting (plugin default 40)
+# Memory per job: the stage declarations' mem_mb (STAGE in pacerplus/stages/<stage>/__init__.py).
 default-resources:
   runtime: 20            # minutes
-  mem_mb: 1000
-set-resources:           # memory (MB) and wall time (minutes) per rule; measured peaks are under 700 MB
+set-resources:           # wall time (minutes) per rule
   ingest:
-    mem_mb: 2000
     runtime: 15
   ingest_pedestrian:
-    mem_mb: 500
     runtime: 5
   terrain:
-    mem_mb: 4000
     runtime: 30
   keypoints:
-    mem_mb: 3000
     runtime: 30
   pose3d:
-    mem_mb: 3000
     runtime: 30
   masks:
-    mem_mb: 500
     runtime: 5
   simulate:
-    mem_mb: 4000
     runtime: 120
   evaluate:
-    mem_mb: 2000
     runtime: 15
   report:
-    mem_mb: 4000
     runtime: 30
