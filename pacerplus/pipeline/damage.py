@@ -9,7 +9,7 @@ from pathlib import Path
 
 import numpy as np
 
-from pacerplus.core.artefacts import read_json
+from pacerplus.core.catalogue import KEYPOINTS, SEGMENT, read_segment
 from pacerplus.io.waymo.images import IMAGE_PROBLEMS
 from pacerplus.io.waymo.plausibility import BOX_PROBLEMS
 
@@ -37,16 +37,15 @@ def segment_damage(seg_dir: Path) -> str | None:
     parts = []
     frames: dict[str, int] = dict.fromkeys(IMAGE_PROBLEMS, 0)
     peds = 0
-    for path in sorted(seg_dir.glob("keypoints/*/keypoints.npz")):
+    for path in sorted((seg_dir / KEYPOINTS.stage).glob(f"*/{KEYPOINTS.name}")):  # every pedestrian's
         bad = _keypoints_meta(path).get("frames_bad_image") or {}
         if sum(bad.values()):
             peds += 1
             _add(frames, bad)
     if sum(frames.values()):
         parts.append(f"{sum(frames.values())} camera frame(s) of {peds} pedestrian(s) ({_fmt(frames)})")
-    seg_json = seg_dir / "ingest" / "segment.json"
-    if seg_json.exists():
-        segment = read_json(seg_json)
+    if SEGMENT.path(seg_dir).exists():
+        segment = read_segment(seg_dir)
         boxes: dict[str, int] = dict.fromkeys(BOX_PROBLEMS, 0)
         for counts in (segment.get("implausible_boxes") or {}).values():
             _add(boxes, counts)

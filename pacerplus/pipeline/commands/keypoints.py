@@ -45,20 +45,16 @@ def read_image(path: Path) -> np.ndarray:
 
 
 def run(args: argparse.Namespace) -> int:
-    from pacerplus.stages.keypoints.crops import whole_image_box
-    from pacerplus.stages.keypoints.overlay import draw_skeleton
     from pacerplus.core.resources import job_threads
     from pacerplus.core.settings import from_section
-    from pacerplus.stages.keypoints.predict import KeypointEstimator
-    from pacerplus.stages.keypoints.settings import KeypointsSettings
+    from pacerplus.pipeline.registry import declaration
+    from pacerplus.stages.keypoints.stage import keypoints_on_image
 
     config = load_config(args.config)
-    cfg = from_section(KeypointsSettings, config["keypoints"], "keypoints")
+    cfg = from_section(declaration("keypoints").settings, config["keypoints"], "keypoints")
     image = read_image(args.image)
-    box = parse_box(args.box) if args.box else whole_image_box(image.shape)
-    margin = cfg.margin if args.box else 0.0
-    est = KeypointEstimator.from_settings(cfg, job_threads(config, "keypoints"))
-    kp = est.predict(image, box[None], margin)
+    found = keypoints_on_image(image, parse_box(args.box) if args.box else None, cfg, job_threads(config, "keypoints"))
+    kp, box = found.keypoints, found.box
     joints = [
         {"name": n, "u": float(kp.uv[0, j, 0]), "v": float(kp.uv[0, j, 1]), "confidence": float(kp.conf[0, j])}
         for j, n in enumerate(SKELETON.names)
@@ -66,7 +62,7 @@ def run(args: argparse.Namespace) -> int:
     landmarks = [
         {"name": n, "u": float(kp.landmarks_uv[0, i, 0]), "v": float(kp.landmarks_uv[0, i, 1]),
          "confidence": float(kp.landmarks_conf[0, i])}
-        for i, n in enumerate(est.model.landmark_names)
+        for i, n in enumerate(found.landmark_names)
     ]
     doc = {
         "image": str(args.image),
@@ -79,6 +75,6 @@ def run(args: argparse.Namespace) -> int:
     }
     args.out.mkdir(parents=True, exist_ok=True)
     write_json(args.out / "keypoints.json", doc, schema="artefacts/keypoints_image.schema.json")
-    write_png(args.out / "overlay.png", draw_skeleton(image, kp.uv[0], kp.conf[0], box))
+    write_png(args.out / "overlay.png", found.overlay)
     print(f"wrote {args.out / 'keypoints.json'} and {args.out / 'overlay.png'}")
     return 0

@@ -5,6 +5,7 @@ from __future__ import annotations
 import argparse
 from pathlib import Path
 
+from pacerplus.core.catalogue import EVAL_TABLE_MD, REPORT
 from pacerplus.pipeline.damage import segment_damage
 from pacerplus.core.names import path_component
 from pacerplus.pipeline.registry import STAGES
@@ -63,11 +64,11 @@ def run(args: argparse.Namespace) -> int:
 def _print_outputs(run_dir: Path, segments: list[str]) -> None:
     for name in segments:
         seg = path_component(name)
-        table = run_dir / seg / "evaluate" / "table.md"
+        table = EVAL_TABLE_MD.path(run_dir / seg)
         if table.exists():
             print(f"\n{table}:\n")
             print(table.read_text())
-        report = run_dir / seg / "report" / "index.html"
+        report = REPORT.path(run_dir / seg)
         if report.exists():
             print(f"report: {report.resolve()}")
         damage = segment_damage(run_dir / seg)

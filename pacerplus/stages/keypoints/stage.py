@@ -35,7 +35,7 @@ from pacerplus.core.stage import StageContext
 from pacerplus.io.waymo.images import decode_checked, format_counts, problem_counts
 from pacerplus.io.waymo.reader import SegmentReader
 from pacerplus.io.waymo.schema import CAMERA, CAMERA_NAMES, TIMESTAMP
-from pacerplus.stages.keypoints.crops import Crop
+from pacerplus.stages.keypoints.crops import Crop, whole_image_box
 from pacerplus.stages.keypoints.facing import (
     detected_left_offset,
     expected_left_offset,
@@ -382,3 +382,23 @@ def run(ctx: StageContext) -> None:
     write_npz(ctx.path(KEYPOINTS), meta=meta, **result.arrays)
     for frame, picture in result.overlays.items():
         write_png(ctx.path(KEYPOINT_OVERLAY, frame=frame), picture)
+
+
+@dataclass(frozen=True)
+class ImageKeypoints:
+    """One person's keypoints on one picture (`keypoints_on_image`)."""
+
+    box: np.ndarray  # [4] x0, y0, x1, y1 px: the person box used (the whole image without one)
+    keypoints: Keypoints  # one row: uv [1, 24, 2], conf [1, 24], landmarks
+    landmark_names: list[str]  # the model's own landmarks, in the order of keypoints.landmarks_*
+    overlay: np.ndarray  # RGB uint8: the skeleton drawn on the image
+
+
+def keypoints_on_image(image: np.ndarray, box: np.ndarray | None, cfg: KeypointsSettings, threads: int) -> ImageKeypoints:
+    """The configured model on one RGB image, in a person box (with the stage's margin) or on the
+    whole image (no margin): what `pacerplus keypoints IMAGE` runs."""
+    margin = cfg.margin if box is not None else 0.0
+    box = whole_image_box(image.shape) if box is None else box
+    est = KeypointEstimator.from_settings(cfg, threads)
+    kp = est.predict(image, box[None], margin)
+    return ImageKeypoints(box, kp, list(est.model.landmark_names), draw_skeleton(image, kp.uv[0], kp.conf[0], box))
