@@ -13,8 +13,11 @@ Where the numbers come from: the Snakemake benchmark files (RUN/benchmarks/**/*.
 lookahead_steps 15, variants masked + full) on the 2-core development machine, December 2026:
 
     ingest 2.5 CPU s, ingest_pedestrian 1.0, terrain 9.1, keypoints 7.0 / 7.4, pose3d 9.6 / 9.7,
-    masks 4.5 / 4.6, simulate ~36-55 CPU s per simulated second (both variants and the fallback
-    together), evaluate and report as in STAGE_COST below;
+    masks 4.5 / 4.6; simulate (one job = both variants, fallback searches included) ped_legs 477.5
+    CPU s (60 per simulated second), ped_wave 1055.2 (134 per simulated second): the table's 90 is
+    within 1.5x of both (the search backtracks far more on some references than on others);
+    evaluate 3.0 and report 7.0 CPU s on the tiny preset (one 1.9 s pedestrian): their per-job
+    parts; their per-second parts are estimates (the demo's had not run when the table was written);
     the policy controller: 0.03-0.07 CPU s per simulated s (models/policy/ model card).
 
 Wall time: each stage's jobs share ``cores`` (a stage's left-over CPU s over min(cores, its jobs),
@@ -44,16 +47,16 @@ STAGE_COST: dict[str, StageCost] = {
     "keypoints": StageCost(2.0, 0.65),
     "pose3d": StageCost(3.0, 0.85),
     "masks": StageCost(2.0, 0.32),
-    "simulate": StageCost(3.0, 45.0),  # the search, both variants; scaled by simulate_scale()
+    "simulate": StageCost(3.0, 90.0),  # the search, both variants; scaled by simulate_scale()
     "evaluate": StageCost(3.0, 0.5),  # per second of all the segment's pedestrians
-    "report": StageCost(8.0, 3.0),  # per second of all the segment's pedestrians (videos)
+    "report": StageCost(7.0, 3.0),  # per second of all the segment's pedestrians (videos)
 }
 SEGMENT_SECONDS = ("ingest", "terrain")  # jobs whose seconds are the segment's duration
 ALL_PEDESTRIANS = ("evaluate", "report")  # segment jobs whose seconds are all its pedestrians'
 
 MEASURED_SEARCH = 8 * 16 * (3 + 15)  # beam x samples x (segment_steps + lookahead_steps) of the table
 MEASURED_VARIANTS = 2
-POLICY_PER_SECOND = 0.07  # CPU s per simulated second under controller: policy (the network alone)
+POLICY_PER_SECOND = 0.14  # CPU s per simulated second under controller: policy (the network alone, 2 variants)
 
 
 def simulate_scale(simulate: Mapping[str, Any]) -> float:
