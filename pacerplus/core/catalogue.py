@@ -198,3 +198,8 @@ def job_file(kind: str, stage: str, per_pedestrian: bool) -> str:
     <kind>/{segment}/<stage>[/{pedestrian}]<suffix>."""
     middle = f"{stage}/{{pedestrian}}" if per_pedestrian else stage
     return f"{kind}/{{segment}}/{middle}{JOB_FILE_SUFFIX[kind]}"
+
+
+# `pacerplus keypoints IMAGE --out DIR` (one picture, not a run): the files it writes in DIR.
+IMAGE_KEYPOINTS = "keypoints.json"  # joints and landmarks in pixels (artefacts/keypoints_image.schema.json)
+IMAGE_OVERLAY = "overlay.png"  # the skeleton drawn on the picture

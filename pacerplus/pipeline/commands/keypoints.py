@@ -10,6 +10,7 @@ import cv2
 import numpy as np
 
 from pacerplus.core.artefacts import provenance, write_json, write_png
+from pacerplus.core.catalogue import IMAGE_KEYPOINTS, IMAGE_OVERLAY
 from pacerplus.core.config import load_config
 from pacerplus.core.errors import InputError, UsageError
 from pacerplus.body.skeleton import SKELETON
@@ -74,7 +75,7 @@ def run(args: argparse.Namespace) -> int:
         "provenance": provenance(config),
     }
     args.out.mkdir(parents=True, exist_ok=True)
-    write_json(args.out / "keypoints.json", doc, schema="artefacts/keypoints_image.schema.json")
-    write_png(args.out / "overlay.png", found.overlay)
-    print(f"wrote {args.out / 'keypoints.json'} and {args.out / 'overlay.png'}")
+    write_json(args.out / IMAGE_KEYPOINTS, doc, schema="artefacts/keypoints_image.schema.json")
+    write_png(args.out / IMAGE_OVERLAY, found.overlay)
+    print(f"wrote {args.out / IMAGE_KEYPOINTS} and {args.out / IMAGE_OVERLAY}")
     return 0
