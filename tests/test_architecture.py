@@ -13,7 +13,8 @@ from pacerplus.core.paths import PACKAGE_DIR, REPO_DIR
 from pacerplus.pipeline.registry import STAGES
 
 GROUND = ("core", "body", "motion", "io")  # the ground floor: knows no stage and no pipeline
-ARTEFACT_LITERAL = re.compile(r"[\w{}./~-]*\.(npz|parquet|json|png|html|ply|mp4|csv|rrd|md|tsv)$")
+# a file name: a stem, then an artefact extension (a bare ".npz" is a format, e.g. of a user's motion file)
+ARTEFACT_LITERAL = re.compile(r"[\w{}~-][\w{}./~-]*\.(npz|parquet|json|png|html|ply|mp4|csv|rrd|md|tsv)$")
 
 
 def _imports(path: Path) -> set[str]:

@@ -32,13 +32,7 @@ def declaration(name: str) -> StageDeclaration:
     """The declaration of stage `name` (imports only the stage package, which stays light)."""
     if name not in STAGES:
         raise UsageError(f"unknown stage '{name}' (stages: {', '.join(STAGES)})")
-    module = importlib.import_module(f"pacerplus.stages.{name}")
-    if hasattr(module, "STAGE"):
-        return module.STAGE
-    # TRANSITION (removed once every stage declares STAGE): the old module shape
-    return StageDeclaration(name=name, per_pedestrian=bool(getattr(module, "PER_PEDESTRIAN", False)), settings=dict,
-                            reads=(), writes=(), run=f"{module.__name__}:run",
-                            preflight="pacerplus.stages.simulate.budget:check" if name == "simulate" else None)
+    return importlib.import_module(f"pacerplus.stages.{name}").STAGE
 
 
 def preflight(config: dict[str, Any], stages: tuple[str, ...] = STAGES) -> None:

@@ -12,7 +12,6 @@ rerun with nothing changed runs nothing and a killed run resumes.
 
 from __future__ import annotations
 
-import importlib.util
 import json
 import os
 import sys
@@ -438,8 +437,8 @@ def _where(job: Job) -> str:
 # ---- running -------------------------------------------------------------------------------------
 
 def logger_plugin_path() -> Path:
-    """The folder holding the logger plug-in package (the repository, or site-packages)."""
-    return Path(importlib.util.find_spec("pacerplus").origin).resolve().parents[1]  # type: ignore[arg-type, union-attr]
+    """The folder holding the logger plug-in package (pacerplus/pipeline/snakemake_plugins/)."""
+    return Path(__file__).resolve().parent / "snakemake_plugins"
 
 
 def _stream(cmd: list[str], follower: EventFollower, progress: Progress, raw_log: Path, events: Path,
@@ -450,7 +449,7 @@ def _stream(cmd: list[str], follower: EventFollower, progress: Progress, raw_log
     env = dict(os.environ, PYTHONUNBUFFERED="1")
     env.setdefault("MUJOCO_GL", "osmesa")  # stages render headless (report videos)
     env.setdefault("PYOPENGL_PLATFORM", env["MUJOCO_GL"])
-    # Snakemake finds logger plug-ins as top-level packages on sys.path (an editable install hides them)
+    # Snakemake finds logger plug-ins as top-level packages on sys.path: that folder alone goes on it
     env["PYTHONPATH"] = os.pathsep.join([str(logger_plugin_path()), *filter(None, [env.get("PYTHONPATH")])])
     raw_log.parent.mkdir(parents=True, exist_ok=True)
     reader = EventReader(events)

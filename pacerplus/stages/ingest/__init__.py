@@ -20,7 +20,7 @@ from pacerplus.stages.ingest.settings import IngestSettings
 STAGE = StageDeclaration(
     name="ingest",
     # per_pedestrian=False: the segment job writes everything but TRACK; the per-pedestrian check
-    # job (the same run, given --pedestrian; mem_mb 300 in workflow/rules/ingest.smk) writes TRACK.
+    # job (the same run, given --pedestrian; workflow/rules/stages.smk, rule ingest_pedestrian) writes TRACK.
     per_pedestrian=False,
     settings=IngestSettings,
     reads=(),
