@@ -1,7 +1,7 @@
 # Training the tracking policy (issue 24). Every `pacerplus train` sub-command reads this file; a
 # user file (--config) is merged over it and the result is validated against
-# data_schemas/train.schema.json. Sections: collect (the teacher dataset), fit (behaviour cloning); dagger
-# comes with its command.
+# data_schemas/train.schema.json. Sections: collect (the teacher dataset), fit (behaviour cloning), dagger
+# (DAgger rounds: `pacerplus train dagger`).
 collect:
   seed: 0                      # corpus seed: item i is rebuilt from (seed, i) alone, so ids are stable and --items grows the set
   items: 160                   # corpus items (one shard each, ~7 s of motion on average): ~1140 s of motion, ~4-5 CPU h at the costs of the first 8 items (2026-12-19: clean path 12.7 CPU s per simulated s, 4.2-27.7; branches 2.9, 0.24 CPU s per labelled state); grow with --items
@@ -45,3 +45,15 @@ fit:                           # behaviour cloning (`pacerplus train fit`): an M
   lr_final: 1.0e-4             # ... decayed exponentially to this at the last
   weight_decay: 0.0
   threads: 1                   # torch CPU threads (one: the machine's second core stays free)
+dagger:                        # `pacerplus train dagger`: round 0 labels noisy reference states, rounds 1..N the states the student visits (Labeller.label with collect.label; refits with fit + dagger.fit)
+  items: 64                    # training references: corpus items 0..items-1 (collect.seed, collect.corpus), rolled out and labelled every round (~450 s of motion)
+  held_out: 16                 # held-out references: items of the corpus with seed held_out_seed, never labelled (falls and tracking error only)
+  held_out_seed: 1000          # corpus seed of the held-out references (ids s1000-...)
+  rounds: 4                    # DAgger rounds after round 0 (a rerun with more rounds goes on from the last)
+  every: 3                     # control steps between labelled states (10 labels per simulated s; ~0.24 CPU s per label with collect.label)
+  first_fall_only: false       # label the student's states only up to its first fall (false: every stretch it drove, between resets)
+  noise:                       # round 0: Gaussian noise on the kinematic reference state before it is labelled
+    hinge: 0.03                # rad, every hinge angle
+    hinge_vel: 0.3             # rad/s, every hinge rate
+    root_vel: 0.1              # m/s and rad/s, the root's linear and angular velocity
+  fit: {}                      # overrides of the fit section for DAgger's refits

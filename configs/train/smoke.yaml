@@ -1,4 +1,4 @@
-# CI smoke run of `pacerplus train collect` (seconds): two short flat-ground items, a tiny search.
+# CI smoke run of `pacerplus train collect` / `fit` / `dagger` (seconds): two short flat-ground items, a tiny search.
 collect:
   items: 2
   simulate:
@@ -13,3 +13,4 @@ collect:
   branches: {every: 10, length: 2}
   label: {window: 3, beam: 2, samples: 2, lookahead_steps: 3}
 fit: {hidden: [32, 32], epochs: 3, batch_size: 64, val_fraction: 0.5}
+dagger: {items: 2, held_out: 1, rounds: 1, every: 10}

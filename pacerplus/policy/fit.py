@@ -17,7 +17,7 @@ import csv
 import hashlib
 import json
 import time
-from collections.abc import Callable
+from collections.abc import Callable, Sequence
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
@@ -114,7 +114,7 @@ def write_curves(model_dir: Path, curves: list[dict[str, float]]) -> None:
     plt.close(fig)
 
 
-def fit(fit_cfg: dict[str, Any], data_dir: Path, model_dir: Path, cache_dir: Path | None = None,
+def fit(fit_cfg: dict[str, Any], data_dir: Path | Sequence[Path], model_dir: Path, cache_dir: Path | None = None,
         on_epoch: Callable[[dict[str, float]], None] | None = None, on_data: Callable[[FitData], None] | None = None) -> FitResult:
     """Fit (or resume fitting) the policy on the shards under `data_dir` into `model_dir`."""
     t_start = time.process_time()
@@ -122,7 +122,7 @@ def fit(fit_cfg: dict[str, Any], data_dir: Path, model_dir: Path, cache_dir: Pat
     cache_dir = Path(cache_dir) if cache_dir is not None else model_dir.parent / "obs_cache"
     torch.set_num_threads(int(fit_cfg["threads"]))
     seed = int(fit_cfg["seed"])
-    data = load_fit_data(Path(data_dir), cache_dir, float(fit_cfg["val_fraction"]), seed, bool(fit_cfg["use_fallback_rows"]))
+    data = load_fit_data(_data_arg(data_dir), cache_dir, float(fit_cfg["val_fraction"]), seed, bool(fit_cfg["use_fallback_rows"]))
     if on_data:
         on_data(data)
     n = len(data.train.action)
@@ -189,7 +189,8 @@ def fit(fit_cfg: dict[str, Any], data_dir: Path, model_dir: Path, cache_dir: Pat
                                           "train_items": data.train_items, "held_out_items": data.val_items})
     last = curves[-1] if curves else {}
     summary = {
-        "data": str(data_dir), "shards": len(data.train_items) + len(data.val_items), "train_items": len(data.train_items),
+        "data": str(data_dir) if isinstance(data_dir, (str, Path)) else [str(d) for d in data_dir],
+        "shards": len(data.train_items) + len(data.val_items), "train_items": len(data.train_items),
         "held_out_items": data.val_items, "sim_s": data.sim_s, "hours_of_motion": data.sim_s / 3600.0,
         "rows": {"train": n, "held_out": int(len(data.val.action)), **data.counts},
         "train_rows_clean": int((~data.train.branch).sum()), "train_rows_branch": int(data.train.branch.sum()),
@@ -204,10 +205,15 @@ def fit(fit_cfg: dict[str, Any], data_dir: Path, model_dir: Path, cache_dir: Pat
     return FitResult(model_dir, max(0, epochs - start_epoch), curves, summary)
 
 
-def _teacher_section(data_dir: Path) -> dict[str, Any]:
+def _data_arg(data_dir: Path | Sequence[Path]) -> Path | list[Path]:
+    """One dataset folder, or several (DAgger's rounds)."""
+    return Path(data_dir) if isinstance(data_dir, (str, Path)) else [Path(d) for d in data_dir]
+
+
+def _teacher_section(data_dir: Path | Sequence[Path]) -> dict[str, Any]:
     from pacerplus.policy.fitdata import shard_files, teacher_section_of
     from pacerplus.policy.shards import read_meta
 
-    s = teacher_section_of(read_meta(shard_files(Path(data_dir))[0]))
+    s = teacher_section_of(read_meta(shard_files(_data_arg(data_dir))[0]))
     return {k: s.get(k) for k in ("controller", "timestep", "integrator", "gain_scale", "velocity_feedforward", "target_ramp",
                                   "armature", "leg_armature")}

@@ -10,6 +10,7 @@ from __future__ import annotations
 
 import hashlib
 import json
+from collections.abc import Sequence
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
@@ -26,11 +27,21 @@ ROWS_VERSION = 1  # bump when shard_rows changes what it returns for the same sh
 FIELDS = ("obs", "action", "branch", "label_ok", "setting", "frame")
 
 
-def shard_files(data: Path) -> list[Path]:
-    """The finished shards of a dataset folder (DIR/shards/*.npz, or DIR itself holding them), sorted by name."""
+def shard_files(data: Path | Sequence[Path]) -> list[Path]:
+    """The finished shards of a dataset folder (DIR/shards/*.npz, or DIR itself holding them, or a DAgger run's
+    DIR/round_*/shards/*.npz), sorted by name within each folder; a list of folders: all of theirs, in order."""
+    if not isinstance(data, (str, Path)):
+        folders = [Path(d) for d in data]
+        if not folders:
+            raise InputError("no dataset folders given")
+        return [f for d in folders for f in shard_files(d)]
     data = Path(data)
-    d = data / "shards" if (data / "shards").is_dir() else data
-    files = sorted(p for p in d.glob(f"*{SUFFIX}") if not p.name.startswith("."))
+    if (data / "shards").is_dir():
+        dirs = [data / "shards"]
+    else:
+        rounds = sorted(p / "shards" for p in data.glob("round_*") if (p / "shards").is_dir())
+        dirs = rounds or [data]
+    files = [p for d in dirs for p in sorted(d.glob(f"*{SUFFIX}")) if not p.name.startswith(".")]
     if not files:
         raise InputError(f"{data}: no teacher shards (expected {data}/shards/*{SUFFIX}; run `pacerplus train collect` first)")
     return files
@@ -105,7 +116,7 @@ def _cat(parts: list[Rows]) -> Rows:
     return Rows(*(np.concatenate([getattr(r, k) for r in parts]) for k in FIELDS))
 
 
-def load_fit_data(data: Path, cache: Path, val_fraction: float, seed: int, use_fallback_rows: bool = True) -> FitData:
+def load_fit_data(data: Path | Sequence[Path], cache: Path, val_fraction: float, seed: int, use_fallback_rows: bool = True) -> FitData:
     """Every shard's rows, filtered (label search failed: dropped; fallback-physics rows: kept unless told)
     and split into training and held-out items."""
     files = shard_files(data)
@@ -126,7 +137,12 @@ def load_fit_data(data: Path, cache: Path, val_fraction: float, seed: int, use_f
             keep &= ~fb
         counts["clean"] += int((keep & ~rows.branch).sum())
         counts["branch"] += int((keep & rows.branch).sum())
-        per_item[rows.item_id or path.name[:-len(SUFFIX)]] = Rows(*(getattr(rows, k)[keep] for k in FIELDS))
+        if len(rows.action) == 0:  # a shard without labelled rows (e.g. a DAgger student that fell at once)
+            continue
+        kept = Rows(*(getattr(rows, k)[keep] for k in FIELDS))
+        name = rows.item_id or path.name[:-len(SUFFIX)]
+        # an item labelled in several shards (DAgger rounds): its rows together, held out or trained on as one
+        per_item[name] = _cat([per_item[name], kept]) if name in per_item else kept
     val_items = held_out(list(per_item), val_fraction, seed)
     train_items = [i for i in sorted(per_item) if i not in val_items]
     return FitData(_cat([per_item[i] for i in train_items]), _cat([per_item[i] for i in val_items]), train_items, val_items,

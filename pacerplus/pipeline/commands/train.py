@@ -3,8 +3,9 @@
     pacerplus train collect --config FILE --out DIR [--items N] [--workers W]
     pacerplus train fit --config FILE --data DIR --out MODEL_DIR [--cache DIR]
     pacerplus train export --model MODEL_DIR --out FILE.onnx
+    pacerplus train dagger --config FILE --out DIR [--rounds N]
 
-Sub-commands (issue 24): `dagger` comes with the next step.
+Sub-commands of issue 24; docs/stages/policy.md describes each.
 """
 
 from __future__ import annotations
@@ -17,7 +18,7 @@ from pathlib import Path
 from pacerplus.core.errors import UsageError
 
 NAME = "train"
-HELP = "train the tracking policy: collect the teacher dataset, fit the network, export it to ONNX"
+HELP = "train the tracking policy: collect the teacher dataset, fit the network, export it to ONNX, DAgger rounds"
 
 
 def add_arguments(p: argparse.ArgumentParser) -> None:
@@ -44,6 +45,15 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
     e.add_argument("--model", type=Path, required=True, help="model folder written by `train fit`")
     e.add_argument("--out", type=Path, required=True, help="the .onnx file to write")
     e.set_defaults(_train=run_export)
+    d = sub.add_parser("dagger", help="DAgger rounds: label reference states, then the states the student visits; refit, export",
+                       description="Round 0 labels noisy reference states with the short teacher search and fits a student; "
+                                   "rounds 1..N roll the student out on the training references, label the states it visits, "
+                                   "refit on every round's shards and export ONNX. Each piece is a file under --out: a rerun "
+                                   "resumes at the first missing one. Per round: DIR/dagger.csv and DIR/dagger.png.")
+    d.add_argument("--config", type=Path, default=None, help="training config merged over configs/train/default.yaml")
+    d.add_argument("--out", type=Path, required=True, help="run folder (DIR/round_RR/{shards,model,policy.onnx,eval.json})")
+    d.add_argument("--rounds", type=int, default=None, help="DAgger rounds after round 0 (default: the config's dagger.rounds)")
+    d.set_defaults(_train=run_dagger)
 
 
 def run(args: argparse.Namespace) -> int:
@@ -101,6 +111,33 @@ def run_export(args: argparse.Namespace) -> int:
     rep = export(args.model, args.out)
     print(f"export: {rep['path']} ({rep['bytes'] / 1e6:.2f} MB, {rep['parameters']} parameters, normaliser folded in); "
           f"onnxruntime vs torch max |diff| {rep['max_abs_diff']:.2e}")
+    return 0
+
+
+def run_dagger(args: argparse.Namespace) -> int:
+    from pacerplus.policy.collect import load_train_config
+    from pacerplus.policy.dagger import dagger
+
+    if args.rounds is not None and args.rounds < 0:
+        raise UsageError(f"--rounds must be >= 0, got {args.rounds}")
+    cfg = load_train_config(args.config)
+    t0 = time.time()
+
+    def log(msg: str) -> None:
+        print(f"[{_hms(time.time() - t0)}] {msg}", file=sys.stderr, flush=True)
+
+    rep = dagger(cfg, args.out, rounds=args.rounds, log=log)
+    made = rep.done
+    if not any(made.values()):
+        print(f"dagger: nothing to do, {len(rep.rows)} round(s) already complete under {args.out}")
+    else:
+        print(f"dagger: {made['shards']} shard(s), {made['fits']} fit(s), {made['exports']} export(s), {made['evals']} "
+              f"evaluation(s) made under {args.out}")
+    from pacerplus.policy.dagger import row_line
+
+    for row in rep.rows:
+        print(row_line(row))
+    print(f"curves: {rep.csv}, {rep.png}; last model: {rep.model}")
     return 0
 
 
