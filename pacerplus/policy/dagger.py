@@ -289,14 +289,18 @@ def dagger(cfg: dict[str, Any], out: Path, rounds: int | None = None,
         todo = [it for it in train if it.item_id not in have]
         if todo and r > 0 and net is None:
             net = OnnxPolicy(round_dir(out, r - 1) / "policy.onnx")
+        t_round, todo_s, done_s = time.time(), sum(it.window[1] for it in todo), 0.0
         for n, it in enumerate(todo, 1):
             arrays, meta = label_item(it, r, cfg, section, None if r == 0 else net)
             write_shard(shard_path(rd, it.item_id), arrays, meta)
             done["shards"] += 1
             c = meta["cost"]
+            done_s += it.window[1]
+            eta = (time.time() - t_round) / max(done_s, 1e-9) * (todo_s - done_s)
             log(f"[round {r}] {n}/{len(todo)} {it.item_id}: {c['sim_s']:.1f} s, {c['labels']} labels ({c['labels_ok']} ok), "
                 + (f"student falls {meta['dagger']['student_falls']}, " if r else "")
-                + f"{c['branch_cpu_s']:.1f} CPU s labelling ({c['branch_cpu_s'] / max(c['labels'], 1):.3f} per label)")
+                + f"{c['branch_cpu_s']:.1f} CPU s labelling ({c['branch_cpu_s'] / max(c['labels'], 1):.3f} per label); "
+                f"round's labels ETA {eta / 60:.1f} min")
         model_dir = rd / "model"
         if not (model_dir / "model.pt").is_file():
             log(f"[round {r}] fit on rounds 0..{r}")
