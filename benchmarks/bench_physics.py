@@ -12,11 +12,14 @@ reference the controller gets is the same clip: no perception noise).
     python benchmarks/bench_physics.py --beam 8 --samples 8  # the budget before 2026-12-18
     python benchmarks/bench_physics.py --leg-armature 0.3   # heavier legs: ~3x less foot sliding on these clean clips
     python benchmarks/bench_physics.py --quick --controller search policy  # the learned policy's rows beside the search's
+    python benchmarks/bench_physics.py --quick --controller search policy guarded  # + the policy guarded by the search
 
 `--controller policy` runs `simulate.controller: policy` (the ONNX network alone, one rollout, no
 search; `--policy-model` picks the file) and adds a table of where its CPU time goes (observation
-building, network, physics, fall checks). `search` = the config's search as it is; pd / speed = the
-search around that feedback controller.
+building, network, physics, fall checks). `--controller guarded` runs `simulate.controller: guarded`
+(the policy drives, the search runs on the windows its check flags; `--guarded-max-cost` overrides
+the check's threshold) and adds a table of its windows searched and the CPU of checks and searches.
+`search` = the config's search as it is; pd / speed = the search around that feedback controller.
 """
 
 from __future__ import annotations
@@ -160,10 +163,12 @@ def main() -> None:
     ap.add_argument("--beam", type=int, default=None)
     ap.add_argument("--samples", type=int, default=None)
     ap.add_argument("--lookahead", type=int, default=None, help="lookahead control steps")
-    ap.add_argument("--controller", nargs="+", default=None, choices=["pd", "speed", "search", "policy"],
+    ap.add_argument("--controller", nargs="+", default=None, choices=["pd", "speed", "search", "policy", "guarded"],
                     help="one row set per controller: search (the config's), a feedback controller inside the search, "
-                         "or policy (the learned network alone); several = side by side on the same cases and seeds")
-    ap.add_argument("--policy-model", default=None, help="the ONNX policy for --controller policy (default: simulate.controller_params.policy.model)")
+                         "policy (the learned network alone) or guarded (the policy, searched where its check flags a window); "
+                         "several = side by side on the same cases and seeds")
+    ap.add_argument("--policy-model", default=None, help="the ONNX policy for --controller policy / guarded (default: simulate.controller_params.policy.model)")
+    ap.add_argument("--guarded-max-cost", type=float, default=None, help="controller_params.guarded.max_cost for --controller guarded")
     ap.add_argument("--leg-armature", type=float, default=None, help="hinge armature of the legs (kg m^2), e.g. 0.3")
     ap.add_argument("--sigma", type=float, default=None, help="std of the sampled PD-target offsets (rad)")
     ap.add_argument("--no-feedforward", action="store_true", help="PD around rest velocity (no reference-rate feedforward)")
@@ -186,7 +191,7 @@ def main() -> None:
                                 ("sigma", args.sigma)) if v is not None}
     over: dict = {"simulate": {"search": search}}
     controllers = args.controller or ["search"]
-    inner = [c for c in controllers if c not in ("search", "policy")]
+    inner = [c for c in controllers if c not in ("search", "policy", "guarded")]
     if len(inner) > 1:
         ap.error("give at most one feedback controller (pd | speed) with --controller")
     if inner:
@@ -200,14 +205,19 @@ def main() -> None:
     if args.trajectory_smoothing is not None or "trajectory_smoothing" not in user_simulate(args.config):
         over["simulate"]["trajectory_smoothing"] = args.trajectory_smoothing or 0.0
     section = load_config(args.config, overrides=over)["simulate"]
-    sections = {c: section for c in controllers if c != "policy"}
-    if "policy" in controllers:
-        pol = {"controller": "policy", **({"controller_params": {"policy": {"model": args.policy_model}}} if args.policy_model else {})}
-        sections["policy"] = load_config(args.config, overrides={"simulate": {**over["simulate"], **pol}})["simulate"]
+    sections = {c: section for c in controllers if c not in ("policy", "guarded")}
+    for learned in [c for c in controllers if c in ("policy", "guarded")]:
+        params: dict = {"policy": {"model": args.policy_model}} if args.policy_model else {}
+        if learned == "guarded" and args.guarded_max_cost is not None:
+            params["guarded"] = {"max_cost": args.guarded_max_cost}
+        pol = {"controller": learned, **({"controller_params": params} if params else {})}
+        sections[learned] = load_config(args.config, overrides={"simulate": {**over["simulate"], **pol}})["simulate"]
         from pacerplus.stages.simulate.budget import check_policy_model
 
-        check_policy_model(from_section(SimulateSettings, sections["policy"], "simulate"))
-        print(f"# policy: {sections['policy']['controller_params']['policy']['model']} (one rollout, no search; falls reset like the search's)")
+        check_policy_model(from_section(SimulateSettings, sections[learned], "simulate"))
+        cp = sections[learned]["controller_params"]
+        print(f"# {learned}: {cp['policy']['model']} " + ("(one rollout, no search; falls reset like the search's)" if learned == "policy"
+              else f"(the policy, searched where a window's check flags it: {cp['guarded']})"))
     s = section["search"]
     print(f"# bench_physics: {duration:.0f} s clips, controller={section['controller']} (speed params {section['controller_params']['speed']}), beam={s['beam']} x samples={s['samples']}, "
           f"segment={s['segment_steps']} + lookahead={s['lookahead_steps']} steps @30 Hz, sigma={s['sigma']}, physics dt={section['timestep']:.5f} s ({section['integrator']}), "
@@ -225,6 +235,7 @@ def main() -> None:
     splits: dict[str, dict[str, float]] = {}
     timings: dict[str, dict[str, float]] = {}
     costs: dict[str, dict[str, float]] = {}
+    guards: dict[str, dict] = {}
     for name in names:
         spec, terrain, mask_kind = todo[name]
         gt = generate(spec, terrain)
@@ -245,9 +256,11 @@ def main() -> None:
             label = label if len(sections) == 1 else f"{label} ({ctrl_name})"
             if prof is not None:
                 costs[label] = {k: v / sim_s for k, v in {**prof, "total": res.cpu_seconds}.items()}
+            if res.guarded is not None:
+                guards[label] = {**res.guarded, "sim_s": sim_s, "total": res.cpu_seconds, "falls": len(res.falls)}
             row = (label, f"{len(res.falls)}", f"{ev['traj_m']:.2f}", f"{ev['final_m']:.2f}", f"{ev['mpjpe_tr']:.0f}", f"{ev['gmpjpe_tr']:.0f}",
                    _f(ev["mpjpe_inf"]), _f(lin_inf), _f(ev["gmpjpe_inf"]), f"{ev['fs']:.1f}", f"{ev['fl']:.1f}", f"{ev['accel']:.1f}",
-                   f"{res.cpu_seconds / sim_s:.{3 if ctrl_name == 'policy' else 1}f}", f"{wall:.0f}")
+                   f"{res.cpu_seconds / sim_s:.{ {'policy': 3, 'guarded': 2}.get(ctrl_name, 1)}f}", f"{wall:.0f}")
             print("| " + " | ".join(row) + " |", flush=True)
             spread.setdefault(name, []).append((len(res.falls), ev["traj_m"], ev["fs"], res.cpu_seconds / sim_s))
             if args.fs_split:
@@ -262,6 +275,8 @@ def main() -> None:
         print_gait_timing(timings)
     if costs:
         print_policy_costs(costs)
+    if guards:
+        print_guarded(guards)
 
 
 @contextmanager
@@ -308,6 +323,16 @@ def print_policy_costs(costs: dict[str, dict[str, float]]) -> None:
     for label, c in costs.items():
         parts = [c.get(k, 0.0) for k in ("observation", "network", "physics", "fall_check")]
         print(f"| {label} | " + " | ".join(f"{x:.4f}" for x in parts) + f" | {c['total'] - sum(parts):.4f} | {c['total']:.4f} |")
+
+
+def print_guarded(guards: dict[str, dict]) -> None:
+    """controller guarded: windows searched, and the CPU s per simulated s of the policy + checks and of the searches."""
+    print("\n# guarded: windows = search segments simulated; searched = covered by a search the check triggered; CPU s per simulated s")
+    print("| case | windows | checked | searched | searched_% | searches | policy+check | search | total |")
+    print("|---|---|---|---|---|---|---|---|---|")
+    for label, g in guards.items():
+        print(f"| {label} | {g['windows']} | {g['checked']} | {g['searched_windows']} | {100 * g['searched_windows'] / max(g['windows'], 1):.0f} | "
+              f"{g['searches']} | {g['check_cpu_s'] / g['sim_s']:.3f} | {g['search_cpu_s'] / g['sim_s']:.3f} | {g['total'] / g['sim_s']:.3f} |")
 
 
 def gait_timing(qpos: np.ndarray, gt: MotionClip, terrain: HeightGrid | None, k0: int) -> dict[str, float]:

@@ -96,10 +96,11 @@ masks:
 
 simulate:
   controller: speed          # inside the search: speed (PD + pace feedback above 1.8 m/s) | pd (reference PD);
-                             # policy = the learned tracker alone, no search (docs/stages/policy.md)
+                             # policy = the learned tracker alone (docs/stages/policy.md); guarded = policy + search
   controller_params:         # each controller's parameters, by name (docs/stages/simulate.md)
     speed: {scale: 4.0, from_speed: 1.8, full_speed: 2.2, outputs: [swing_hip], position_rate: 5.0, stance_ankle_position: 0.818}
     policy: {model: models/policy/policy.onnx, threads: 1}  # ONNX file (relative: from the repository root), its threads
+    guarded: {max_cost: 0.8, check_falls: true, lookahead_steps: 15, span: 3, beam: 2, samples: 8, sigma: 0.05}  # policy + search where a window's check (cost, fall) flags it
   velocity_feedforward: true  # PD around the reference hinge rate (target += kd/kp * rate): no 0.1 s actuator lag
   trajectory_smoothing: 0.2  # s: Gaussian low-pass of the goal root xy (perceived box tracks jitter at 10 Hz); 0 = off
   target_ramp: false         # targets move on toward the next frame's within a frame (off = held for the 30 Hz frame)

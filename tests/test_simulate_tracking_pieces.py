@@ -64,9 +64,10 @@ def test_leg_armature_sets_only_the_leg_hinges() -> None:
 
 
 def test_the_registry_holds_the_controllers_and_their_params() -> None:
-    assert set(CONTROLLERS) == {"pd", "speed", "policy"}
+    assert set(CONTROLLERS) == {"pd", "speed", "policy", "guarded"}
     assert CONTROLLERS["pd"].params is None and CONTROLLERS["speed"].params is SpeedParams
     assert CONTROLLERS["speed"].searched and not CONTROLLERS["policy"].searched
+    assert CONTROLLERS["guarded"].guarded and not CONTROLLERS["guarded"].searched and not CONTROLLERS["policy"].guarded
     assert type(build_controller(SimulateSettings(controller="pd"))) is ReferencePD
 
 

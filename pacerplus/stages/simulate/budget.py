@@ -4,7 +4,7 @@ Per 0.1 s segment the search holds every sample's states and PD targets for the 
 steps, the rollout's per-physics-step states and sensors, and the kept beams of the whole clip.
 `check(config)` refuses (EnvironmentProblem, exit 4) a `simulate` section whose estimate for a
 clip of `PLANNED_SECONDS` is over half of the memory available, naming the knobs to lower.
-With `controller: policy` (no search) it checks instead that the policy's ONNX file exists.
+With `controller: policy` (no search) or `guarded` (a small search) it checks instead that the policy's ONNX file exists.
 """
 
 from __future__ import annotations

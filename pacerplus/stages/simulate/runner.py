@@ -43,6 +43,7 @@ class SimResult:
     attempts: int = 0  # fallback searches run
     resets: list[int] = field(default_factory=list)  # frames whose state was set, not simulated: the start, each reset after a fall
     applied_force: float = 0.0  # largest external force seen on the live simulation data (must stay 0)
+    guarded: dict | None = None  # controller guarded: windows simulated / checked / searched, CPU s of checks and searches
 
 
 @dataclass(frozen=True)

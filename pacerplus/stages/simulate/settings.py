@@ -27,11 +27,25 @@ class PolicyParams:
 
 
 @dataclass(frozen=True)
+class GuardedParams:
+    """Controller `guarded`: the policy (`policy`'s model) drives; the search runs where a check on the window flags it."""
+
+    max_cost: float | None = 0.8  # search a window whose policy rollout's mean per-step search cost is above this (None = never)
+    check_falls: bool = True  # ... or whose policy rollout falls (the search's fall test) within window + lookahead
+    lookahead_steps: int = 15  # 30 Hz steps the check rolls the policy on past the window (a copy of the state)
+    span: int = 3  # windows one triggered search covers (its beam carries over them)
+    beam: int = 2  # the search's K states kept per segment
+    samples: int = 8  # ... and N samples per beam state, around the policy's targets
+    sigma: float = 0.05  # std of the sampled PD-target offsets (rad)
+
+
+@dataclass(frozen=True)
 class ControllerParams:
     """Each controller's parameters, by its name (stages/simulate/controllers/); `pd` takes none."""
 
     speed: SpeedParams = field(default_factory=SpeedParams)
     policy: PolicyParams = field(default_factory=PolicyParams)
+    guarded: GuardedParams = field(default_factory=GuardedParams)
 
 
 @dataclass(frozen=True)
@@ -76,7 +90,7 @@ class CostWeights:
 
 @dataclass(frozen=True)
 class SimulateSettings:
-    controller: str = "speed"  # in the search: pd | speed; policy = the learned tracker alone, no search
+    controller: str = "speed"  # in the search: pd | speed; policy = the learned tracker alone; guarded = policy + search where flagged
     controller_params: ControllerParams = field(default_factory=ControllerParams)  # by controller name
     velocity_feedforward: bool = True  # PD around the reference hinge rate (target += kd/kp * rate)
     trajectory_smoothing: float = 0.2  # s: Gaussian low-pass of the goal root xy (0 = off)

@@ -23,6 +23,7 @@ from pacerplus.core.stage import StageContext
 from pacerplus.motion.clip import MotionClip
 from pacerplus.stages.simulate.controllers import CONTROLLERS, build_controller, controller_params
 from pacerplus.stages.simulate.model import build_sim_model, integrator_name
+from pacerplus.stages.simulate.guarded import simulate_guarded
 from pacerplus.stages.simulate.prior import infill
 from pacerplus.stages.simulate.recorder import check_no_applied_force, record
 from pacerplus.stages.simulate.runner import Setting, SimResult, simulate, simulate_policy
@@ -96,6 +97,9 @@ def run_variant(reference: MotionClip, mask: np.ndarray, variant: str, s: Simula
         res = simulate(sim, target, build_controller(s, sim, terrain), cfg, terrain, seed, start_frame=k0,
                        reset_delay=s.reset_delay, fallbacks=fallbacks, fallback_lead=s.fallback_lead,
                        fallback_hold=s.fallback_hold)
+    elif plugin.guarded:  # the policy drives, the search runs on the windows its check flags; `pd` in its fall handling
+        res = simulate_guarded(sim, target, build_controller(s, sim, terrain), build_controller(s, name="pd"), cfg,
+                               controller_params(s), terrain, seed, k0, s.reset_delay)
     else:  # drives alone (the learned tracker): one rollout, no search; `pd` in its fall handling
         res = simulate_policy(sim, target, build_controller(s, sim, terrain), build_controller(s, name="pd"), cfg, terrain,
                               k0, s.reset_delay)
@@ -124,6 +128,9 @@ def run_variant(reference: MotionClip, mask: np.ndarray, variant: str, s: Simula
     }
     if not plugin.searched:
         settings[s.controller] = to_section(controller_params(s))
+    if plugin.guarded:
+        settings["policy"] = to_section(s.controller_params.policy)
+        settings["guarded_windows"] = res.guarded
     return res, arrays, settings
 
 

@@ -3,7 +3,8 @@
 factory. Every controller returns whole PD targets, composed by `interface.pd_targets` (nominal
 angles + its feedback, then the velocity lead of the model stepped). `searched` controllers run
 inside the beam search, which adds only its sampled offsets; the others drive alone, one rollout
-(runner.simulate_policy), with `pd` as the plain controller of their fall handling.
+(runner.simulate_policy), with `pd` as the plain controller of their fall handling; a `guarded` one
+drives alone too, and the search runs around it on the windows its check flags (guarded.py).
 """
 
 from __future__ import annotations
@@ -17,7 +18,7 @@ from pacerplus.stages.simulate.controllers.pd import ReferencePD
 from pacerplus.stages.simulate.controllers.speed import SpeedPD
 from pacerplus.stages.simulate.interface import Controller
 from pacerplus.stages.simulate.model import SimModel
-from pacerplus.stages.simulate.settings import PolicyParams, SimulateSettings, SpeedParams
+from pacerplus.stages.simulate.settings import GuardedParams, PolicyParams, SimulateSettings, SpeedParams
 
 
 @dataclass(frozen=True)
@@ -26,6 +27,7 @@ class ControllerPlugin:
     params: type | None  # its frozen params dataclass (None: no parameters)
     make: Callable[[Any, SimModel | None, HeightGrid | None, SimulateSettings], Controller]  # (params, sim, terrain, settings)
     searched: bool = True  # inside the beam search (False: drives alone, no search)
+    guarded: bool = False  # drives alone; the search runs around it where a window's check fails (guarded.py)
 
 
 def _pd(params: None, sim: SimModel | None, terrain: HeightGrid | None, s: SimulateSettings) -> Controller:
@@ -45,10 +47,16 @@ def _policy(p: PolicyParams, sim: SimModel | None, terrain: HeightGrid | None, s
     return policy_controller(p.model, p.threads, sim, terrain, s.velocity_feedforward)
 
 
+def _guarded(p: GuardedParams, sim: SimModel | None, terrain: HeightGrid | None, s: SimulateSettings) -> Controller:
+    """The policy (controller_params.policy's model and threads); the check and search are guarded.py's."""
+    return _policy(s.controller_params.policy, sim, terrain, s)
+
+
 CONTROLLERS: dict[str, ControllerPlugin] = {c.name: c for c in (
     ControllerPlugin("pd", None, _pd),
     ControllerPlugin("speed", SpeedParams, _speed),
     ControllerPlugin("policy", PolicyParams, _policy, searched=False),
+    ControllerPlugin("guarded", GuardedParams, _guarded, searched=False, guarded=True),
 )}
 
 

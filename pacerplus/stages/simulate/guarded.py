@@ -1,0 +1,198 @@
+"""`controller: guarded`: the learned policy drives; a cheap check per window; the beam search only where it fails.
+
+Per window of `search.segment_steps` 30 Hz frames (the search's segment, 0.1 s):
+1. the policy steps the live MjData over the window exactly as `runner.simulate_policy` does (plain
+   `mj_step`s under its targets, the fall test after every frame);
+2. the check: a copy of that MjData (warm start included) rolls the policy on for
+   `controller_params.guarded.lookahead_steps` more frames. The window is flagged where the
+   search's own per-step cost (`BeamSearch.step_cost`, `simulate.weights`) averaged over window +
+   lookahead is above `max_cost`, or (`check_falls`) the fall test fired on a frame of either;
+3. a flagged window's steps are dropped and a beam search (`beam`, `samples`, `sigma`; the rest of
+   `simulate.search`) whose controller is the policy (offset 0 = the policy's targets, so it
+   samples around them) runs from the window's start over `span` windows; its path is kept,
+   fall-tested frame by frame, and the policy drives on from its end.
+Falls are handled as in the other modes (`runner._recover`: recorded, `reset_delay` s of the plain
+PD, reset to the reference); no fallback settings. Deterministic for a seed (the search's only
+randomness is `np.random.default_rng(seed)`). With `max_cost: null` and `check_falls: false`
+nothing is searched and the result is `simulate_policy`'s bit for bit (tested).
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import math
+import time
+from dataclasses import dataclass, field
+
+import mujoco
+import numpy as np
+
+from pacerplus.core.heightgrid import HeightGrid
+from pacerplus.stages.simulate.interface import Controller
+from pacerplus.stages.simulate.model import SimModel
+from pacerplus.stages.simulate.recorder import applied_force
+from pacerplus.stages.simulate.runner import SimResult, _fallen, _recover, reference_state, target_goals
+from pacerplus.stages.simulate.search import BeamSearch, SearchConfig
+from pacerplus.stages.simulate.settings import GuardedParams
+from pacerplus.stages.simulate.target import TrackingTarget
+
+
+@dataclass
+class GuardStats:
+    windows: int = 0  # windows simulated (the search's segment each; the last of a stretch may be shorter)
+    checked: int = 0  # windows the check ran on
+    searched: int = 0  # windows a search covered (a triggered search covers up to `span`)
+    searches: int = 0  # searches run
+    check_cpu_s: float = 0.0  # CPU s of the policy's windows and checks (the lookahead copies included)
+    search_cpu_s: float = 0.0  # CPU s of the searches
+    check_frames: list[int] = field(default_factory=list)  # per check: the window's first frame
+    check_cost: list[float | None] = field(default_factory=list)  # ... the mean per-step cost (None: not scored)
+    check_fell: list[bool] = field(default_factory=list)  # ... the fall test fired (window or lookahead)
+    search_frames: list[int] = field(default_factory=list)  # first frame of each search
+
+    def as_meta(self) -> dict:
+        return {"windows": self.windows, "checked": self.checked, "searched_windows": self.searched, "searches": self.searches,
+                "check_cpu_s": round(self.check_cpu_s, 3), "search_cpu_s": round(self.search_cpu_s, 3),
+                "check_frames": self.check_frames, "check_cost": self.check_cost, "check_fell": self.check_fell,
+                "search_frames": self.search_frames}
+
+
+def guarded_search_config(cfg: SearchConfig, p: GuardedParams) -> SearchConfig:
+    """The main search config with the guarded search's beam, samples and sigma."""
+    return dataclasses.replace(cfg, beam=int(p.beam), samples=int(p.samples), sigma=float(p.sigma))
+
+
+def simulate_guarded(sim: SimModel, target: TrackingTarget, policy: Controller, plain: Controller, cfg: SearchConfig,
+                     params: GuardedParams, terrain: HeightGrid | None, seed: int, start_frame: int = 0,
+                     reset_delay: float = 0.5) -> SimResult:
+    """Frames start_frame..T-1 under the policy, searched where the window's check fails (module docstring)."""
+    t_cpu = time.process_time()
+    T = target.num_frames
+    m = sim.model
+    helper = BeamSearch(sim, target, plain, dataclasses.replace(cfg, threads=1), terrain, np.random.default_rng(0))
+    search = BeamSearch(sim, target, policy, guarded_search_config(cfg, params), terrain, np.random.default_rng(seed))
+    goals = target_goals(target, terrain)
+    W = max(1, int(cfg.segment_steps))
+    L = max(0, int(params.lookahead_steps))
+    span = max(1, int(params.span))
+    score = params.max_cost is not None
+    states = np.empty((T, sim.nstate))
+    ctrl = np.zeros((T, m.nu))
+    fall = np.zeros(T, bool)
+    falls: list[dict] = []
+    stats = GuardStats()
+    k = start_frame
+    resets = [int(start_frame)]
+    states[: k + 1] = reference_state(sim, target, k, terrain)
+    ctrl[: k + 1] = target.hinge[k]
+    n_delay = max(1, int(round(reset_delay * target.fps)))
+    d, d_look, d_recover = mujoco.MjData(m), mujoco.MjData(m), mujoco.MjData(m)
+    kind = mujoco.mjtState.mjSTATE_FULLPHYSICS
+    is_ground, is_foot = np.zeros(m.ngeom + 1, bool), np.zeros(m.ngeom + 1, bool)  # by geom id (index -1: none)
+    is_ground[sim.ground_geom_ids], is_foot[sim.foot_geom_ids] = True, True
+    applied, steps = 0.0, 0
+    look_state = np.empty(sim.nstate)
+
+    def frame(data: mujoco.MjData, u: np.ndarray, kf: int) -> None:
+        """One 30 Hz frame of plain mj_steps under targets u (the arithmetic of simulate_policy)."""
+        nonlocal applied, steps
+        ramp = helper.ramp[:, None] * helper.reference_step(kf)[None] if cfg.target_ramp else None
+        for i in range(helper.substeps):
+            data.ctrl[:] = u if ramp is None else helper.clip(u + ramp[i])
+            mujoco.mj_step(m, data)
+        steps += helper.substeps
+        applied = max(applied, applied_force([data]))
+
+    def fallen(data: mujoco.MjData, ground_z: float) -> bool:
+        return _fallen(m, data, ground_z, cfg.fall_height, is_ground, is_foot)
+
+    def recover(kf: int) -> int:
+        kr = _recover(helper, sim, target, terrain, d_recover, states, ctrl, fall, kf, n_delay, falls, resets)
+        mujoco.mj_setState(m, d, states[kr], kind)
+        return kr
+
+    mujoco.mj_setState(m, d, states[k], kind)
+    obs = helper.observe(states[k][None])
+    try:
+        while k < T - 1:
+            t_check = time.process_time()
+            ka, n = k, min(W, T - 1 - k)
+            stats.windows += 1
+            stats.checked += 1
+            cost, scored, prev, fell_at, flagged, looked_fell = 0.0, 0, None, None, False, False
+            for _ in range(n):  # the policy on the live data, as simulate_policy steps it
+                u = policy.act(obs, goals[k])[0]
+                frame(d, u, k)
+                ctrl[k] = u
+                k += 1
+                mujoco.mj_getState(m, d, states[k], kind)
+                obs = helper.observe(states[k][None])
+                if score:
+                    sens = d.sensordata[None].copy()
+                    cost += float(helper.step_cost(obs, sens, k, prev)[0])
+                    scored, prev = scored + 1, sens
+                if fallen(d, float(obs.ground_z[0])):
+                    fell_at = k
+                    break
+            if fell_at is not None:
+                flagged = bool(params.check_falls)
+            elif L > 0 and (score or params.check_falls) and k < T - 1:  # the check's lookahead, on a copy
+                mujoco.mj_copyData(d_look, m, d)
+                look_obs, kl = obs, k
+                for _ in range(min(L, T - 1 - k)):
+                    frame(d_look, policy.act(look_obs, goals[kl])[0], kl)
+                    kl += 1
+                    mujoco.mj_getState(m, d_look, look_state, kind)
+                    look_obs = helper.observe(look_state[None])
+                    if score:
+                        sens = d_look.sensordata[None].copy()
+                        cost += float(helper.step_cost(look_obs, sens, kl, prev)[0])
+                        scored, prev = scored + 1, sens
+                    if params.check_falls and fallen(d_look, float(look_obs.ground_z[0])):
+                        flagged = looked_fell = True
+                        break
+            mean_cost = cost / scored if score and scored else None
+            if mean_cost is not None and mean_cost > float(params.max_cost):
+                flagged = True
+            stats.check_frames.append(int(ka))
+            stats.check_cost.append(mean_cost)
+            stats.check_fell.append(fell_at is not None or looked_fell)
+            stats.check_cpu_s += time.process_time() - t_check
+            if flagged:  # drop the window's steps; search around the policy from the window's start
+                t_search = time.process_time()
+                ke = min(ka + span * W, T - 1)
+                path, path_ctrl, done = search.run(states[ka], ka, ke)
+                stats.searches += 1
+                stats.search_frames.append(int(ka))
+                covered = max(1, math.ceil(done / W))
+                stats.searched += covered
+                stats.windows += covered - 1
+                states[ka + 1:ka + done + 1] = path[:done]
+                ctrl[ka:ka + done] = path_ctrl[:done]
+                k, fell_at = ka + done, None
+                for f in range(ka + 1, ka + done + 1):  # the fall test on every searched frame, as on the live ones
+                    mujoco.mj_setState(m, d, states[f], kind)
+                    if fallen(d, float(helper.ground_z(d.qpos[None, :2])[0])):
+                        fell_at = f
+                        break
+                if fell_at is None and done < ke - ka:  # the search stopped early: its best state fell
+                    fell_at = k
+                stats.search_cpu_s += time.process_time() - t_search
+                if fell_at is not None:
+                    k = recover(fell_at)
+                else:
+                    mujoco.mj_setState(m, d, states[k], kind)
+                obs = helper.observe(states[k][None])
+            elif fell_at is not None:  # falls not checked: the policy mode's handling
+                k = recover(fell_at)
+                obs = helper.observe(states[k][None])
+    finally:
+        helper.close()
+        search.close()
+    ctrl[T - 1] = ctrl[T - 2] if T > 1 else ctrl[T - 1]
+    pieces = [{"start": int(start_frame), "end": int(T - 1), "setting": 0}] if T - 1 > start_frame else []
+    res = SimResult(states, ctrl, fall, start_frame, falls, time.process_time() - t_cpu,
+                    steps + helper.stats.rollouts + search.stats.rollouts, search.stats.backtracks, pieces, 0, resets,
+                    max(applied, helper.stats.applied_force, search.stats.applied_force))
+    res.guarded = stats.as_meta()
+    return res
