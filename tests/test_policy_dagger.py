@@ -113,3 +113,14 @@ def test_model_loads_and_controller_policy_runs(run: Path, tmp_path: Path) -> No
     _, arrays, metas = _run(tmp_path, model)
     for v, a in arrays.items():
         assert metas[v]["controller"] == "policy" and np.isfinite(a["qpos"]).all() and metas[v]["external_force"] == 0.0
+
+
+def test_student_frames_skip_fall_recovery_and_restart_after_a_reset() -> None:
+    from pacerplus.policy.dagger import Rollout, student_frames
+
+    fall = np.zeros(20, bool)
+    fall[8:11] = True  # a fall at frame 8, recovery, the reset at frame 10 (flagged too)
+    ro = Rollout(np.zeros((20, 1)), np.zeros((20, 69)), fall, [{"frame": 8}], 1.0, 0.0, 0.0)
+    assert student_frames(ro, 2, 3, False).tolist() == [2, 5, 11, 14, 17]  # frame 19 = T - 1 has nothing left to label
+    assert student_frames(ro, 2, 3, True).tolist() == [2, 5]
+    assert student_frames(ro, 0, 1, True).tolist() == list(range(8))
