@@ -6,6 +6,7 @@ never leaves a half-written file under the final name.
 
 from __future__ import annotations
 
+import csv
 import hashlib
 import io
 import json
@@ -168,6 +169,16 @@ def parquet_meta(table: pa.Table) -> dict[str, Any]:
     md = table.schema.metadata or {}
     raw = md.get(b"pacerplus")
     return json.loads(raw) if raw else {}
+
+
+def write_csv(path: str | Path, fields: list[str], rows: list[dict[str, Any]]) -> Path:
+    """Write rows as CSV with a header (floats to 6 significant digits), atomically."""
+    with atomic_path(path) as tmp, open(tmp, "w", newline="") as f:
+        w = csv.DictWriter(f, fieldnames=fields)
+        w.writeheader()
+        for row in rows:
+            w.writerow({k: (f"{row[k]:.6g}" if isinstance(row[k], float) else row[k]) for k in fields})
+    return Path(path)
 
 
 def write_png(path: str | Path, rgb: np.ndarray) -> Path:

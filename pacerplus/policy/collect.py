@@ -20,12 +20,11 @@ from typing import Any
 
 import numpy as np
 
-from pacerplus.core.artefacts import read_json, write_json
 from pacerplus.core.config import deep_merge, load_config, load_yaml_file, validate
 from pacerplus.core.errors import ConfigError
 from pacerplus.core.paths import CONFIG_DIR
 from pacerplus.policy.corpus import CorpusItem, build_reference, corpus_items
-from pacerplus.policy.shards import read_meta, shard_ids, shard_path, write_shard
+from pacerplus.policy.shards import pin_config, read_meta, shard_ids, shard_path, write_shard
 from pacerplus.policy.teacher import LabelConfig, Labeller, build_teacher, clean_path, frame_settings, run_branches
 
 TRAIN_DEFAULT = CONFIG_DIR / "train" / "default.yaml"
@@ -142,16 +141,8 @@ class Summary:
 
 def check_out_dir(out: Path, collect_cfg: dict[str, Any]) -> None:
     """Record the config in out/collect.json, or refuse a folder collected with another one."""
-    path = out / "collect.json"
-    fp = fingerprint(collect_cfg)
-    if path.exists():
-        old = read_json(path)
-        if old.get("fingerprint") != fp:
-            raise ConfigError(f"{out}: collected with another collect config (fingerprint {old.get('fingerprint')}, "
-                              f"this one {fp}); use a new --out or the config in {path}")
-        return
-    out.mkdir(parents=True, exist_ok=True)
-    write_json(path, {"fingerprint": fp, "collect": {k: v for k, v in collect_cfg.items() if k != "items"}})
+    pin_config(out / "collect.json", fingerprint(collect_cfg), {"collect": {k: v for k, v in collect_cfg.items() if k != "items"}},
+               "collected with another collect config")
 
 
 def collect(collect_cfg: dict[str, Any], out: Path, items: int | None = None, workers: int = 1,

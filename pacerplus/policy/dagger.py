@@ -25,7 +25,6 @@ Layout of OUT (every piece a file; a killed run resumes at the first missing one
 from __future__ import annotations
 
 import copy
-import csv
 import hashlib
 import json
 import time
@@ -37,14 +36,13 @@ from typing import Any
 import mujoco
 import numpy as np
 
-from pacerplus.core.artefacts import atomic_path, read_json, write_json
+from pacerplus.core.artefacts import atomic_path, read_json, write_csv, write_json
 from pacerplus.core.config import deep_merge, validate
-from pacerplus.core.errors import ConfigError
 from pacerplus.core.settings import from_section
 from pacerplus.policy.collect import TRAIN_SCHEMA, teacher_section
 from pacerplus.policy.corpus import CorpusItem, build_reference, corpus_items
 from pacerplus.policy.observations import body_state
-from pacerplus.policy.shards import read_meta, shard_ids, shard_path, write_shard
+from pacerplus.policy.shards import pin_config, read_meta, shard_ids, shard_path, write_shard
 from pacerplus.policy.teacher import LabelConfig, Labeller, Teacher, build_teacher
 
 CSV_FIELDS = ("round", "labelled_items", "new_rows", "new_rows_ok", "rows", "train_falls_per_s", "held_out_falls_per_s",
@@ -75,16 +73,8 @@ def fingerprint(cfg: dict[str, Any]) -> str:
 
 def check_out_dir(out: Path, cfg: dict[str, Any]) -> None:
     """Record the config in OUT/dagger.json, or refuse a folder started with another one."""
-    path = Path(out) / "dagger.json"
-    fp = fingerprint(cfg)
-    if path.exists():
-        old = read_json(path)
-        if old.get("fingerprint") != fp:
-            raise ConfigError(f"{out}: a DAgger run of another config (fingerprint {old.get('fingerprint')}, this one {fp}); "
-                              f"use a new --out or the config in {path}")
-        return
-    Path(out).mkdir(parents=True, exist_ok=True)
-    write_json(path, {"fingerprint": fp, "dagger": cfg["dagger"], "collect": cfg["collect"], "fit": fit_section(cfg)})
+    pin_config(Path(out) / "dagger.json", fingerprint(cfg),
+               {"dagger": cfg["dagger"], "collect": cfg["collect"], "fit": fit_section(cfg)}, "a DAgger run of another config")
 
 
 def label_config(collect_cfg: dict[str, Any]) -> LabelConfig:
@@ -352,11 +342,7 @@ def row_line(row: dict[str, Any]) -> str:
 def write_table(out: Path, rows: list[dict[str, Any]]) -> None:
     """OUT/dagger.csv and OUT/dagger.png (falls per simulated s and tracking error per round)."""
     out = Path(out)
-    with atomic_path(out / "dagger.csv") as tmp, open(tmp, "w", newline="") as f:
-        w = csv.DictWriter(f, fieldnames=CSV_FIELDS)
-        w.writeheader()
-        for row in rows:
-            w.writerow({k: (f"{row[k]:.6g}" if isinstance(row[k], float) else row[k]) for k in CSV_FIELDS})
+    write_csv(out / "dagger.csv", CSV_FIELDS, rows)
     import matplotlib
 
     matplotlib.use("Agg")

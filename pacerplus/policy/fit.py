@@ -13,7 +13,6 @@ resumed fit ends where an unbroken one does.
 
 from __future__ import annotations
 
-import csv
 import hashlib
 import json
 import time
@@ -25,7 +24,7 @@ from typing import Any
 import numpy as np
 import torch
 
-from pacerplus.core.artefacts import atomic_path, write_json
+from pacerplus.core.artefacts import atomic_path, write_csv, write_json
 from pacerplus.core.errors import InputError
 from pacerplus.policy.fitdata import FitData, layout_hash, load_fit_data
 from pacerplus.policy.net import PolicyMLP
@@ -89,11 +88,7 @@ def load_torch(path: Path) -> Any:
 
 
 def write_curves(model_dir: Path, curves: list[dict[str, float]]) -> None:
-    with atomic_path(model_dir / "curves.csv") as tmp, open(tmp, "w", newline="") as f:
-        w = csv.DictWriter(f, fieldnames=CURVE_FIELDS)
-        w.writeheader()
-        for row in curves:
-            w.writerow({k: (f"{row[k]:.6g}" if isinstance(row[k], float) else row[k]) for k in CURVE_FIELDS})
+    write_csv(model_dir / "curves.csv", CURVE_FIELDS, curves)
     import matplotlib
 
     matplotlib.use("Agg")

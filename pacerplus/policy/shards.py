@@ -17,8 +17,8 @@ from typing import Any
 
 import numpy as np
 
-from pacerplus.core.artefacts import atomic_path
-from pacerplus.core.errors import InputError
+from pacerplus.core.artefacts import atomic_path, read_json, write_json
+from pacerplus.core.errors import ConfigError, InputError
 
 FORMAT = "pacerplus-teacher-shard"
 VERSION = 1
@@ -71,3 +71,16 @@ def read_meta(path: Path) -> dict[str, Any]:
     if meta.get("format") != FORMAT:
         raise InputError(f"{path}: not a teacher shard (format {meta.get('format')!r}, expected {FORMAT!r})")
     return meta
+
+
+def pin_config(path: Path, fingerprint: str, record: dict[str, Any], started_with: str) -> None:
+    """Record the config (`record`, with its `fingerprint`) in `path`, or refuse a folder that
+    `started_with` another one (a data folder grows under one config only)."""
+    if path.exists():
+        old = read_json(path)
+        if old.get("fingerprint") != fingerprint:
+            raise ConfigError(f"{path.parent}: {started_with} (fingerprint {old.get('fingerprint')}, this one "
+                              f"{fingerprint}); use a new --out or the config in {path}")
+        return
+    path.parent.mkdir(parents=True, exist_ok=True)
+    write_json(path, {"fingerprint": fingerprint, **record})
