@@ -42,6 +42,8 @@ def test_simulate_cost_follows_the_search_budget_variants_and_controller():
     assert simulate_scale(twice) == pytest.approx(2.0)
     assert simulate_scale(dict(sim, variants=["masked"])) == pytest.approx(0.5)
     assert simulate_scale(dict(sim, controller="policy")) < 0.01
+    # guarded: the demo's 14.2-14.8 CPU s per 7.9 s pedestrian (3 s per job + 1.5 per s), not the full search's 90 per s
+    assert simulate_scale(dict(sim, controller="guarded")) == pytest.approx(1.5 / 90.0)
 
 
 def test_eta_shares_the_cores_but_never_beats_the_longest_job():

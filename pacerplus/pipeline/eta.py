@@ -5,7 +5,7 @@ duration (segment.json ``pedestrian_info`` last_t - first_t) for a per-pedestria
 its segment's pedestrians' durations for evaluate and report, and the segment's duration for ingest
 and terrain. simulate's cost is scaled by its settings: the search budget (beam x samples x
 (segment_steps + lookahead_steps)) against the one measured, the number of variants, and the
-policy controller's own (far lower) rate.
+policy and guarded controllers' own (far lower) rates.
 
 Where the numbers come from: the Snakemake benchmark files (RUN/benchmarks/**/*.tsv, the
 ``cpu_time`` column) of `make demo` (the demo preset, seed 0: one 7.9 s segment, pedestrians of
@@ -14,10 +14,10 @@ lookahead_steps 15, variants masked + full) on the 2-core development machine, D
 
     ingest 2.5 CPU s, ingest_pedestrian 1.0, terrain 9.1, keypoints 7.0 / 7.4, pose3d 9.6 / 9.7,
     masks 4.5 / 4.6; simulate (one job = both variants, fallback searches included) ped_legs 477.5
-    CPU s (60 per simulated second), ped_wave 1055.2 (134 per simulated second): the table's 90 is
-    within 1.5x of both (the search backtracks far more on some references than on others);
+    CPU s (60 per simulated second), ped_wave 1055.2 (134), ped_curb 780.8 (99): the table's 90 is
+    within 1.5x of all three (the search backtracks far more on some references than on others);
     evaluate 3.0 and report 7.0 CPU s on the tiny preset (one 1.9 s pedestrian): their per-job
-    parts; their per-second parts are estimates (the demo's had not run when the table was written);
+    parts; on the demo (3 x 7.9 s) evaluate 6.8 and report 75.0 CPU s (0.2 and 2.9 per second);
     the policy controller: 0.03-0.07 CPU s per simulated s (models/policy/ model card).
 
 Wall time: each stage's jobs share ``cores`` (a stage's left-over CPU s over min(cores, its jobs),
@@ -57,13 +57,17 @@ ALL_PEDESTRIANS = ("evaluate", "report")  # segment jobs whose seconds are all i
 MEASURED_SEARCH = 8 * 16 * (3 + 15)  # beam x samples x (segment_steps + lookahead_steps) of the table
 MEASURED_VARIANTS = 2
 POLICY_PER_SECOND = 0.14  # CPU s per simulated second under controller: policy (the network alone, 2 variants)
+# ... under controller: guarded (2 variants): the demo's simulate jobs took 14.2-14.8 CPU s per 7.9 s
+# pedestrian with the shipped policy (December 2026); clean references cost more (1.5-2.7 per variant)
+GUARDED_PER_SECOND = 1.5
 
 
 def simulate_scale(simulate: Mapping[str, Any]) -> float:
     """simulate's cost per second relative to the table's, from its config section."""
     variants = len(simulate["variants"]) / MEASURED_VARIANTS
-    if simulate["controller"] == "policy":
-        return variants * POLICY_PER_SECOND / STAGE_COST["simulate"].per_second
+    if simulate["controller"] in ("policy", "guarded"):
+        rate = POLICY_PER_SECOND if simulate["controller"] == "policy" else GUARDED_PER_SECOND
+        return variants * rate / STAGE_COST["simulate"].per_second
     s = simulate["search"]
     return variants * s["beam"] * s["samples"] * (s["segment_steps"] + s["lookahead_steps"]) / MEASURED_SEARCH
 
