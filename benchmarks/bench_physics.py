@@ -287,8 +287,8 @@ def _profiled(on: bool):
         return
     import mujoco
 
-    from pacerplus.policy.controller import PolicyController
-    from pacerplus.policy.runtime import OnnxPolicy
+    from pacerplus.stages.simulate.policy.controller import PolicyController
+    from pacerplus.stages.simulate.policy.runtime import OnnxPolicy
     from pacerplus.stages.simulate import runner
 
     spent: dict[str, float] = defaultdict(float)

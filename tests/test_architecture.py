@@ -80,3 +80,10 @@ def test_catalogue_names_are_unique_per_stage() -> None:
     keys = [(a.stage, a.name) for a in catalogue.ARTEFACTS]
     assert len(keys) == len(set(keys))
     assert {a.stage for a in catalogue.ARTEFACTS} <= set(STAGES)
+
+
+def test_stages_do_not_import_the_training_code() -> None:
+    """pacerplus.policy (training) stands above the stages; what simulate runs of the policy is its own."""
+    bad = [f"{p.relative_to(REPO_DIR)}: {m}" for p in _modules(PACKAGE_DIR / "stages") for m in _imports(p)
+           if m.startswith("pacerplus.policy") or m.startswith("pacerplus.pipeline")]
+    assert not bad, "\n".join(bad)

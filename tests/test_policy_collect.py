@@ -134,9 +134,9 @@ def test_branches_from_rows_another_setting_searched_are_labelled_by_the_labelle
 
 
 def test_shard_rows_give_observations_and_actions_that_reproduce_the_labels(dataset: Path) -> None:
-    from pacerplus.policy.actions import action_lead, ctrl_from_action, nominal_ctrl
+    from pacerplus.stages.simulate.policy.actions import action_lead, ctrl_from_action, nominal_ctrl
     from pacerplus.policy.dataset import shard_rows
-    from pacerplus.policy.observations import OBS_DIM, SLICES
+    from pacerplus.stages.simulate.policy.observations import OBS_DIM, SLICES
 
     section = teacher_section(load_train_config(SMOKE)["collect"])
     path = dataset / "shards" / "s0-000000.npz"

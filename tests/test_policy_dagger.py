@@ -24,8 +24,8 @@ from pacerplus.policy.collect import load_train_config
 from pacerplus.policy.dagger import CSV_FIELDS, dagger, round_dir
 from pacerplus.policy.dataset import shard_rows
 from pacerplus.policy.fitdata import shard_files, teacher_section_of
-from pacerplus.policy.observations import OBS_DIM
-from pacerplus.policy.runtime import OnnxPolicy
+from pacerplus.stages.simulate.policy.observations import OBS_DIM
+from pacerplus.stages.simulate.policy.runtime import OnnxPolicy
 from pacerplus.policy.shards import read_shard
 
 SMOKE = CONFIG_DIR / "train" / "smoke.yaml"

@@ -24,8 +24,8 @@ from pacerplus.policy.collect import load_train_config
 from pacerplus.policy.export import compare, load_model
 from pacerplus.policy.fit import fit
 from pacerplus.policy.fitdata import cached_rows, held_out, shard_files
-from pacerplus.policy.observations import OBS_DIM
-from pacerplus.policy.runtime import OnnxPolicy
+from pacerplus.stages.simulate.policy.observations import OBS_DIM
+from pacerplus.stages.simulate.policy.runtime import OnnxPolicy
 
 SMOKE = CONFIG_DIR / "train" / "smoke.yaml"
 

@@ -11,8 +11,8 @@ import pytest
 from pacerplus.core.errors import InputError
 from pacerplus.motion.procedural import PedestrianSpec, Style, generate
 from pacerplus.core.rotations import quat_mul, yaw_quat
-from pacerplus.policy import actions as A
-from pacerplus.policy import observations as O
+from pacerplus.stages.simulate.policy import actions as A
+from pacerplus.stages.simulate.policy import observations as O
 from pacerplus.stages.simulate.model import build_sim_model
 from pacerplus.stages.simulate.runner import reference_state
 from pacerplus.stages.simulate.target import build_target
@@ -156,7 +156,7 @@ def test_action_round_trip_and_clipping(scene) -> None:
 
 
 def test_policy_controller_sees_what_observe_sees_and_zero_action_follows_the_reference(scene) -> None:
-    from pacerplus.policy.controller import PolicyController
+    from pacerplus.stages.simulate.policy.controller import PolicyController
     from pacerplus.stages.simulate.interface import Observation
 
     sim, target, frames, states = scene

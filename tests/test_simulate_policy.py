@@ -26,7 +26,7 @@ from pacerplus.core.stage import StageContext
 from pacerplus.pipeline.registry import run_stage
 from pacerplus.policy.export import onnx_bytes
 from pacerplus.policy.net import PolicyMLP
-from pacerplus.policy.observations import OBS_DIM, layout_signature
+from pacerplus.stages.simulate.policy.observations import OBS_DIM, layout_signature
 
 from test_simulate_replay import TOLERANCE_M, replay  # the physics-honesty check the search's results pass
 

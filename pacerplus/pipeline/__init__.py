@@ -1,1 +1,1 @@
-"""The frame shared by every stage: CLI, config, artefacts, skeleton, geometry, Waymo I/O."""
+"""The top floor: the CLI and its commands, the stage registry, the Snakemake driver and its ETA."""

@@ -41,7 +41,7 @@ from pacerplus.core.config import deep_merge, validate
 from pacerplus.core.settings import from_section
 from pacerplus.policy.collect import TRAIN_SCHEMA, teacher_section
 from pacerplus.policy.corpus import CorpusItem, build_reference, corpus_items
-from pacerplus.policy.observations import body_state
+from pacerplus.stages.simulate.policy.observations import body_state
 from pacerplus.policy.shards import pin_config, read_meta, shard_ids, shard_path, write_shard
 from pacerplus.policy.teacher import LabelConfig, Labeller, Teacher, build_teacher
 
@@ -124,8 +124,8 @@ class Rollout:
 
 def rollout(teacher: Teacher, net: Any) -> Rollout:
     """`controller: policy` on the teacher's target, in its main setting (`runner.simulate_policy`)."""
-    from pacerplus.policy.actions import action_lead
-    from pacerplus.policy.controller import PolicyController
+    from pacerplus.stages.simulate.policy.actions import action_lead
+    from pacerplus.stages.simulate.policy.controller import PolicyController
     from pacerplus.stages.simulate.controllers import build_controller
     from pacerplus.stages.simulate.runner import simulate_policy
     from pacerplus.stages.simulate.settings import SimulateSettings
@@ -257,7 +257,7 @@ def dagger(cfg: dict[str, Any], out: Path, rounds: int | None = None,
     """Run (or resume) rounds 0..rounds of DAgger into `out` (default: `dagger.rounds`)."""
     from pacerplus.policy.export import export
     from pacerplus.policy.fit import fit
-    from pacerplus.policy.runtime import OnnxPolicy
+    from pacerplus.stages.simulate.policy.runtime import OnnxPolicy
 
     out = Path(out)
     dg = cfg["dagger"]

@@ -15,9 +15,9 @@ from typing import Any
 import mujoco
 import numpy as np
 
-from pacerplus.policy.actions import action_from_ctrl, action_lead, nominal_ctrl
+from pacerplus.stages.simulate.policy.actions import action_from_ctrl, action_lead, nominal_ctrl
 from pacerplus.policy.corpus import reference_from_arrays
-from pacerplus.policy.observations import body_state, observe, reference_frames, terrain_ground
+from pacerplus.stages.simulate.policy.observations import body_state, observe, reference_frames, terrain_ground
 from pacerplus.policy.shards import read_shard
 from pacerplus.policy.teacher import build_teacher
 

@@ -22,7 +22,7 @@ from pacerplus.core.artefacts import atomic_path
 from pacerplus.core.errors import InputError
 from pacerplus.policy.fit import FORMAT as MODEL_FORMAT, load_torch
 from pacerplus.policy.net import PolicyMLP, build_net
-from pacerplus.policy.runtime import FORMAT, INPUT, OUTPUT, OnnxPolicy
+from pacerplus.stages.simulate.policy.runtime import FORMAT, INPUT, OUTPUT, OnnxPolicy
 
 OPSET = 17
 

@@ -28,7 +28,7 @@ from pacerplus.core.artefacts import atomic_path, write_csv, write_json
 from pacerplus.core.errors import InputError
 from pacerplus.policy.fitdata import FitData, layout_hash, load_fit_data
 from pacerplus.policy.net import PolicyMLP
-from pacerplus.policy.observations import OBS_DIM, ObsNormalizer, layout_signature
+from pacerplus.stages.simulate.policy.observations import OBS_DIM, ObsNormalizer, layout_signature
 
 ACTION_STD_FLOOR = 1e-3  # rad: hinges the teacher never moves off the nominal keep a finite scale
 FORMAT = "pacerplus-policy-model"

@@ -20,7 +20,7 @@ import numpy as np
 from pacerplus.core.artefacts import atomic_path
 from pacerplus.core.errors import InputError
 from pacerplus.policy.dataset import Rows, shard_rows
-from pacerplus.policy.observations import layout_signature
+from pacerplus.stages.simulate.policy.observations import layout_signature
 from pacerplus.policy.shards import SUFFIX, read_meta
 
 ROWS_VERSION = 1  # bump when shard_rows changes what it returns for the same shard and layout

@@ -66,7 +66,7 @@ def check(config: dict[str, Any]) -> None:
 
 def check_policy_model(s: SimulateSettings) -> None:
     """Refuse (InputError, exit 3: one line) `controller: policy` without its model file."""
-    from pacerplus.policy.controller import resolve_model
+    from pacerplus.stages.simulate.policy.controller import resolve_model
 
     path = resolve_model(s.controller_params.policy.model)
     if not path.is_file():

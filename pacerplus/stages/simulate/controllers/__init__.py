@@ -40,7 +40,7 @@ def _speed(p: SpeedParams, sim: SimModel | None, terrain: HeightGrid | None, s: 
 
 
 def _policy(p: PolicyParams, sim: SimModel | None, terrain: HeightGrid | None, s: SimulateSettings) -> Controller:
-    from pacerplus.policy.controller import policy_controller
+    from pacerplus.stages.simulate.policy.controller import policy_controller
 
     if sim is None:
         raise ValueError("controller policy needs the body model")

@@ -15,7 +15,7 @@ from typing import Any
 import numpy as np
 
 from pacerplus.core.errors import InputError
-from pacerplus.policy.observations import OBS_DIM, layout_signature
+from pacerplus.stages.simulate.policy.observations import OBS_DIM, layout_signature
 
 FORMAT = "pacerplus-policy-onnx"
 INPUT, OUTPUT = "obs", "action"

@@ -17,8 +17,8 @@ import numpy as np
 
 from pacerplus.core.heightgrid import HeightGrid
 from pacerplus.core.paths import REPO_DIR
-from pacerplus.policy.actions import action_lead, ctrl_from_action
-from pacerplus.policy.observations import ObsNormalizer, body_state_from_qpos, observe, reference_from_goal, terrain_ground
+from pacerplus.stages.simulate.policy.actions import action_lead, ctrl_from_action
+from pacerplus.stages.simulate.policy.observations import ObsNormalizer, body_state_from_qpos, observe, reference_from_goal, terrain_ground
 from pacerplus.stages.simulate.interface import Goal, Observation, pd_targets
 from pacerplus.stages.simulate.model import SimModel
 
@@ -34,7 +34,7 @@ def resolve_model(model: str) -> Path:
 def policy_controller(model: str, threads: int, sim: SimModel, terrain: HeightGrid | None,
                       velocity_feedforward: bool) -> "PolicyController":
     """`controller: policy`: the ONNX policy `model` (normaliser folded in) behind the Controller interface."""
-    from pacerplus.policy.runtime import OnnxPolicy
+    from pacerplus.stages.simulate.policy.runtime import OnnxPolicy
 
     net = OnnxPolicy(resolve_model(model), int(threads))
     return PolicyController(sim, terrain, action_lead(sim, {"velocity_feedforward": velocity_feedforward}), None, net)
