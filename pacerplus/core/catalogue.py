@@ -144,11 +144,6 @@ def read_heightgrid(segment_dir: Path) -> "HeightGrid":
     return HeightGrid.load(HEIGHTGRID.path(segment_dir))
 
 
-def read_mask_npz(segment_dir: Path, pedestrian: str) -> tuple[dict[str, Any], dict[str, Any]]:
-    """masks' mask.npz as (arrays, metadata); `read_mask` checks it."""
-    return read_npz(MASK.path(segment_dir, pedestrian))
-
-
 @dataclass(frozen=True)
 class Mask:
     """masks' mask.npz, checked."""

@@ -204,15 +204,6 @@ def _smoothstep(u: np.ndarray | float) -> np.ndarray | float:
     return u * u * (3 - 2 * u)
 
 
-def _minjerk(u: float) -> float:
-    u = float(np.clip(u, 0.0, 1.0))
-    return u**3 * (10 - 15 * u + 6 * u * u)
-
-
-def _yaw_rot(yaw: float) -> Rotation:
-    return Rotation.from_euler("z", yaw)
-
-
 # ---------------------------------------------------------------------------------------------
 # 1. Root plan
 

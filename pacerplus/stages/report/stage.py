@@ -45,9 +45,10 @@ from pacerplus.core.catalogue import (
     REPORT_VIDEO,
     SIM,
     Artefact,
+    Mask,
     ground_truth_clip_path,
     ground_truth_terrain_path,
-    read_mask_npz,
+    read_mask,
     read_reference,
     read_reference_conf,
 )
@@ -115,7 +116,7 @@ class PedestrianInputs:
     curves: dict[str, np.ndarray]  # evaluate's curves.npz
     ref: MotionClip
     conf: np.ndarray | None
-    mask: dict[str, np.ndarray] | None  # masks' mask.npz arrays
+    mask: Mask | None  # masks' mask.npz (None where the masks stage has not run)
     sims: dict[str, dict[str, np.ndarray]]
     skipped: str  # the keypoints' note on frames skipped for bad images ('' when none)
     thumbnails: list[bytes]
@@ -234,7 +235,7 @@ def read_inputs(ctx: StageContext, s: ReportSettings) -> ReportInputs:
     for ped, info in sorted(summary["pedestrians"].items()):
         curves, _ = read_npz(ctx.path(EVAL_CURVES, ped))
         ref = read_reference(seg_dir, ped)
-        mask = read_mask_npz(seg_dir, ped)[0] if MASK.path(seg_dir, ped).exists() else None
+        mask = read_mask(seg_dir, ped) if MASK.path(seg_dir, ped).exists() else None
         gt_path = ground_truth_clip_path(ctx.log_dir, ctx.segment, ped)
         gt_xy = MotionClip.load(gt_path).root_pos[:, :2] - shift[:2] if gt_path.exists() else None
         sims = _read_sims(seg_dir, ped)
@@ -324,9 +325,9 @@ def build_report(inputs: ReportInputs, s: ReportSettings, prov: dict[str, Any]) 
 
         mask = None
         if p.mask is not None:
-            mask = np.asarray(p.mask["mask"], bool)
+            mask = p.mask.mask
             figure("mask heat map", REPORT_MASK_PNG, plots.joints_time_heatmap(
-                mask, p.mask["t"], SKELETON.names, f"Mask of {ped} (1 = tracked, 0 = infilled)", "RdYlGn", "mask"))
+                mask, p.mask.t, SKELETON.names, f"Mask of {ped} (1 = tracked, 0 = infilled)", "RdYlGn", "mask"))
         if p.conf is not None:
             same = mask if mask is not None and mask.shape == p.conf.shape else None
             figure("confidence curves", REPORT_CONFIDENCE_PNG, plots.confidence_curves(p.conf, ref.times, parts, same))
