@@ -58,6 +58,24 @@ def test_hinge_angles_match_mujoco_bodies() -> None:
     np.testing.assert_allclose(d.xpos[sim.body_ids], MotionClip(clip.root_pos, lq).joint_positions()[0], atol=1e-9)
 
 
+def test_a_knee_bent_past_90_degrees_gives_continuous_targets_inside_its_limits() -> None:
+    """The knee bends about its y hinge (0..180 degrees); XYZ Euler angles cap y at 90 degrees, and the
+    other solution (x + pi, pi - y, z + pi) is what a knee past 90 degrees is. Targets must not flip."""
+    from pacerplus.stages.simulate.target import build_target
+
+    clip = standing_clip(31)
+    bend = np.linspace(1.2, 2.0, 31)  # rad, through 90 degrees
+    h = np.zeros((31, 69))
+    knee = 3 * (SKELETON.index("L_Knee") - 1)
+    h[:, knee + 1] = bend
+    lq = clip.local_quat.copy()
+    lq[:, 1:] = humanoid.hinges_to_local_quat(h)
+    target = build_target(MotionClip(clip.root_pos, lq, fps=30.0), np.ones((31, 24), bool))
+    np.testing.assert_allclose(target.hinge[:, knee:knee + 3], h[:, knee:knee + 3], atol=1e-6)
+    assert np.abs(target.hinge_vel[:, knee:knee + 3]).max() < 1.0  # rad/s: 0.8 rad over 1 s, no 180-degree jump
+    np.testing.assert_allclose(hinge_angles(lq[20]), h[20], atol=1e-6)  # one pose alone too
+
+
 def test_no_actuator_on_root_and_check_catches_one() -> None:
     sim = build_sim_model(None, 1 / 120)
     assert sim.model.nu == 69
