@@ -171,6 +171,47 @@ def read_mask(segment_dir: Path, pedestrian: str, num_frames: int | None = None)
     return Mask(mask, np.asarray(arrays["t"], dtype=float), meta)
 
 
+def read_sim_motion(path: Path) -> "MotionClip":
+    """simulate's sim.npz (or `pacerplus track`'s) as a MotionClip: qpos [T,76] -> root_pos, local_quat
+    at 30 Hz, t0 = t[0]. Fall frames stay in the clip; meta holds `timestamps` (t, s), `fall_frames`,
+    `pedestrian`, `variant`, `source` and the simulation's `software_version`."""
+    import numpy as np
+
+    from pacerplus.body.humanoid import QPOS_SIZE, frame_from_qpos
+    from pacerplus.core.errors import InputError
+    from pacerplus.motion.clip import DEFAULT_FPS as SIM_FPS, MotionClip  # sim.npz is at 30 Hz (its schema)
+
+    arrays, meta = read_npz(path)
+    missing = [k for k in ("qpos", "t", "fall") if k not in arrays]
+    if missing:
+        raise InputError(f"{path}: not a simulated motion (sim.npz): missing array(s) {', '.join(map(repr, missing))}")
+    qpos, t, fall = (np.asarray(arrays[k]) for k in ("qpos", "t", "fall"))
+    T = len(t)
+    if T < 1 or t.ndim != 1 or qpos.shape != (T, QPOS_SIZE) or fall.shape != (T,):
+        raise InputError(f"{path}: sim.npz arrays qpos {qpos.shape}, t {t.shape}, fall {fall.shape}: "
+                         f"expected [T,{QPOS_SIZE}], [T], [T] with T >= 1")
+    qpos, t = qpos.astype(float), t.astype(float)
+    if not (np.isfinite(qpos).all() and np.isfinite(t).all()):
+        raise InputError(f"{path}: sim.npz 'qpos' or 't' holds non-finite values")
+    if np.any(np.linalg.norm(qpos[:, 3:7], axis=1) < 1e-9):
+        raise InputError(f"{path}: sim.npz 'qpos' has a zero root quaternion")
+    fps = float(meta.get("fps", SIM_FPS))
+    if abs(fps - SIM_FPS) > 1e-9:
+        raise InputError(f"{path}: sim.npz fps {fps} (expected {SIM_FPS:g})")
+    if T > 1 and np.abs(np.diff(t) - 1.0 / SIM_FPS).max() > 1e-5:  # float64 at epoch seconds: ~1e-7
+        raise InputError(f"{path}: sim.npz 't' is not a uniform {SIM_FPS:g} Hz time base")
+    root_pos, local_quat = frame_from_qpos(qpos)
+    info = {
+        "source": str(path),
+        "timestamps": [float(x) for x in t],
+        "fall_frames": [int(k) for k in np.flatnonzero(fall.astype(bool))],
+        "pedestrian": meta.get("pedestrian"),
+        "variant": meta.get("variant"),
+        "software_version": meta.get("software_version"),
+    }
+    return MotionClip(root_pos, local_quat, fps=SIM_FPS, t0=float(t[0]), meta=info)
+
+
 # The log's ground truth (synthetic logs, written by pacerplus.synth; docs/INTERFACES.md,
 # "Synthetic logs"): read by evaluate (the reference) and report (trajectories, rerun export).
 def ground_truth_clip_path(log_dir: Path, segment: str, pedestrian: str) -> Path:

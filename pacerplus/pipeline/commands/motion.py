@@ -20,7 +20,7 @@ log = logging.getLogger("pacerplus.motion")
 def add_arguments(p: argparse.ArgumentParser) -> None:
     sub = p.add_subparsers(dest="motion_command", metavar="ACTION", required=True)
     c = sub.add_parser("convert", help="any supported motion file -> clip .npz, BVH or AMASS-style .npz")
-    c.add_argument("input", type=Path, help="input: .npz (MotionClip or AMASS/SMPL), .bvh, DeepMimic .txt/.json")
+    c.add_argument("input", type=Path, help="input: .npz (MotionClip, AMASS/SMPL or simulate's sim.npz), .bvh, DeepMimic .txt/.json")
     c.add_argument("-o", "--out", type=Path, required=True, help="output: .npz (MotionClip) or .bvh")
     c.add_argument("--amass", action="store_true", help="write the .npz output in AMASS style instead of a MotionClip")
     c.add_argument("--up", choices=("z", "y"), default="z", help="world up axis of an AMASS/SMPL input (or output with --amass)")
@@ -62,6 +62,15 @@ def read_any(path: Path, up: str = "z", name_map: str | None = None, fps: float 
 
         with np.load(path, allow_pickle=False) as z:
             is_clip = "local_quat" in z.files and "root_pos" in z.files
+            is_sim = "qpos" in z.files and "t" in z.files and "fall" in z.files
+        if is_sim:  # simulate's (or track's) sim.npz: already 30 Hz, its timestamps in the clip's meta
+            from pacerplus.core.catalogue import read_sim_motion
+
+            clip = read_sim_motion(path)
+            if fps and abs(clip.fps - fps) > 1e-9:  # the per-frame lists no longer match the frames
+                clip = clip.resample(fps)
+                clip.meta = {k: v for k, v in clip.meta.items() if k not in ("timestamps", "fall_frames")}
+            return clip
         if is_clip:
             clip = MotionClip.load(path)
             return clip.resample(fps) if fps and abs(clip.fps - fps) > 1e-9 else clip
