@@ -269,6 +269,19 @@ def a_pose_local_quat(arm_down_deg: float = 80.0, elbow_deg: float = 10.0, skele
     return q
 
 
+def body_parts(skeleton: Skeleton = SKELETON, limbs: bool = False) -> dict[str, tuple[str, ...]]:
+    """Joint names of the body-part presets of docs/CONVENTIONS.md ("Body parts": masks, edits, reports):
+    lower, upper, left_arm, right_arm, whole; with `limbs` also `legs` (lower without the Pelvis) and
+    `head` (Neck, Head), the parts the policy corpus occludes and `pacerplus track --mask` names."""
+    names = skeleton.names
+    parts = {p: tuple(names[j] for j in skeleton.parts[p]) for p in PART_NAMES}
+    parts["whole"] = tuple(names)
+    if limbs:
+        parts["legs"] = tuple(n for n in parts["lower"] if n != names[0])
+        parts["head"] = ("Neck", "Head")
+    return parts
+
+
 def standing_root_height(local_quat: np.ndarray | None = None, skeleton: Skeleton = SKELETON, sole: float = 0.0) -> float:
     """Pelvis height (m) that puts the lowest foot geom's bottom at z = `sole` for an upright pose."""
     lq = rest_local_quat(skeleton) if local_quat is None else np.asarray(local_quat, float)
@@ -290,6 +303,7 @@ __all__ = [
     "SKELETON",
     "Skeleton",
     "a_pose_local_quat",
+    "body_parts",
     "fk_numpy",
     "fk_torch",
     "joint_angular_velocity",

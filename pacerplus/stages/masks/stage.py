@@ -7,13 +7,12 @@ from pathlib import Path
 from typing import Any
 
 import numpy as np
-import yaml
 
+from pacerplus.body.skeleton import SKELETON, body_parts as skeleton_body_parts
 from pacerplus.core.artefacts import provenance, read_npz, save_figure, write_npz
 from pacerplus.core.catalogue import MASK, MASK_PNG, REFERENCE
 from pacerplus.core.config import load_yaml_file, validate
 from pacerplus.core.errors import InputError
-from pacerplus.core.paths import SKELETON_YAML
 from pacerplus.core.settings import to_section
 from pacerplus.core.stage import StageContext
 from pacerplus.stages.masks.settings import MaskEdit, MasksSettings
@@ -23,22 +22,12 @@ N_JOINTS = 24
 
 def joint_names() -> tuple[str, ...]:
     """The 24 joint names in skeleton (depth-first) order."""
-    data = yaml.safe_load(Path(SKELETON_YAML).read_text())
-    return tuple(j["name"] for j in data["joints"])
+    return tuple(SKELETON.names)
 
 
 def body_parts() -> dict[str, tuple[str, ...]]:
-    """Body-part presets of docs/CONVENTIONS.md ('Body parts used by masks and reports')."""
-    names = joint_names()
-    lower = tuple(n for n in names if n == "Pelvis" or n.split("_")[-1] in ("Hip", "Knee", "Ankle", "Toe"))
-    upper = tuple(n for n in names if n not in lower)
-    return {
-        "lower": lower,
-        "upper": upper,
-        "left_arm": tuple(n for n in upper if n.startswith("L_")),
-        "right_arm": tuple(n for n in upper if n.startswith("R_")),
-        "whole": names,
-    }
+    """Body-part presets of docs/CONVENTIONS.md ('Body parts used by masks and reports'): the body's table."""
+    return skeleton_body_parts()
 
 
 def parse_edit(item: Any, source: str) -> MaskEdit:

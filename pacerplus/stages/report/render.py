@@ -1,25 +1,23 @@
 """The side-by-side video: camera crop | reference | simulation, the two bodies rendered with MuJoCo.
 
-The humanoid (pacerplus.body.humanoid) stands on the run's terrain; each frame sets its qpos
-(the reference through `qpos_from_frame`, the simulation from sim.npz) and renders with a free
-camera following the pelvis from the side. Camera crops come from the log's camera_image
+The bodies, labels and the H.264 encoding are pacerplus.motion.render's (`BodyRenderer`, `label`,
+`encode_mp4`, `terrain_window`; `pacerplus track` renders with them too): each frame sets the
+humanoid's qpos (the reference through `qpos_from_frame`, the simulation from sim.npz). Camera crops come from the log's camera_image
 component, cut around the pedestrian's keypoint box at log rate and held for the 30 Hz frames
 between (a grey panel where no crop exists). Encoded as H.264 MP4 with imageio-ffmpeg.
 """
 
 from __future__ import annotations
 
-import tempfile
 from dataclasses import dataclass
 from pathlib import Path
 
 import cv2
-import mujoco
 import numpy as np
 
-from pacerplus.core.artefacts import write_bytes
-from pacerplus.core.heightgrid import HeightGrid
-from pacerplus.body.humanoid import build_humanoid_spec
+from pacerplus.motion.render import BodyRenderer, encode_mp4, label, terrain_window
+
+__all__ = ["BodyRenderer", "VideoConfig", "camera_crops", "crop_box", "encode_mp4", "held_panels", "label", "terrain_window"]
 
 
 @dataclass(frozen=True)
@@ -29,63 +27,6 @@ class VideoConfig:
     max_seconds: float
     camera_distance: float
     crop_margin: float  # fraction of the box size added on each side of a camera crop
-
-
-def terrain_window(terrain: HeightGrid, xy: np.ndarray, margin: float, max_cells: int) -> HeightGrid:
-    """The part of `terrain` within `margin` of the path `xy [T, 2]`, decimated to at most
-    `max_cells` per side (rendering a fine hfield with osmesa is slow; looks do not need it)."""
-    xs, ys = terrain.cell_centres()
-    lo, hi = np.min(xy, axis=0) - margin, np.max(xy, axis=0) + margin
-    ix = np.flatnonzero((xs >= lo[0]) & (xs <= hi[0]))
-    iy = np.flatnonzero((ys >= lo[1]) & (ys <= hi[1]))
-    if len(ix) < 2 or len(iy) < 2:
-        return terrain
-    step = max(1, int(np.ceil(max(len(ix), len(iy)) / max_cells)))
-    ix, iy = ix[::step], iy[::step]
-    if len(ix) < 2 or len(iy) < 2:
-        return terrain
-    cell = terrain.cell * step
-    heights = terrain.heights[np.ix_(iy, ix)]
-    origin = (float(xs[ix[0]] - cell / 2), float(ys[iy[0]] - cell / 2))
-    return HeightGrid(origin=origin, cell=cell, heights=heights)
-
-
-class BodyRenderer:
-    """Renders the humanoid at a given qpos on the terrain, camera following the pelvis."""
-
-    def __init__(self, terrain: HeightGrid | None, width: int, height: int, distance: float) -> None:
-        spec = build_humanoid_spec(terrain)
-        spec.visual.global_.offwidth = max(width, 64)
-        spec.visual.global_.offheight = max(height, 64)
-        spec.visual.headlight.ambient = [0.45, 0.45, 0.45]
-        spec.visual.headlight.diffuse = [0.7, 0.7, 0.7]
-        spec.visual.rgba.haze = [0.75, 0.82, 0.9, 1.0]
-        self.model = spec.compile()
-        self.data = mujoco.MjData(self.model)
-        self.renderer = mujoco.Renderer(self.model, height=height, width=width)
-        self.camera = mujoco.MjvCamera()
-        self.camera.type = mujoco.mjtCamera.mjCAMERA_FREE
-        self.camera.distance = distance
-        self.camera.elevation = -12.0
-        self.camera.azimuth = 90.0  # looking along +y: the side view of a walk along x
-
-    def render(self, qpos: np.ndarray) -> np.ndarray:
-        """[H, W, 3] uint8 of the body at `qpos [76]`."""
-        self.data.qpos[:] = qpos
-        mujoco.mj_kinematics(self.model, self.data)
-        self.camera.lookat[:] = [qpos[0], qpos[1], qpos[2] - 0.1]
-        self.renderer.update_scene(self.data, camera=self.camera)
-        return self.renderer.render().copy()
-
-    def close(self) -> None:
-        self.renderer.close()
-
-
-def label(image: np.ndarray, text: str) -> np.ndarray:
-    out = np.ascontiguousarray(image.copy())
-    cv2.putText(out, text, (4, 14), cv2.FONT_HERSHEY_SIMPLEX, 0.4, (0, 0, 0), 3, cv2.LINE_AA)
-    cv2.putText(out, text, (4, 14), cv2.FONT_HERSHEY_SIMPLEX, 0.4, (255, 255, 255), 1, cv2.LINE_AA)
-    return out
 
 
 def crop_box(image: np.ndarray, box: np.ndarray, margin: float, size: tuple[int, int]) -> np.ndarray:
@@ -143,26 +84,3 @@ def held_panels(frame_t: np.ndarray, crop_t: np.ndarray, crops: list[np.ndarray]
     crops = [crops[i] for i in order]
     idx = np.searchsorted(crop_t, np.asarray(frame_t, float) + 1e-6, side="right") - 1
     return [crops[i] if i >= 0 else blank for i in idx]
-
-
-def encode_mp4(path: Path, frames: list[np.ndarray], fps: float = 30.0) -> Path:
-    """H.264 MP4 (yuv420p, one encoder thread, no timestamps in metadata) written atomically."""
-    import imageio.v2 as imageio
-
-    with tempfile.TemporaryDirectory(dir=path.parent) as tmp:
-        out = Path(tmp) / f"video{path.suffix}"
-        writer = imageio.get_writer(
-            out,
-            fps=fps,
-            codec="libx264",
-            quality=None,
-            macro_block_size=2,
-            ffmpeg_log_level="error",
-            ffmpeg_params=["-threads", "1", "-crf", "26", "-preset", "fast", "-map_metadata", "-1",
-                           "-fflags", "+bitexact", "-flags:v", "+bitexact", "-movflags", "+faststart"],
-            pixelformat="yuv420p",
-        )
-        for f in frames:
-            writer.append_data(f)
-        writer.close()
-        return write_bytes(path, out.read_bytes())

@@ -5,6 +5,7 @@ from __future__ import annotations
 
 import logging
 from dataclasses import asdict, replace
+from pathlib import Path
 from typing import Any
 
 import numpy as np
@@ -134,6 +135,20 @@ def run_variant(reference: MotionClip, mask: np.ndarray, variant: str, s: Simula
     return res, arrays, settings
 
 
+def cpu_per_simulated_second(res: SimResult, reference: MotionClip, k0: int) -> float:
+    """The controller's CPU seconds per second simulated (frames k0 on)."""
+    return res.cpu_seconds / max(reference.duration - k0 / 30.0, 1e-9)
+
+
+def write_sim(path: Path, arrays: dict[str, np.ndarray], settings: dict[str, Any], config: dict[str, Any] | None, seed: int,
+              pedestrian: str, t0: float, terrain: HeightGrid | None) -> Path:
+    """SIM (docs/INTERFACES.md): `run_variant`'s arrays and settings with the provenance, validated by its schema."""
+    meta = {**provenance(config, seed), "pedestrian": pedestrian, "fps": 30.0, "t0": t0,
+            "terrain": "heightgrid" if terrain is not None else "flat", **settings}
+    validate(meta, SIM.schema, str(path))
+    return write_npz(path, meta=meta, **arrays)
+
+
 def run(ctx: StageContext) -> None:
     s = ctx.settings(SimulateSettings)
     ped = ctx.pedestrian
@@ -147,10 +162,6 @@ def run(ctx: StageContext) -> None:
     for variant in s.variants:
         res, arrays, settings = run_variant(reference, mask, variant, s, terrain, ctx.seed, threads, k0,
                                             ctx.settings(RunSettings, "run").contact_height)
-        meta = {**provenance(ctx.config, ctx.seed), "pedestrian": ped, "fps": 30.0, "t0": reference.t0,
-                "terrain": "heightgrid" if terrain is not None else "flat", **settings}
-        out = ctx.path(SIM, variant=variant)
-        validate(meta, SIM.schema, str(out))
-        write_npz(out, meta=meta, **arrays)
-        sim_s = max(reference.duration - k0 / 30.0, 1e-9)
-        log.info("simulate %s/%s: %d falls, %.1f CPU s per simulated s", ped, variant, len(res.falls), res.cpu_seconds / sim_s)
+        write_sim(ctx.path(SIM, variant=variant), arrays, settings, ctx.config, ctx.seed, ped, reference.t0, terrain)
+        log.info("simulate %s/%s: %d falls, %.1f CPU s per simulated s", ped, variant, len(res.falls),
+                 cpu_per_simulated_second(res, reference, k0))
