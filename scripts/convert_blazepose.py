@@ -6,7 +6,7 @@ onnxruntime); never in the project venv. For each variant it:
   2. converts a second time and checks the two ONNX files are byte-identical (reproducible),
   3. runs tflite (tf.lite.Interpreter) and ONNX (onnxruntime) on the same fixed-seed inputs and
      fails if any output differs by more than the tolerance,
-  4. writes models/blazepose_<variant>.onnx and a NOTICE with source, version, licence, sha256.
+  4. writes pacerplus/models/blazepose_<variant>.onnx and a NOTICE with source, version, licence, sha256.
 """
 
 from __future__ import annotations

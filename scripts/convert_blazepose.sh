@@ -1,5 +1,5 @@
 #!/usr/bin/env bash
-# Convert MediaPipe's BlazePose landmark models (.tflite) to ONNX under models/.
+# Convert MediaPipe's BlazePose landmark models (.tflite) to ONNX under pacerplus/models/.
 #
 # Reproducible: pinned package versions, in a throwaway virtual environment under /tmp (the
 # project venv is never touched). Sources: the PyPI wheel mediapipe==0.10.21 (full model) and
@@ -36,5 +36,5 @@ fi
 "$WORK/venv/bin/python" "$REPO/scripts/convert_blazepose.py" \
   --npm-dir "$WORK/src/package" \
   --wheel-model "$WORK/src/wheel/mediapipe/modules/pose_landmark/pose_landmark_full.tflite" \
-  --out-dir "$REPO/models" --variants "${VARIANTS[@]}" \
+  --out-dir "$REPO/pacerplus/models" --variants "${VARIANTS[@]}" \
   --npm-version "$NPM_VERSION" --wheel-version "$WHEEL_VERSION"

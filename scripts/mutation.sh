@@ -13,15 +13,13 @@ if [ "${REUSE:-0}" = 1 ] && [ -f "$OUT/setup.cfg" ]; then
   echo "mutation.sh: going on in $OUT (results so far kept)"
 else
 rm -rf "$OUT" && mkdir -p "$OUT"
-git -C "$REPO" archive HEAD pacerplus tests configs data_schemas data pyproject.toml | tar -x -C "$OUT"
+git -C "$REPO" archive HEAD pacerplus tests pyproject.toml  # pacerplus/ holds configs, schemas, data | tar -x -C "$OUT"
 {
   echo "[mutmut]"
   echo "source_paths = pacerplus"
   echo "only_mutate ="
   for m in pacerplus/stages/evaluate/metrics.py pacerplus/stages/masks/stage.py \
            pacerplus/io/waymo/range_image.py pacerplus/stages/simulate/search.py; do echo "    $m"; done
-  echo "also_copy ="
-  for d in configs data_schemas data; do echo "    $d"; done
   echo "pytest_add_cli_args_test_selection ="
   for t in "$@"; do echo "    $t"; done
   echo "pytest_add_cli_args = -p no:cacheprovider -q"

@@ -9,8 +9,10 @@ from pathlib import Path
 import pytest
 
 from pacerplus.core import catalogue
-from pacerplus.core.paths import PACKAGE_DIR, REPO_DIR
+from pacerplus.core.paths import PACKAGE_DIR, WORKFLOW_DIR
 from pacerplus.pipeline.registry import STAGES
+
+REPO_DIR = Path(__file__).resolve().parents[1]  # the checkout (file names in messages)
 
 GROUND = ("core", "body", "motion", "io")  # the ground floor: knows no stage and no pipeline
 # a file name: a stem, then an artefact extension (a bare ".npz" is a format, e.g. of a user's motion file)
@@ -69,7 +71,7 @@ def test_no_artefact_file_name_outside_the_catalogue() -> None:
             last = text.strip().split("/")[-1]
             if " " not in last and ARTEFACT_LITERAL.fullmatch(last) and "schema" not in last:
                 bad.append(f"{path.relative_to(REPO_DIR)}:{line}: {text!r}")
-    for smk in sorted((REPO_DIR / "workflow").rglob("*.smk")) + [REPO_DIR / "Snakefile"]:
+    for smk in sorted(WORKFLOW_DIR.rglob("*.smk")) + [WORKFLOW_DIR / "Snakefile"]:
         for i, row in enumerate(smk.read_text().splitlines(), 1):
             code = row.split("#", 1)[0]
             bad += [f"{smk.relative_to(REPO_DIR)}:{i}: {m}" for m in re.findall(r"[\"']([^\"']*\.(?:npz|parquet|json|png|html|ply|md|tsv))[\"']", code)]

@@ -1,5 +1,5 @@
 """One source of every default: each stage's settings dataclass (its declaration's `settings`) equals
-its section of configs/default.yaml, its fields are its JSON schema's properties, and the YAML
+its section of the shipped configs/default.yaml, its fields are its JSON schema's properties, and the YAML
 validates; the comments of configs/default.yaml stay short; the README stays a guide."""
 
 from __future__ import annotations
@@ -9,13 +9,14 @@ import math
 import re
 import types
 import typing
+from pathlib import Path
 from typing import Any
 
 import pytest
 import yaml
 
 from pacerplus.core.config import validate
-from pacerplus.core.paths import DEFAULT_CONFIG, REPO_DIR, SCHEMA_DIR
+from pacerplus.core.paths import DEFAULT_CONFIG, SCHEMA_DIR
 from pacerplus.core.settings import RunSettings, from_section, to_section
 from pacerplus.pipeline.registry import STAGES, declaration
 
@@ -155,5 +156,5 @@ def test_no_config_comment_runs_over_two_lines() -> None:
 
 
 def test_the_readme_is_a_guide_of_at_most_250_lines() -> None:
-    lines = (REPO_DIR / "README.md").read_text().splitlines()
+    lines = (Path(__file__).resolve().parents[1] / "README.md").read_text().splitlines()
     assert len(lines) <= README_MAX_LINES, f"README.md: {len(lines)} lines (at most {README_MAX_LINES})"

@@ -15,6 +15,7 @@ import pyarrow as pa
 import pyarrow.parquet as pq
 import pytest
 
+from pacerplus.core.paths import PROFILES_DIR
 from pacerplus.pipeline.snakemake_driver import EventFollower, error_line
 from pacerplus.io.waymo.testing import write_test_log
 from run_artefacts import run_artefacts
@@ -36,10 +37,10 @@ def two_segments(tmp_path_factory):
 @pytest.mark.slow
 def test_run_then_rerun_does_nothing_then_force(two_segments, tmp_path):
     run_dir = tmp_path / "run"
-    # The default profile (configs/profiles/local) with its executor named explicitly.
+    # The default profile (PROFILES_DIR / "local") with its executor named explicitly.
     proc = _pacerplus(two_segments, "--out", run_dir, "--until", "ingest", "--cores", "2", "--executor", "local")
     assert proc.returncode == 0, proc.stderr
-    assert "configs/profiles/local" in (run_dir / "logs" / "snakemake.log").read_text()
+    assert str(PROFILES_DIR / "local") in (run_dir / "logs" / "snakemake.log").read_text()
     files = run_artefacts(run_dir)
     for seg in ("seg_a", "seg_b"):
         assert f"{seg}/ingest/segment.json" in files and f"{seg}/ingest/tracks.parquet" in files
@@ -62,11 +63,11 @@ def test_rerun_does_nothing_and_a_killed_run_resumes_to_the_same_artefacts(tmp_p
     for i in range(2):
         write_test_log(log, segment=f"seg_{i}", n_frames=5, n_pedestrians=1, seed=10 + i)
     reference = tmp_path / "reference"
-    # Under the default profile (configs/profiles/local), its executor named explicitly.
+    # Under the default profile (PROFILES_DIR / "local"), its executor named explicitly.
     first = _pacerplus(log, "--out", reference, "--until", "ingest", "--cores", "1", "--executor", "local")
     assert first.returncode == 0, first.stderr
     assert "started ingest" in first.stderr and "eta" in first.stderr, first.stderr
-    assert "configs/profiles/local" in (reference / "logs" / "snakemake.log").read_text()
+    assert str(PROFILES_DIR / "local") in (reference / "logs" / "snakemake.log").read_text()
     want = run_artefacts(reference)
     assert {"seg_0/ingest/segment.json", "seg_1/ingest/tracks.parquet", "seg_1/ingest/ped_00/track.json"} <= set(want)
     mtimes = {p: p.stat().st_mtime_ns for p in reference.rglob("*.parquet")}
@@ -210,7 +211,7 @@ def test_slurm_profile_is_accepted_with_its_per_rule_resources(two_segments, tmp
     proc = _pacerplus(two_segments, "--out", run_dir, "--until", "ingest", "--profile", "slurm", "--dry-run")
     assert proc.returncode == 0, proc.stderr
     log = (run_dir / "logs" / "snakemake.log").read_text()
-    assert "configs/profiles/slurm" in log
+    assert str(PROFILES_DIR / "slurm") in log
     assert "mem_mb=1000, " in log and ", runtime=15" in log  # the ingest declaration's memory, the profile's run time
     assert not list(run_dir.glob("seg_*"))
 

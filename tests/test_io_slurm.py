@@ -22,6 +22,7 @@ import pytest
 import yaml
 
 from pacerplus.core.config import load_config
+from pacerplus.core.paths import PROFILES_DIR
 from pacerplus.pipeline.snakemake_driver import EventFollower
 from pacerplus.synth.generate import generate_preset
 from run_artefacts import run_artefacts
@@ -110,7 +111,7 @@ def test_tiny_log_through_slurm_equals_the_local_run(slurm_cluster, tmp_path):
                 proc.wait()
 
     run_dir = tmp_path / "slurm"
-    assert "configs/profiles/slurm" in (run_dir / "logs" / "snakemake.log").read_text()
+    assert str(PROFILES_DIR / "slurm") in (run_dir / "logs" / "snakemake.log").read_text()
     jobs = _slurm_jobs(run_dir)
     assert sorted(set(jobs.values())) == sorted(CHAIN), jobs  # every stage ran as a SLURM job
     # ... and SLURM itself saw each one finish (finished jobs stay listed MinJobAge = 600 s).

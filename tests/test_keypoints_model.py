@@ -14,6 +14,7 @@ import torch
 from pacerplus.pipeline.cli import main
 from pacerplus.core.config import load_config
 from pacerplus.core.errors import InputError
+from pacerplus.core.paths import MODELS_DIR
 from pacerplus.body.skeleton import SKELETON
 from pacerplus.stages.keypoints.adapters import load_model
 from pacerplus.stages.keypoints.crops import crop_for_box, extract
@@ -194,7 +195,7 @@ def test_keypoints_command_writes_json_and_overlay(tmp_path: Path) -> None:
 
 
 def test_shipped_lite_model_loads_with_its_notice_checksum() -> None:
-    notice = (Path(__file__).resolve().parent.parent / "models" / "NOTICE").read_text()
+    notice = (MODELS_DIR / "NOTICE").read_text()
     block = notice.split("blazepose_lite.onnx\n", 1)[1]
     sha = block.split("onnx sha256:", 1)[1].split()[0]
     cfg = {**_default_model_cfg(), "path": "models/blazepose_lite.onnx", "sha256": sha}

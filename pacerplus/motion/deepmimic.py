@@ -17,11 +17,10 @@ from scipy.spatial.transform import Rotation
 from pacerplus.core.errors import InputError
 from pacerplus.motion.clip import MotionClip
 from pacerplus.motion.retarget import distribute, project_to_hinge, retarget
-from pacerplus.core.paths import DATA_DIR
+from pacerplus.core.paths import MOTIONS_DIR
 from pacerplus.core.rotations import to_scipy
 from pacerplus.body.skeleton import SKELETON
 
-MOTIONS_DIR = DATA_DIR / "motions"
 # DeepMimic axes (x forward, y up, z right) -> ours (x forward, y left, z up)
 W = Rotation.from_matrix(np.array([[1.0, 0, 0], [0, 0, -1.0], [0, 1.0, 0]]))
 # (name, number of values, our joint, parent name in the DeepMimic tree, rest bone direction in DM axes)
@@ -43,7 +42,7 @@ FRAME_SIZE = 1 + 3 + 4 + sum(n for _, n, *_ in _LAYOUT)
 
 
 def shipped_clips() -> list[str]:
-    """Names of the DeepMimic clips vendored under data/motions/ (e.g. 'humanoid3d_walk')."""
+    """Names of the DeepMimic clips shipped under pacerplus/data/motions/ (e.g. 'humanoid3d_walk')."""
     return sorted(p.stem for p in MOTIONS_DIR.glob("*.txt"))
 
 

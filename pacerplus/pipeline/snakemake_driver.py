@@ -2,7 +2,7 @@
 
 `run_workflow(options)` checks the log and config, clears a stale lock left by a killed run,
 starts Snakemake with ``--keep-going --rerun-incomplete`` under an executor profile
-(configs/profiles/<name>) and the pacerplus logger plug-in (snakemake_logger_plugin_pacerplus:
+(the shipped pacerplus/configs/profiles/<name>) and the pacerplus logger plug-in (snakemake_logger_plugin_pacerplus:
 one JSON line per Snakemake event), follows those events to show which stage/pedestrian runs and
 an ETA (pacerplus.pipeline.eta: measured CPU cost per stage and pedestrian-second), and collects the failed jobs with the one-line error from each job's log. When per-pedestrian
 jobs failed and the run goes on to evaluate/report, a second pass runs those segment-level
@@ -26,7 +26,7 @@ from pacerplus.core.artefacts import write_bytes
 from pacerplus.core.catalogue import SEGMENT, read_segment
 from pacerplus.core.config import load_config
 from pacerplus.core.errors import UsageError
-from pacerplus.core.paths import CONFIG_DIR, SNAKEFILE
+from pacerplus.core.paths import PROFILES_DIR, SNAKEFILE
 from pacerplus.pipeline.eta import (SEGMENT_SECONDS, eta_seconds, format_seconds, job_cost, observed_speed,
                                     pedestrian_seconds)
 from pacerplus.pipeline.run_process import WRITE_ERRNOS, Interrupted, ProcessTree, RunFolderLock, folder_problem
@@ -34,7 +34,6 @@ from pacerplus.pipeline.registry import STAGES, preflight
 from pacerplus.core.names import path_component
 from pacerplus.io.waymo.reader import scan_segments
 
-PROFILES_DIR = CONFIG_DIR / "profiles"
 AGGREGATE_STAGES = ("evaluate", "report")  # per-segment stages over all pedestrians
 
 

@@ -22,17 +22,17 @@ import numpy as np
 
 from pacerplus.core.config import deep_merge, load_config, load_yaml_file, validate
 from pacerplus.core.errors import ConfigError
-from pacerplus.core.paths import CONFIG_DIR
+from pacerplus.core.paths import TRAIN_CONFIG_DIR
 from pacerplus.policy.corpus import CorpusItem, build_reference, corpus_items
 from pacerplus.policy.shards import pin_config, read_meta, shard_ids, shard_path, write_shard
 from pacerplus.policy.teacher import LabelConfig, Labeller, build_teacher, clean_path, frame_settings, run_branches
 
-TRAIN_DEFAULT = CONFIG_DIR / "train" / "default.yaml"
+TRAIN_DEFAULT = TRAIN_CONFIG_DIR / "default.yaml"
 TRAIN_SCHEMA = "train.schema.json"
 
 
 def load_train_config(path: str | Path | None = None) -> dict[str, Any]:
-    """configs/train/default.yaml with the user's file merged over it, validated."""
+    """The shipped configs/train/default.yaml with the user's file merged over it, validated."""
     config = _read_mapping(TRAIN_DEFAULT)
     validate(config, TRAIN_SCHEMA, str(TRAIN_DEFAULT))
     if path is not None:

@@ -5,7 +5,7 @@ from __future__ import annotations
 from dataclasses import dataclass, field
 from pathlib import Path
 
-from pacerplus.core.paths import REPO_DIR
+from pacerplus.core.paths import resolve_shipped
 
 
 @dataclass(frozen=True)
@@ -13,7 +13,7 @@ class ModelSettings:
     """`keypoints.model`: the 2D keypoint model (docs/stages/keypoints.md: how to plug another)."""
 
     kind: str = "blazepose"  # adapter: blazepose | heatmap (ViTPose/HRNet COCO-17) | simcc (RTMPose)
-    path: str = "models/blazepose_full.onnx"  # .onnx file, relative to the repository root or absolute
+    path: str = "models/blazepose_full.onnx"  # .onnx file: absolute, or relative to the shipped files (pacerplus/)
     sha256: str = "1341aaf00e179210787e86d3e5d272d6b9e02820baa6de93522b46170e212b25"  # checked at load ("" = skip)
     input_size: tuple[int, int] = (256, 256)  # model input (width, height) px; checked against the file
     landmarks: str = "blazepose33"  # the model's landmark set: blazepose33 | coco17
@@ -21,8 +21,7 @@ class ModelSettings:
     std: tuple[float, float, float] = (58.395, 57.12, 57.375)  # blazepose ignores mean/std (RGB / 255)
 
     def resolved_path(self) -> Path:
-        p = Path(self.path)
-        return p if p.is_absolute() else REPO_DIR / p
+        return resolve_shipped(self.path)
 
 
 @dataclass(frozen=True)

@@ -5,7 +5,7 @@ from __future__ import annotations
 from dataclasses import dataclass, field
 from pathlib import Path
 
-from pacerplus.core.paths import REPO_DIR
+from pacerplus.core.paths import resolve_shipped
 
 
 @dataclass(frozen=True)
@@ -24,8 +24,7 @@ class HMRSettings:
         return bool(self.path)
 
     def resolved_path(self) -> Path:
-        p = Path(self.path)
-        return p if p.is_absolute() else REPO_DIR / p
+        return resolve_shipped(self.path)
 
 
 @dataclass(frozen=True)

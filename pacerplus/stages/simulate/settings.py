@@ -22,7 +22,7 @@ class SpeedParams:
 class PolicyParams:
     """Controller `policy`: the learned tracker alone (one rollout, no search)."""
 
-    model: str = "models/policy/policy.onnx"  # the ONNX file (`pacerplus train export`; relative: from the repository root)
+    model: str = "models/policy/policy.onnx"  # the ONNX file (`pacerplus train export`; relative: from the shipped files, pacerplus/)
     threads: int = 1  # onnxruntime threads
 
 

@@ -16,7 +16,7 @@ import mujoco
 import numpy as np
 
 from pacerplus.core.heightgrid import HeightGrid
-from pacerplus.core.paths import REPO_DIR
+from pacerplus.core.paths import resolve_shipped
 from pacerplus.stages.simulate.policy.actions import action_lead, ctrl_from_action
 from pacerplus.stages.simulate.policy.observations import ObsNormalizer, body_state_from_qpos, observe, reference_from_goal, terrain_ground
 from pacerplus.stages.simulate.interface import Goal, Observation, pd_targets
@@ -26,9 +26,8 @@ Net = Callable[[np.ndarray], np.ndarray]
 
 
 def resolve_model(model: str) -> Path:
-    """The ONNX file `model` names (relative paths: from the repository root)."""
-    p = Path(str(model))
-    return p if p.is_absolute() else REPO_DIR / p
+    """The ONNX file `model` names (relative paths: from the package's shipped files, pacerplus/)."""
+    return resolve_shipped(str(model))
 
 
 def policy_controller(model: str, threads: int, sim: SimModel, terrain: HeightGrid | None,

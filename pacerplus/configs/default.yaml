@@ -55,7 +55,7 @@ terrain:
 keypoints:
   model:                  # the 2D keypoint model (docs/stages/keypoints.md: how to plug another)
     kind: blazepose       # adapter: blazepose | heatmap (ViTPose/HRNet COCO-17) | simcc (RTMPose)
-    path: models/blazepose_full.onnx  # .onnx file, relative to the repository root or absolute
+    path: models/blazepose_full.onnx  # .onnx file: absolute, or relative to the shipped files (pacerplus/)
     sha256: 1341aaf00e179210787e86d3e5d272d6b9e02820baa6de93522b46170e212b25  # checked at load ("" = skip)
     input_size: [256, 256]  # model input (width, height) in pixels; checked against the file
     landmarks: blazepose33  # the model's landmark set: blazepose33 | coco17
@@ -99,7 +99,7 @@ simulate:
                              # policy = the learned tracker alone (docs/stages/policy.md); guarded = policy + search
   controller_params:         # each controller's parameters, by name (docs/stages/simulate.md)
     speed: {scale: 4.0, from_speed: 1.8, full_speed: 2.2, outputs: [swing_hip], position_rate: 5.0, stance_ankle_position: 0.818}
-    policy: {model: models/policy/policy.onnx, threads: 1}  # ONNX file (relative: from the repository root), its threads
+    policy: {model: models/policy/policy.onnx, threads: 1}  # ONNX file (relative: from the shipped files, pacerplus/), its threads
     guarded: {max_cost: 0.8, check_falls: true, lookahead_steps: 15, span: 3, beam: 2, samples: 8, sigma: 0.05}  # policy + search where a window's check (cost, fall) flags it
   velocity_feedforward: true  # PD around the reference hinge rate (target += kd/kp * rate): no 0.1 s actuator lag
   trajectory_smoothing: 0.2  # s: Gaussian low-pass of the goal root xy (perceived box tracks jitter at 10 Hz); 0 = off
