@@ -43,3 +43,9 @@ def resolve_shipped(path: str | Path) -> Path:
     (so 'models/blazepose_full.onnx' is the shipped model wherever the package is installed)."""
     p = Path(path).expanduser()
     return p if p.is_absolute() else PACKAGE_DIR / p
+
+
+def shipped_configs() -> dict[str, Path]:
+    """The shipped config files by name: their path under configs/ without '.yaml'
+    ('default', 'train/smoke', 'profiles/slurm/config'), sorted."""
+    return {p.relative_to(CONFIG_DIR).with_suffix("").as_posix(): p for p in sorted(CONFIG_DIR.rglob("*.yaml"))}

@@ -26,6 +26,7 @@ COMMAND_MODULES: tuple[str, ...] = (
     "report",
     "results",
     "train",
+    "config",
 )
 
 

@@ -18,12 +18,12 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
     p.add_argument("log", type=Path, help="log root folder (Waymo v2 layout <root>/<component>/<segment>.parquet)")
     p.add_argument("--out", type=Path, required=True, help="run folder RUN (artefacts under RUN/<segment>/<stage>/)")
     p.add_argument("--cores", type=int, default=2, help="CPU cores Snakemake may use (jobs run in parallel)")
-    p.add_argument("--config", type=Path, default=None, help="user config merged over configs/default.yaml")
+    p.add_argument("--config", type=Path, default=None, help="user config merged over the shipped default (`pacerplus config show`)")
     p.add_argument("--until", choices=STAGES, default=None, help="stop after this stage (default: the last stage available)")
     p.add_argument("--pedestrians", default="", help="comma-separated pedestrian ids to run (default: all)")
     p.add_argument("--dry-run", action="store_true", help="show what would run, run nothing")
     p.add_argument("--force", choices=STAGES, default=None, help="rerun this stage (and what depends on it) even if up to date")
-    p.add_argument("--profile", default="local", help="Snakemake profile: a name under configs/profiles/ or a folder")
+    p.add_argument("--profile", default="local", help="Snakemake profile: a shipped one (local, slurm, kubernetes: `pacerplus config path profiles/NAME`) or a folder")
     p.add_argument("--executor", default=None, help="override the profile's Snakemake executor (e.g. local, slurm)")
 
 

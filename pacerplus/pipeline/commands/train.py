@@ -26,7 +26,7 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
     c = sub.add_parser("collect", help="run the beam-search teacher on the reference corpus; write resumable shards",
                        description="Run the beam-search teacher on the reference corpus and write one shard per item "
                                    "(skipping items already written: a rerun resumes, a larger --items grows the set).")
-    c.add_argument("--config", type=Path, default=None, help="training config merged over configs/train/default.yaml")
+    c.add_argument("--config", type=Path, default=None, help="training config merged over the shipped train/default (`pacerplus config show train/default`)")
     c.add_argument("--out", type=Path, required=True, help="dataset folder (DIR/shards/<item>.npz, DIR/collect.json)")
     c.add_argument("--items", type=int, default=None, help="corpus items to cover (default: the config's collect.items)")
     c.add_argument("--workers", type=int, default=1, help="worker processes (default 1)")
@@ -34,7 +34,7 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
     f = sub.add_parser("fit", help="behaviour cloning: fit the MLP on the teacher shards (resumes from its checkpoint)",
                        description="Fit the policy MLP on the teacher shards (observation rows cached per shard; whole items "
                                    "held out; a checkpoint per epoch, so a rerun of a killed fit resumes).")
-    f.add_argument("--config", type=Path, default=None, help="training config merged over configs/train/default.yaml")
+    f.add_argument("--config", type=Path, default=None, help="training config merged over the shipped train/default (`pacerplus config show train/default`)")
     f.add_argument("--data", type=Path, required=True, help="dataset folder written by `train collect`")
     f.add_argument("--out", type=Path, required=True, help="model folder (checkpoint, model.pt, curves, summary)")
     f.add_argument("--cache", type=Path, default=None, help="observation cache folder (default: obs_cache beside --out)")
@@ -50,7 +50,7 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
                                    "rounds 1..N roll the student out on the training references, label the states it visits, "
                                    "refit on every round's shards and export ONNX. Each piece is a file under --out: a rerun "
                                    "resumes at the first missing one. Per round: DIR/dagger.csv and DIR/dagger.png.")
-    d.add_argument("--config", type=Path, default=None, help="training config merged over configs/train/default.yaml")
+    d.add_argument("--config", type=Path, default=None, help="training config merged over the shipped train/default (`pacerplus config show train/default`)")
     d.add_argument("--out", type=Path, required=True, help="run folder (DIR/round_RR/{shards,model,policy.onnx,eval.json})")
     d.add_argument("--rounds", type=int, default=None, help="DAgger rounds after round 0 (default: the config's dagger.rounds)")
     d.set_defaults(_train=run_dagger)
