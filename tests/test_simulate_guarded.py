@@ -93,3 +93,23 @@ def test_a_push_in_the_guarded_search_is_refused(tmp_path: Path, model: Path, mo
     _push(monkeypatch, mujoco.mjtState.mjSTATE_XFRC_APPLIED, 500.0)
     with pytest.raises(RuntimeError, match="external force of 500"):
         _run(tmp_path, model, guarded={"max_cost": 0.0})
+
+
+def test_where_the_small_search_still_falls_the_full_search_redoes_the_stretch(tmp_path: Path, model: Path) -> None:
+    """Escalation: a one-sample small search (the policy's own targets) falls where the policy does; with
+    `escalate: speed` the full search (backtracking included) redoes those stretches, deterministically."""
+    small = {"max_cost": None, "beam": 1, "samples": 1, "sigma": 0.0, "escalate_windows": 4}
+    over = {"fall_height": 0.95, "reset_delay": 0.3}
+    _, off, off_meta = _run(tmp_path / "off", model, guarded={**small, "escalate": None}, **over)
+    cfg, a, meta = _run(tmp_path / "a", model, guarded=small, **over)
+    _, b, _ = _run(tmp_path / "b", model, guarded=small, **over)
+    g, g_off = meta["guarded_windows"], off_meta["guarded_windows"]
+    assert g_off["escalations"] == 0 and off_meta["n_falls"] >= 1
+    assert g["escalations"] >= 1 and set(g["escalate_frames"]) <= set(g["search_frames"]) and g["escalate_cpu_s"] > 0
+    first = g["escalate_frames"][0]  # up to the first escalation both runs are the same
+    assert np.array_equal(a["ctrl"][:first], off["ctrl"][:first])
+    assert not np.array_equal(a["ctrl"][first:first + 3], off["ctrl"][first:first + 3])
+    for key in ("qpos", "ctrl", "fall", "reset_state"):
+        assert np.array_equal(a[key], b[key]), key
+    assert meta["external_force"] == 0.0
+    assert np.abs(replay(a, meta, cfg["simulate"]) - a["qpos"]).max() < TOLERANCE_M

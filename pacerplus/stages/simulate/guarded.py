@@ -10,7 +10,11 @@ Per window of `search.segment_steps` 30 Hz frames (the search's segment, 0.1 s):
 3. a flagged window's steps are dropped and a beam search (`beam`, `samples`, `sigma`; the rest of
    `simulate.search`) whose controller is the policy (offset 0 = the policy's targets, so it
    samples around them) runs from the window's start over `span` windows; its path is kept,
-   fall-tested frame by frame, and the policy drives on from its end.
+   fall-tested frame by frame, and the policy drives on from its end;
+4. escalation (`escalate`: a searched controller, e.g. `speed`): where that small search's path still
+   falls, the full search (all of `simulate.search`, backtracking included: what `controller: speed`
+   runs) with that controller redoes the stretch from the window's start over `escalate_windows`
+   windows, and the policy takes over again at its end.
 Falls are handled as in the other modes (`runner._recover`: recorded, `reset_delay` s of the plain
 PD, reset to the reference); no fallback settings. Deterministic for a seed (the search's only
 randomness is `np.random.default_rng(seed)`). With `max_cost: null` and `check_falls: false`
@@ -49,12 +53,16 @@ class GuardStats:
     check_cost: list[float | None] = field(default_factory=list)  # ... the mean per-step cost (None: not scored)
     check_fell: list[bool] = field(default_factory=list)  # ... the fall test fired (window or lookahead)
     search_frames: list[int] = field(default_factory=list)  # first frame of each search
+    escalations: int = 0  # small searches that still fell, redone by the full search
+    escalate_cpu_s: float = 0.0  # CPU s of the full searches
+    escalate_frames: list[int] = field(default_factory=list)  # first frame of each escalation
 
     def as_meta(self) -> dict:
         return {"windows": self.windows, "checked": self.checked, "searched_windows": self.searched, "searches": self.searches,
                 "check_cpu_s": round(self.check_cpu_s, 3), "search_cpu_s": round(self.search_cpu_s, 3),
                 "check_frames": self.check_frames, "check_cost": self.check_cost, "check_fell": self.check_fell,
-                "search_frames": self.search_frames}
+                "search_frames": self.search_frames, "escalations": self.escalations,
+                "escalate_cpu_s": round(self.escalate_cpu_s, 3), "escalate_frames": self.escalate_frames}
 
 
 def guarded_search_config(cfg: SearchConfig, p: GuardedParams) -> SearchConfig:
@@ -64,13 +72,15 @@ def guarded_search_config(cfg: SearchConfig, p: GuardedParams) -> SearchConfig:
 
 def simulate_guarded(sim: SimModel, target: TrackingTarget, policy: Controller, plain: Controller, cfg: SearchConfig,
                      params: GuardedParams, terrain: HeightGrid | None, seed: int, start_frame: int = 0,
-                     reset_delay: float = 0.5) -> SimResult:
-    """Frames start_frame..T-1 under the policy, searched where the window's check fails (module docstring)."""
+                     reset_delay: float = 0.5, escalation: Controller | None = None) -> SimResult:
+    """Frames start_frame..T-1 under the policy, searched where the window's check fails (module docstring);
+    `escalation`: the searched controller of the full search where the small one still falls (None: none)."""
     t_cpu = time.process_time()
     T = target.num_frames
     m = sim.model
     helper = BeamSearch(sim, target, plain, dataclasses.replace(cfg, threads=1), terrain, np.random.default_rng(0))
     search = BeamSearch(sim, target, policy, guarded_search_config(cfg, params), terrain, np.random.default_rng(seed))
+    full = None if escalation is None else BeamSearch(sim, target, escalation, cfg, terrain, np.random.default_rng([seed, 1]))
     goals = target_goals(target, terrain)
     W = max(1, int(cfg.segment_steps))
     L = max(0, int(params.lookahead_steps))
@@ -110,6 +120,17 @@ def simulate_guarded(sim: SimModel, target: TrackingTarget, policy: Controller, 
         kr = _recover(helper, sim, target, terrain, d_recover, states, ctrl, fall, kf, n_delay, falls, resets)
         mujoco.mj_setState(m, d, states[kr], kind)
         return kr
+
+    def searched(bs: BeamSearch, ka: int, ke: int) -> tuple[int, int | None]:
+        """Search frames ka..ke from states[ka] and keep the path; (frames done, the first fallen frame or None)."""
+        path, path_ctrl, done = bs.run(states[ka], ka, ke)
+        states[ka + 1:ka + done + 1] = path[:done]
+        ctrl[ka:ka + done] = path_ctrl[:done]
+        for f in range(ka + 1, ka + done + 1):  # the fall test on every searched frame, as on the live ones
+            mujoco.mj_setState(m, d, states[f], kind)
+            if fallen(d, float(helper.ground_z(d.qpos[None, :2])[0])):
+                return done, f
+        return done, (ka + done if done < ke - ka else None)  # stopped early: its best state fell
 
     mujoco.mj_setState(m, d, states[k], kind)
     obs = helper.observe(states[k][None])
@@ -160,24 +181,20 @@ def simulate_guarded(sim: SimModel, target: TrackingTarget, policy: Controller, 
             stats.check_cpu_s += time.process_time() - t_check
             if flagged:  # drop the window's steps; search around the policy from the window's start
                 t_search = time.process_time()
-                ke = min(ka + span * W, T - 1)
-                path, path_ctrl, done = search.run(states[ka], ka, ke)
+                done, fell_at = searched(search, ka, min(ka + span * W, T - 1))
                 stats.searches += 1
                 stats.search_frames.append(int(ka))
+                stats.search_cpu_s += time.process_time() - t_search
+                if fell_at is not None and full is not None:  # still falls: the full search redoes the stretch
+                    t_search = time.process_time()
+                    done, fell_at = searched(full, ka, min(ka + max(1, int(params.escalate_windows)) * W, T - 1))
+                    stats.escalations += 1
+                    stats.escalate_frames.append(int(ka))
+                    stats.escalate_cpu_s += time.process_time() - t_search
                 covered = max(1, math.ceil(done / W))
                 stats.searched += covered
                 stats.windows += covered - 1
-                states[ka + 1:ka + done + 1] = path[:done]
-                ctrl[ka:ka + done] = path_ctrl[:done]
-                k, fell_at = ka + done, None
-                for f in range(ka + 1, ka + done + 1):  # the fall test on every searched frame, as on the live ones
-                    mujoco.mj_setState(m, d, states[f], kind)
-                    if fallen(d, float(helper.ground_z(d.qpos[None, :2])[0])):
-                        fell_at = f
-                        break
-                if fell_at is None and done < ke - ka:  # the search stopped early: its best state fell
-                    fell_at = k
-                stats.search_cpu_s += time.process_time() - t_search
+                k = ka + done
                 if fell_at is not None:
                     k = recover(fell_at)
                 else:
@@ -189,10 +206,13 @@ def simulate_guarded(sim: SimModel, target: TrackingTarget, policy: Controller, 
     finally:
         helper.close()
         search.close()
+        if full is not None:
+            full.close()
     ctrl[T - 1] = ctrl[T - 2] if T > 1 else ctrl[T - 1]
+    used = [helper, search] + ([full] if full is not None else [])
     pieces = [{"start": int(start_frame), "end": int(T - 1), "setting": 0}] if T - 1 > start_frame else []
     res = SimResult(states, ctrl, fall, start_frame, falls, time.process_time() - t_cpu,
-                    steps + helper.stats.rollouts + search.stats.rollouts, search.stats.backtracks, pieces, 0, resets,
-                    max(applied, helper.stats.applied_force, search.stats.applied_force))
+                    steps + sum(b.stats.rollouts for b in used), sum(b.stats.backtracks for b in used), pieces, 0, resets,
+                    max(applied, *(b.stats.applied_force for b in used)))
     res.guarded = stats.as_meta()
     return res

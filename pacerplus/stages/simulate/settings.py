@@ -37,6 +37,8 @@ class GuardedParams:
     beam: int = 2  # the search's K states kept per segment
     samples: int = 8  # ... and N samples per beam state, around the policy's targets
     sigma: float = 0.05  # std of the sampled PD-target offsets (rad)
+    escalate: str | None = "speed"  # where the small search still falls: the full search (simulate.search) with this searched controller redoes it (None = off)
+    escalate_windows: int = 10  # windows one escalation covers (10 = 1 s)
 
 
 @dataclass(frozen=True)

@@ -99,8 +99,10 @@ def run_variant(reference: MotionClip, mask: np.ndarray, variant: str, s: Simula
                        reset_delay=s.reset_delay, fallbacks=fallbacks, fallback_lead=s.fallback_lead,
                        fallback_hold=s.fallback_hold)
     elif plugin.guarded:  # the policy drives, the search runs on the windows its check flags; `pd` in its fall handling
-        res = simulate_guarded(sim, target, build_controller(s, sim, terrain), build_controller(s, name="pd"), cfg,
-                               controller_params(s), terrain, seed, k0, s.reset_delay)
+        p = controller_params(s)
+        res = simulate_guarded(sim, target, build_controller(s, sim, terrain), build_controller(s, name="pd"), cfg, p,
+                               terrain, seed, k0, s.reset_delay,
+                               escalation=build_controller(s, sim, terrain, name=p.escalate) if p.escalate else None)
     else:  # drives alone (the learned tracker): one rollout, no search; `pd` in its fall handling
         res = simulate_policy(sim, target, build_controller(s, sim, terrain), build_controller(s, name="pd"), cfg, terrain,
                               k0, s.reset_delay)
