@@ -239,3 +239,9 @@ def job_file(kind: str, stage: str, per_pedestrian: bool) -> str:
 # `pacerplus keypoints IMAGE --out DIR` (one picture, not a run): the files it writes in DIR.
 IMAGE_KEYPOINTS = "keypoints.json"  # joints and landmarks in pixels (artefacts/keypoints_image.schema.json)
 IMAGE_OVERLAY = "overlay.png"  # the skeleton drawn on the picture
+
+# `pacerplus track MOTION --out DIR` (one motion file, not a run): the files it writes in DIR.
+TRACK_SIM = "sim.npz"  # the simulated motion, SIM's layout and schema (read_sim_motion reads it)
+TRACK_METRICS = "metrics.json"  # the metrics against the input, the retargeting and the settings used
+TRACK_VIDEO = "side_by_side.mp4"  # input | simulation
+TRACK_BVH = "sim.bvh"  # the simulated motion as BVH (our skeleton, metres, z up)

@@ -6,6 +6,7 @@ from __future__ import annotations
 
 import os
 import tempfile
+from collections.abc import Iterable
 from pathlib import Path
 
 import cv2
@@ -143,7 +144,7 @@ def label(image: np.ndarray, text: str) -> np.ndarray:
     return out
 
 
-def encode_mp4(path: Path, frames: list[np.ndarray], fps: float = 30.0) -> Path:
+def encode_mp4(path: Path, frames: Iterable[np.ndarray], fps: float = 30.0) -> Path:
     """H.264 MP4 (yuv420p, one encoder thread, no timestamps in metadata) written atomically."""
     import imageio.v2 as imageio
 

@@ -22,6 +22,7 @@ COMMAND_MODULES: tuple[str, ...] = (
     "stage",
     "synth",
     "motion",
+    "track",
     "keypoints",
     "report",
     "results",
