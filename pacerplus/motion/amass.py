@@ -108,9 +108,11 @@ def smpl_from_clip(clip: MotionClip, up: str = "z") -> tuple[np.ndarray, np.ndar
     return aa, trans
 
 
-def write_amass(clip: MotionClip, path: str | Path, up: str = "z", smplh: bool = False) -> Path:
+def write_amass(clip: MotionClip, path: str | Path, up: str = "z", smplh: bool = False,
+                extra: dict[str, np.ndarray] | None = None) -> Path:
     """Write an AMASS-style .npz: poses (72-d SMPL, or 156-d SMPL-H with zero hands), root_orient,
-    pose_body, trans, mocap_framerate, gender 'neutral', betas zeros (mean shape)."""
+    pose_body, trans, mocap_framerate, gender 'neutral', betas zeros (mean shape); plus `extra`
+    arrays (e.g. per-frame timestamps), which AMASS readers ignore."""
     aa, trans = smpl_from_clip(clip, up)
     T = clip.num_frames
     poses = aa.reshape(T, 72)
@@ -126,4 +128,5 @@ def write_amass(clip: MotionClip, path: str | Path, up: str = "z", smplh: bool =
         mocap_framerate=np.array(float(clip.fps)),
         gender=np.array("neutral"),
         betas=np.zeros(16),
+        **(extra or {}),
     )

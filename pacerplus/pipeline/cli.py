@@ -25,6 +25,7 @@ COMMAND_MODULES: tuple[str, ...] = (
     "track",
     "keypoints",
     "report",
+    "export",
     "results",
     "train",
     "config",
