@@ -26,14 +26,14 @@ from pacerplus.pipeline.cli import main
 from pacerplus.pipeline.registry import run_stage
 
 SEG, PED, HOSTILE = "seg", "p1", "../a b/$(x)"
-SHIFT = np.array([3210.0, -1470.0, 0.0])  # far from the origin, so the float32 glTF keys would lose mm without the anchor
+SHIFT = np.array([41230.0, -17470.0, 0.0])  # far from the origin: float32 glTF keys would lose mm without the anchor
 T0 = 1_700_000_000.25  # epoch seconds, as a Waymo log's
 
 
 @pytest.fixture(scope="module")
 def run_dir(tmp_path_factory) -> Path:
     """A run folder with segment.json and the simulate stage's own sim.npz (both variants) of a short walk;
-    the hostile pedestrian's files are p1's, with a fall frame flagged."""
+    the hostile pedestrian's files are p1's, with a fall frame flagged and one timestamp 2 us off the grid."""
     run = tmp_path_factory.mktemp("run")
     walk = generate(PedestrianSpec(path=[[0.0, 0.0], [3.0, 0.0]], speed=1.3, seed=0)).slice(0, 18)
     walk = walk.transformed(0.4, SHIFT)
@@ -50,6 +50,7 @@ def run_dir(tmp_path_factory) -> Path:
         arrays, meta = read_npz(SIM.path(seg_dir, PED, variant=variant))
         arrays["fall"] = arrays["fall"].copy()
         arrays["fall"][5] = True
+        arrays["t"] = arrays["t"] + 2e-6 * (np.arange(len(arrays["t"])) == 7)  # log times, not t0 + k / 30
         write_npz(SIM.path(seg_dir, HOSTILE, variant=variant), meta={**meta, "pedestrian": HOSTILE}, **arrays)
     write_json(SEGMENT.path(seg_dir), {"segment": SEG, "pedestrians": sorted([PED, HOSTILE]), "origin_shift": [0.0, 0.0, 0.0],
                                        "pedestrian_dirs": {p: path_component(p) for p in (PED, HOSTILE)}})
