@@ -98,42 +98,32 @@ def parse_mask_spec(spec: str, times: np.ndarray) -> np.ndarray:
 
 # -- retargeting -------------------------------------------------------------------------------------
 
-def _bvh_bones(path: Path) -> tuple[dict[str, tuple[int, float]], str]:
-    """The file's bone lengths (file units) between the BVH joints mapped onto ours: by our child joint,
-    (our nearest mapped ancestor, length); and the unit the loader detected."""
-    from pacerplus.motion import bvh as B
-
-    parsed = B.parse_bvh(path.read_text(errors="replace"), str(path))
-    mapping = B._resolve_map(parsed, None, path)  # BVH joint -> ours, as load_bvh maps it
-    rest = B._rest_world(parsed)
-    src_of = {ours: b for b, ours in mapping.items()}
-    bones: dict[str, tuple[int, float]] = {}
-    for j in range(1, SKELETON.num_joints):
-        a = int(SKELETON.parents[j])
-        while a > 0 and a not in src_of:
-            a = int(SKELETON.parents[a])
-        if j in src_of and a in src_of:
-            bones[SKELETON.names[j]] = (a, float(np.linalg.norm(rest[src_of[j]] - rest[src_of[a]])))
-    return bones, B._unit_name(B._leg_length(rest, parsed, mapping))
-
-
 def retarget_report(path: Path, clip: MotionClip) -> dict[str, Any]:
-    """What the loader did to fit the file to the humanoid: the file's bone lengths (BVH: per bone, named
-    by its child joint, in file units, x `scale` in m, beside the humanoid's) and the scale applied to
-    the root path (m per file unit); the other formats hold rotations only (no skeleton of their own)."""
-    suffix = path.suffix.lower()
-    if suffix != ".bvh":
+    """What the loader did to fit the file to the humanoid, from its meta. BVH: the file's bone lengths
+    (m in the file's unit, by our child joint, from its nearest mapped ancestor), the same x `fit`
+    (the humanoid's body over the file's) beside the humanoid's, and `scale`: the root path's metres
+    per file unit (unit x fit). The other formats hold rotations only (no skeleton of their own)."""
+    meta = clip.meta
+    if "bvh_scale" not in meta:
+        suffix = path.suffix.lower()
         what = "DeepMimic humanoid3d rotations" if suffix in (".txt", ".json") else "rotations on a fixed skeleton (SMPL mean shape or ours)"
-        return {"format": suffix.lstrip("."), "scale": 1.0, "unit": "m", "bones": {},
+        return {"format": suffix.lstrip("."), "scale": 1.0, "fit": 1.0, "unit": "m", "bones": {},
                 "note": f"no bone lengths in the file ({what}): the rotations drive the humanoid's own bones"}
-    found, unit = _bvh_bones(path)
-    scale = float(clip.meta.get("bvh_scale", 1.0))
+    lengths = meta.get("bvh_bone_lengths_m") or {}
+    unit_m, scale = float(meta["bvh_unit_m"]), float(meta["bvh_scale"])
+    fit = scale / unit_m
     rest = SKELETON.rest_positions()
-    bones = {name: {"from": SKELETON.names[a], "file": round(length, 6), "scaled_m": round(length * scale, 4),
-                    "humanoid_m": round(float(np.linalg.norm(rest[SKELETON.index(name)] - rest[a])), 4)}
-             for name, (a, length) in found.items()}
-    return {"format": "bvh", "scale": scale, "unit": unit, "bones": bones,
-            "note": "rotations retargeted onto the humanoid's bones; the root path scaled by `scale` (humanoid leg / file leg)"}
+    bones = {}
+    for name, length in lengths.items():
+        j = SKELETON.index(name)
+        a = int(SKELETON.parents[j])
+        while a > 0 and SKELETON.names[a] not in lengths:
+            a = int(SKELETON.parents[a])
+        bones[name] = {"from": SKELETON.names[a], "file_m": round(float(length), 4), "scaled_m": round(float(length) * fit, 4),
+                       "humanoid_m": round(float(np.linalg.norm(rest[j] - rest[a])), 4)}
+    return {"format": "bvh", "scale": scale, "fit": fit, "unit": meta["bvh_unit"], "unit_m": unit_m, "leg_m": meta.get("bvh_leg_m"),
+            "map": meta.get("bvh_map"), "dropped": meta.get("bvh_dropped", []), "filled": meta.get("bvh_filled", []), "bones": bones,
+            "note": "rotations retargeted onto the humanoid's bones; the root path scaled by `scale` (unit x fit)"}
 
 
 def grounded(clip: MotionClip, terrain: HeightGrid | None) -> tuple[MotionClip, float]:
@@ -216,10 +206,14 @@ def metrics_line(name: str, m: dict[str, Any]) -> str:
 
 
 def retarget_line(r: dict[str, Any], offset: float) -> str:
-    bones = ", ".join(f"{k} {v['file']:.4g}" for k, v in r["bones"].items() if k in ("L_Knee", "L_Ankle", "Spine", "L_Elbow"))
-    head = f"retarget: {r['format']}, scale {r['scale']:.4g} m per file unit ({r['unit']})"
-    return f"{head}, bones (file units) {bones}; ground offset {1000 * offset:+.1f} mm" if bones else \
-        f"{head}; {r['note']}; ground offset {1000 * offset:+.1f} mm"
+    """The retargeting in one line: unit, fit, the file's leg bones and the ground offset."""
+    ground = f"ground offset {1000 * offset:+.1f} mm"
+    if not r["bones"]:
+        return f"retarget: {r['format']}: {r['note']}; {ground}"
+    bones = ", ".join(f"{k} {v['file_m']:.3f} -> {v['humanoid_m']:.3f}" for k, v in r["bones"].items()
+                      if k in ("L_Knee", "L_Ankle", "Spine", "L_Elbow"))
+    return (f"retarget: bvh, unit {r['unit']} ({r['unit_m']:.4g} m), fit x{r['fit']:.3f} to the humanoid, root scale "
+            f"{r['scale']:.4g} m per file unit; file bones (m) -> humanoid: {bones}; {ground}")
 
 
 def track(motion: Path, out: Path, opts: TrackOptions = TrackOptions()) -> TrackResult:
