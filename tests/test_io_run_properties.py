@@ -2,7 +2,7 @@
 `pacerplus run --until evaluate` with a cheap search: evaluate scores the real simulate output, two
 fresh runs write byte-identical files (nothing taken out), and changing one config section reruns
 the stages that read it and those downstream of them, nothing else (Snakemake params = the
-section's hash, workflow/rules/stages.smk). The config file keeps its path: a run given another
+section's hash, pacerplus/workflow/rules/stages.smk). The config file keeps its path: a run given another
 --config path reruns everything (the path is part of every job's command)."""
 
 from __future__ import annotations

@@ -1,6 +1,6 @@
 """Behaviour cloning and ONNX export (issue 24): the smoke config end to end, collect -> fit -> export.
 
-The shards come from `pacerplus train collect --config configs/train/smoke.yaml` (two 1 s items);
+The shards come from `pacerplus train collect --config pacerplus/configs/train/smoke.yaml` (two 1 s items);
 the fit is the smoke config's tiny MLP. What is checked: the observation cache is keyed by the
 shard's bytes, items are held out whole and deterministically, a fit is deterministic and a killed
 fit resumes to the same weights, the curves and summary are written, the ONNX file gives torch's
