@@ -158,8 +158,8 @@ def test_bvh_mixamo_cm_y_up_is_retargeted(tmp_path):
 
 def test_bvh_bad_input(tmp_path):
     p = tmp_path / "bad.bvh"
-    p.write_text("HIERARCHY\nROOT Hips\n{\nOFFSET 0 0 0\nCHANNELS 3 Xrotation Yrotation Zrotation\n}\nMOTION\nFrames: 2\nFrame Time: 0.1\n0 0 0\n")
-    with pytest.raises(InputError, match="MOTION holds"):
+    p.write_text("HIERARCHY\nROOT Hips\n{\nOFFSET 0 0 0\nCHANNELS 3 Xrotation Yrotation Zrotation\n}\nMOTION\nFrames: 2\nFrame Time: 0.1\n0 0 0\n0 0\n")
+    with pytest.raises(InputError, match=r"bad.bvh:11: motion line has 2 values, expected 3"):
         load_bvh(p)
     p.write_text("not a bvh")
     with pytest.raises(InputError, match="HIERARCHY"):

@@ -1,304 +1,323 @@
 """BVH motion files <-> MotionClip.
 
-Reading: parse the hierarchy and channels, compute each BVH joint's world rotation, map BVH
-joints to ours by name (our own names, CMU and Mixamo styles built in, or a user map), detect the
-up/forward axes and the length unit from the rest pose, retarget (motion/retarget.py) and
-resample to 30 Hz. Writing: our skeleton in metres, z up, ZYX Euler channels; it reads back to
-the same clip (to the printed precision).
+Reading (`load_bvh`): parse the file (motion/bvh_parse.py: one `FILE:LINE: what` line for a
+malformed file), map its joints onto our 24 by name (motion/bvh_names.py: ours, CMU, Mixamo,
+Truebones / Biped, Blender, Daz, or a user map), detect the up axis and the length unit from the
+rest pose (each can be overridden), retarget the joints' world rotations onto our skeleton (bone
+directions compared at rest, zero-length bones skipped), scale the root to our body and resample
+to 30 Hz. Writing (`bvh_text`, `write_bvh`): our skeleton in metres, z up, ZYX Euler channels; it
+reads back to the same clip (to the printed precision). docs/motion_formats.md has the details.
 """
 
 from __future__ import annotations
 
-import re
-from dataclasses import dataclass, field
+import logging
 from pathlib import Path
 
 import numpy as np
 from scipy.spatial.transform import Rotation
 
+from pacerplus.body.skeleton import SKELETON
 from pacerplus.core.artefacts import write_bytes
 from pacerplus.core.errors import InputError
-from pacerplus.motion.clip import MotionClip
-from pacerplus.motion.retarget import retarget
 from pacerplus.core.rotations import to_scipy
-from pacerplus.body.skeleton import SKELETON
+from pacerplus.motion.bvh_names import NAME_MAPS, JointMap, read_name_map, resolve_map
+from pacerplus.motion.bvh_parse import Bvh, BvhJoint, parse_bvh
+from pacerplus.motion.clip import MotionClip
+from pacerplus.motion.retarget import _MAIN_CHILD, our_bone_direction, rest_alignment, retarget
 
-# BVH joint name (lower case, prefix stripped) -> our joint
-_GENERIC = {
-    "hips": "Pelvis", "pelvis": "Pelvis", "root": "Pelvis",
-    "leftupleg": "L_Hip", "lefthip": "L_Hip", "lthigh": "L_Hip", "lfemur": "L_Hip",
-    "leftleg": "L_Knee", "leftknee": "L_Knee", "lshin": "L_Knee", "ltibia": "L_Knee",
-    "leftfoot": "L_Ankle", "leftankle": "L_Ankle", "lfoot": "L_Ankle",
-    "lefttoebase": "L_Toe", "lefttoe": "L_Toe", "ltoes": "L_Toe",
-    "rightupleg": "R_Hip", "righthip": "R_Hip", "rthigh": "R_Hip", "rfemur": "R_Hip",
-    "rightleg": "R_Knee", "rightknee": "R_Knee", "rshin": "R_Knee", "rtibia": "R_Knee",
-    "rightfoot": "R_Ankle", "rightankle": "R_Ankle", "rfoot": "R_Ankle",
-    "righttoebase": "R_Toe", "righttoe": "R_Toe", "rtoes": "R_Toe",
-    "lowerback": "Torso", "spine": "Torso", "spine1": "Spine", "spine2": "Chest", "spine3": "Chest", "chest": "Chest",
-    "neck": "Neck", "neck1": "Neck", "head": "Head",
-    "leftshoulder": "L_Thorax", "leftcollar": "L_Thorax", "lcollar": "L_Thorax", "lclavicle": "L_Thorax",
-    "leftarm": "L_Shoulder", "leftuparm": "L_Shoulder", "lshldr": "L_Shoulder", "lhumerus": "L_Shoulder",
-    "leftforearm": "L_Elbow", "leftlowarm": "L_Elbow", "lforearm": "L_Elbow", "lradius": "L_Elbow",
-    "lefthand": "L_Wrist", "lhand": "L_Wrist", "lwrist": "L_Wrist",
-    "lefthandmiddle1": "L_Hand", "lefthandindex1": "L_Hand", "lfingers": "L_Hand",
-    "rightshoulder": "R_Thorax", "rightcollar": "R_Thorax", "rcollar": "R_Thorax", "rclavicle": "R_Thorax",
-    "rightarm": "R_Shoulder", "rightuparm": "R_Shoulder", "rshldr": "R_Shoulder", "rhumerus": "R_Shoulder",
-    "rightforearm": "R_Elbow", "rightlowarm": "R_Elbow", "rforearm": "R_Elbow", "rradius": "R_Elbow",
-    "righthand": "R_Wrist", "rhand": "R_Wrist", "rwrist": "R_Wrist",
-    "righthandmiddle1": "R_Hand", "righthandindex1": "R_Hand", "rfingers": "R_Hand",
-}
-# CMU (cgspeed) has LowerBack, Spine, Spine1: Spine1 is the chest
-CMU_MAP = {**_GENERIC, "spine": "Spine", "spine1": "Chest"}
-MIXAMO_MAP = dict(_GENERIC)
-_AXIS = {"X": 0, "Y": 1, "Z": 2}
+__all__ = ["NAME_MAPS", "UNITS", "Bvh", "BvhJoint", "bvh_text", "load_bvh", "parse_bvh", "write_bvh"]
+
+log = logging.getLogger(__name__)
+
+# metres per file unit; "cmu" is the CMU ASF length unit (1/0.45 inch) that cgspeed's conversions keep
+UNITS = {"m": 1.0, "cm": 0.01, "mm": 0.001, "inch": 0.0254, "cmu": 0.0254 / 0.45}
+UP_AXES = ("x", "y", "z", "-x", "-y", "-z")
+_UP_CHAIN = ("Head", "Neck", "Chest", "Spine", "Torso")  # pelvis -> these give the body's up, farthest first
+_SIDE_PAIRS = (("L_Hip", "R_Hip"), ("L_Shoulder", "R_Shoulder"), ("L_Thorax", "R_Thorax"), ("L_Knee", "R_Knee"))
 
 
-@dataclass
-class BvhJoint:
-    name: str
-    parent: int
-    offset: np.ndarray
-    channels: list[str] = field(default_factory=list)
-    end_site: np.ndarray | None = None
-
-
-@dataclass
-class Bvh:
-    joints: list[BvhJoint]
-    frame_time: float
-    motion: np.ndarray  # [T, n_channels]
-
-    def index(self, name: str) -> int:
-        return [j.name for j in self.joints].index(name)
-
-
-def _strip(name: str) -> str:
-    return re.sub(r"^.*:", "", name).lower().replace("_", "").replace(" ", "")
-
-
-OURS_MAP = {_strip(n): n for n in SKELETON.names}
-NAME_MAPS = {"ours": OURS_MAP, "cmu": CMU_MAP, "mixamo": MIXAMO_MAP}
-
-
-def parse_bvh(text: str, source: str = "bvh") -> Bvh:
-    tokens = text.split()
-    pos = 0
-    joints: list[BvhJoint] = []
-    stack: list[int] = []
-
-    def need(n: int = 1) -> list[str]:
-        nonlocal pos
-        if pos + n > len(tokens):
-            raise InputError(f"{source}: unexpected end of file in HIERARCHY")
-        out = tokens[pos : pos + n]
-        pos += n
-        return out
-
-    if not tokens or tokens[0].upper() != "HIERARCHY":
-        raise InputError(f"{source}: not a BVH file (expected 'HIERARCHY' first)")
-    pos = 1
-    pending_end = False
-    while pos < len(tokens) and tokens[pos].upper() != "MOTION":
-        tok = need()[0]
-        up = tok.upper()
-        try:
-            if up in ("ROOT", "JOINT"):
-                name = need()[0]
-                joints.append(BvhJoint(name, stack[-1] if stack else -1, np.zeros(3)))
-            elif up == "END":
-                need()  # "Site"
-                pending_end = True
-            elif tok == "{":
-                stack.append(-2 if pending_end else len(joints) - 1)
-            elif tok == "}":
-                top = stack.pop()
-                if top == -2:
-                    pending_end = False
-            elif up == "OFFSET":
-                off = np.array([float(x) for x in need(3)])
-                if stack and stack[-1] == -2:
-                    owner = next(s for s in reversed(stack) if s >= 0)
-                    joints[owner].end_site = off
-                else:
-                    joints[-1].offset = off
-            elif up == "CHANNELS":
-                n = int(need()[0])
-                joints[-1].channels = need(n)
-            else:
-                raise InputError(f"{source}: unexpected token {tok!r} in HIERARCHY")
-        except (ValueError, IndexError, StopIteration) as exc:
-            raise InputError(f"{source}: malformed HIERARCHY near token {pos} ({exc})") from exc
-    if pos >= len(tokens) or not joints:
-        raise InputError(f"{source}: no MOTION section or no joints")
-    try:
-        pos += 1
-        assert tokens[pos].rstrip(":").upper() == "FRAMES"
-        n_frames = int(tokens[pos + 1])
-        assert tokens[pos + 2].upper() == "FRAME" and tokens[pos + 3].rstrip(":").upper() == "TIME"
-        frame_time = float(tokens[pos + 4])
-        values = np.array(tokens[pos + 5 :], dtype=float)
-    except (AssertionError, IndexError, ValueError) as exc:
-        raise InputError(f"{source}: malformed MOTION header (expected 'Frames: N' and 'Frame Time: dt')") from exc
-    n_ch = sum(len(j.channels) for j in joints)
-    if n_frames < 1 or values.size != n_frames * n_ch:
-        raise InputError(f"{source}: MOTION holds {values.size} numbers, expected {n_frames} frames x {n_ch} channels")
-    return Bvh(joints, frame_time, values.reshape(n_frames, n_ch))
-
-
-def _rest_world(bvh: Bvh) -> np.ndarray:
-    pos = np.zeros((len(bvh.joints), 3))
-    for i, j in enumerate(bvh.joints):
-        pos[i] = (pos[j.parent] if j.parent >= 0 else 0.0) + j.offset
-    return pos
-
-
-def _world_rotations(bvh: Bvh) -> tuple[list[Rotation], np.ndarray]:
-    """World rotation per BVH joint [T] and the root translation [T,3] (file units and axes)."""
-    T = len(bvh.motion)
-    col = 0
-    world: list[Rotation] = []
-    root_pos = np.zeros((T, 3))
-    for i, j in enumerate(bvh.joints):
-        rot_axes = ""
-        rot_cols = []
-        for c in j.channels:
-            cu = c.upper()
-            if cu.endswith("POSITION") and i == 0:
-                root_pos[:, _AXIS[cu[0]]] = bvh.motion[:, col]
-            elif cu.endswith("ROTATION"):
-                rot_axes += cu[0]
-                rot_cols.append(col)
-            col += 1
-        if rot_axes:
-            local = Rotation.from_euler(rot_axes, bvh.motion[:, rot_cols], degrees=True)  # intrinsic, as listed
-        else:
-            local = Rotation.from_quat(np.tile([0.0, 0, 0, 1], (T, 1)))
-        world.append(world[j.parent] * local if j.parent >= 0 else local)
-    if not any(c.upper().endswith("POSITION") for c in bvh.joints[0].channels):
-        root_pos[:] = bvh.joints[0].offset
-    return world, root_pos
-
-
-def _snap_axes(fwd: np.ndarray, left: np.ndarray, up: np.ndarray) -> Rotation:
-    """The axis-aligned rotation taking the file's (forward, left, up) onto our (x, y, z)."""
-    m = np.zeros((3, 3))
-    used = set()
-    for row, v in enumerate((fwd, left, up)):
-        order = np.argsort(-np.abs(v))
-        k = next(int(a) for a in order if int(a) not in used)
-        used.add(k)
-        m[row, k] = np.sign(v[k])
-    if np.linalg.det(m) < 0:  # keep it a rotation: trust up and left, derive forward
-        m[0] = np.cross(m[1], m[2])
-    return Rotation.from_matrix(m)
-
-
-def _leg_length(rest: np.ndarray, bvh: Bvh, mapping: dict[int, int]) -> float | None:
-    inv = {v: k for k, v in mapping.items()}
-    hip, knee, ankle = (inv.get(SKELETON.index(n)) for n in ("L_Hip", "L_Knee", "L_Ankle"))
-    if None in (hip, knee, ankle):
-        return None
-    return float(np.linalg.norm(rest[knee] - rest[hip]) + np.linalg.norm(rest[ankle] - rest[knee]))
-
-
-def load_bvh(path: str | Path, name_map: str | dict[str, str] | None = None, fps: float | None = 30.0, scale: float | None = None) -> MotionClip:
+def load_bvh(
+    path: str | Path,
+    name_map: str | dict[str, str | None] | None = None,
+    fps: float | None = 30.0,
+    scale: float | str | None = None,
+    up: str | None = None,
+) -> MotionClip:
     """A BVH file as a MotionClip on our skeleton (resampled to `fps`; None keeps the file's rate).
 
-    `name_map`: 'ours' | 'cmu' | 'mixamo' | {bvh joint name: our joint name}; by default the
-    first built-in map that names the most joints. `scale`: metres per file unit (default:
-    detected from the leg length).
+    `name_map`: a built-in map ('ours', 'cmu', 'mixamo', 'truebones', 'blender', 'daz'), a YAML /
+    JSON file or a {BVH joint name: our joint name} dict; None tries every built-in map and keeps
+    the one naming the most joints. `scale`: the file's length unit, metres per unit or a name in
+    UNITS (default: detected from the leg length). `up`: the file's up axis ('y', 'z', '-z', ...;
+    default: detected from the rest pose, else the motion). The root is scaled to our body (the
+    file's leg length onto ours); meta records the map, what was dropped and filled, the unit,
+    the up axis, the file's leg and bone lengths in metres and the root's scale factor.
     """
     path = Path(path)
-    if not path.exists():
-        raise InputError(f"{path}: file not found")
-    bvh = parse_bvh(path.read_text(errors="replace"), str(path))
-    mapping = _resolve_map(bvh, name_map, path)
-    rest = _rest_world(bvh)
-    world, root_pos = _world_rotations(bvh)
-    # axes from the rest pose: up = hips -> head (or chest), left = right hip -> left hip
-    inv = {ours: b for b, ours in mapping.items()}
-    hip_l, hip_r = inv.get(SKELETON.index("L_Hip")), inv.get(SKELETON.index("R_Hip"))
-    top = next((inv[SKELETON.index(n)] for n in ("Torso", "Spine", "Chest", "Neck", "Head") if SKELETON.index(n) in inv), None)
-    if hip_l is None or hip_r is None or top is None or 0 not in inv:
-        raise InputError(f"{path}: the name map must cover the hips, both legs' hip joints and the head/neck")
-    up = rest[top] - rest[inv[0]]
-    left = rest[hip_l] - rest[hip_r]
-    W = _snap_axes(np.cross(left, up), left, up)
-    leg = _leg_length(rest, bvh, mapping)
-    if scale is None:
-        ours = np.linalg.norm(SKELETON.offsets[SKELETON.index("L_Knee")]) + np.linalg.norm(SKELETON.offsets[SKELETON.index("L_Ankle")])
-        scale = ours / leg if leg else 1.0
-    unit = _unit_name(leg)
-    world_rot: dict[int, Rotation] = {}
-    src_dir: dict[int, np.ndarray | None] = {}
-    children: dict[int, list[int]] = {}
-    for i, j in enumerate(bvh.joints):
-        children.setdefault(j.parent, []).append(i)
-    for b, ours_j in mapping.items():
-        world_rot[ours_j] = W * world[b] * W.inv()
-        src_dir[ours_j] = _bone_direction(bvh, rest, b, ours_j, mapping, children, W)
-    T = len(bvh.motion)
-    pelvis_axes = (W.apply(up / np.linalg.norm(up)), W.apply(left / np.linalg.norm(left)))
-    local = retarget(world_rot, src_dir, pelvis_axes, T)
-    root = W.apply(root_pos) * scale
-    clip = MotionClip(root, local, fps=1.0 / bvh.frame_time, t0=0.0, meta={"source": path.name, "bvh_unit": unit, "bvh_scale": float(scale)})
+    src = str(path)
+    try:
+        text = path.read_text(errors="replace")
+    except FileNotFoundError:
+        raise InputError(f"{path}: file not found") from None
+    except OSError as exc:
+        raise InputError(f"{path}: cannot read ({exc.strerror or exc})") from None
+    bvh = parse_bvh(text, src)
+    if isinstance(name_map, (str, Path)) and str(name_map).lower().endswith((".yaml", ".yml", ".json")):
+        name_map = read_name_map(name_map)
+    jm = resolve_map([j.name for j in bvh.joints], name_map, src)
+    rest = bvh.rest_positions()
+    world, pos = bvh.fk()
+    eps = 1e-4 * max(float(np.abs(rest).max()), 1e-9)  # a bone shorter than this has no direction
+
+    length, ours_length, measured = _body_length(rest, jm, eps)
+    unit_name, unit_m = _unit(length, scale, src)
+    W, up_name, up_from = _world_axes(bvh, rest, pos, jm, up, eps)
+    fit = ours_length / (length * unit_m) if length else 1.0
+
+    rest_o = W.apply(rest)
+    world_rot = {j: W * world[b] * W.inv() * _alignment(bvh, j, jm, rest_o, eps, W) for j, b in jm.joints.items()}
+    local = retarget(world_rot, {}, None, bvh.num_frames)
+    root = W.apply(pos[:, jm.joints[0]]) * unit_m * fit
+
+    meta = {
+        "source": path.name, "bvh_map": jm.name, "bvh_unit": unit_name, "bvh_unit_m": float(unit_m),
+        "bvh_up": up_name, "bvh_up_from": up_from, "bvh_scale": float(unit_m * fit),
+        "bvh_leg_m": float(length * unit_m) if length and measured == "leg" else None,
+        "bvh_bone_lengths_m": _bone_lengths(rest, jm, unit_m), "bvh_dropped": jm.dropped, "bvh_filled": jm.filled,
+    }
+    _report(src, bvh, jm, meta, measured)
+    clip = MotionClip(root, local, fps=1.0 / bvh.frame_time, t0=0.0, meta=meta)
     return clip.resample(fps) if fps and abs(fps - clip.fps) > 1e-6 else clip
 
 
-def _unit_name(leg: float | None) -> str:
-    if not leg:
-        return "unknown"
-    for name, lo, hi in (("m", 0.4, 1.3), ("cm", 40, 130), ("mm", 400, 1300), ("inch", 15, 40)):
-        if lo <= leg <= hi:
-            return name
-    return "unknown"
+def _report(src: str, bvh: Bvh, jm: JointMap, meta: dict, measured: str) -> None:
+    log.info("%s: %d BVH joints, name map '%s': %d of our 24 joints found", src, len(bvh.joints), jm.name, len(jm.joints))
+    if jm.dropped:
+        log.info("%s: dropped (not on our skeleton; their rotations still move their children): %s", src, ", ".join(jm.dropped))
+    if jm.filled:
+        log.info("%s: filled with the rest pose (not in the file): %s", src, ", ".join(jm.filled))
+    leg = f"leg {meta['bvh_leg_m']:.3f} m" if meta["bvh_leg_m"] else f"no legs, sized by the {measured}"
+    log.info("%s: up %s (%s), unit %s (%.4g m), %s; root scaled x%.4g to our body",
+             src, meta["bvh_up"], meta["bvh_up_from"], meta["bvh_unit"], meta["bvh_unit_m"], leg, meta["bvh_scale"])
 
 
-def _bone_direction(bvh, rest, b, ours_j, mapping, children, W) -> np.ndarray | None:
-    """Rest direction (our axes) of BVH joint b's bone towards the BVH joint mapped to our main child."""
-    from pacerplus.motion.retarget import _MAIN_CHILD
+# ---------------------------------------------------------------------------------------------
+# Size and unit
 
-    want = _MAIN_CHILD.get(SKELETON.names[ours_j])
-    target = None
-    if want is not None:
-        inv = {v: k for k, v in mapping.items()}
-        target = inv.get(SKELETON.index(want))
-    if target is not None:
-        d = rest[target] - rest[b]
-    elif want is None:  # a leaf of ours continues the bone that leads to it
-        d = bvh.joints[b].offset
-    elif children.get(b):
-        d = rest[children[b][0]] - rest[b]
-    elif bvh.joints[b].end_site is not None:
-        d = bvh.joints[b].end_site
+
+def _dist(rest: np.ndarray, a: int | None, b: int | None) -> float | None:
+    return None if a is None or b is None else float(np.linalg.norm(rest[a] - rest[b]))
+
+
+def _body_length(rest: np.ndarray, jm: JointMap, eps: float) -> tuple[float | None, float, str]:
+    """(file length in file units, our matching length in m, what was measured): the legs
+    (hip -> knee -> ankle, both sides averaged), else the pelvis -> head / neck distance."""
+    ours = SKELETON.rest_positions()
+    legs, our_legs = [], []
+    for s in ("L_", "R_"):
+        hip, knee, ankle = (jm.bvh(s + n) for n in ("Hip", "Knee", "Ankle"))
+        a, b = _dist(rest, hip, knee), _dist(rest, knee, ankle)
+        if a is not None and b is not None and a + b > eps:
+            legs.append(a + b)
+            ih, ik, ia = (SKELETON.index(s + n) for n in ("Hip", "Knee", "Ankle"))
+            our_legs.append(np.linalg.norm(ours[ik] - ours[ih]) + np.linalg.norm(ours[ia] - ours[ik]))
+    if legs:
+        return float(np.mean(legs)), float(np.mean(our_legs)), "leg"
+    for name in _UP_CHAIN:
+        d = _dist(rest, jm.bvh(name), jm.joints[0])
+        if d is not None and d > eps:
+            return d, float(np.linalg.norm(ours[SKELETON.index(name)])), f"pelvis-{name.lower()} distance"
+    return None, 1.0, "nothing (no legs, no spine)"
+
+
+def _unit(length: float | None, scale: float | str | None, src: str) -> tuple[str, float]:
+    """(unit name, metres per unit): the given one, else the unit that makes the body human-sized."""
+    if isinstance(scale, str):
+        if scale in UNITS:
+            return scale, UNITS[scale]
+        try:
+            scale = float(scale)
+        except ValueError:
+            raise InputError(f"{src}: unknown BVH scale {scale!r}; expected metres per unit or one of {', '.join(UNITS)}") from None
+    if scale is not None:
+        if not np.isfinite(scale) or scale <= 0:
+            raise InputError(f"{src}: the BVH scale must be > 0 metres per unit (got {scale})")
+        return next((n for n, v in UNITS.items() if np.isclose(v, scale, rtol=1e-9)), f"{scale:g} m"), float(scale)
+    if not length:
+        log.warning("%s: no legs or spine to measure; taking the file's unit as metres (pass a scale if it is not)", src)
+        return "m", 1.0
+    ours = 0.765  # the SMPL mean leg (hip -> knee -> ankle), m: a typical adult
+    name = min(UNITS, key=lambda n: abs(np.log(length * UNITS[n] / ours)))
+    return name, UNITS[name]
+
+
+# ---------------------------------------------------------------------------------------------
+# Axes
+
+
+def _axis(v: np.ndarray) -> tuple[np.ndarray, float]:
+    """The signed coordinate axis nearest to v, and how much of v lies along it (0..1)."""
+    k = int(np.argmax(np.abs(v)))
+    e = np.zeros(3)
+    e[k] = np.sign(v[k]) or 1.0
+    n = float(np.linalg.norm(v))
+    return e, (abs(float(v[k])) / n if n > 0 else 0.0)
+
+
+def _axis_name(e: np.ndarray) -> str:
+    k = int(np.argmax(np.abs(e)))
+    return ("+" if e[k] > 0 else "-") + "xyz"[k]
+
+
+def _parse_up(up: str, src: str) -> np.ndarray:
+    u = up.strip().lower().lstrip("+")
+    if u not in UP_AXES:
+        raise InputError(f"{src}: unknown up axis {up!r}; expected one of auto, {', '.join(UP_AXES)}")
+    e = np.zeros(3)
+    e["xyz".index(u[-1])] = -1.0 if u.startswith("-") else 1.0
+    return e
+
+
+def _world_axes(bvh: Bvh, rest: np.ndarray, pos: np.ndarray, jm: JointMap, up: str | None, eps: float) -> tuple[Rotation, str, str]:
+    """The axis-aligned rotation taking the file's axes onto ours (x forward, y left, z up), the
+    file's up axis and where it came from. Up: pelvis -> head at rest when that is clearly along
+    an axis, else over the motion; forward: the rest pose's facing (left = right hip -> left hip)."""
+    src = bvh.source
+    b0 = jm.joints[0]
+    top = next((b for n in _UP_CHAIN if (b := jm.bvh(n)) is not None and np.linalg.norm(rest[b] - rest[b0]) > eps), None)
+    rest_up, rest_strength = _axis(rest[top] - rest[b0]) if top is not None else (None, 0.0)
+    motion_up, motion_strength = None, 0.0
+    if top is not None:
+        v = pos[:, top] - pos[:, b0]
+        n = np.linalg.norm(v, axis=1)
+        ok = n > eps
+        if ok.any():
+            m = (v[ok] / n[ok, None]).mean(0)
+            if np.linalg.norm(m) > 0.5:
+                motion_up, motion_strength = _axis(m)
+    if up is not None and up.strip().lower() != "auto":
+        u, how = _parse_up(up, src), "given"
+    elif rest_up is not None and rest_strength >= 0.8:
+        u, how = rest_up, "rest pose"
+    elif motion_up is not None and motion_strength >= 0.7:
+        u, how = motion_up, "motion"
     else:
-        d = bvh.joints[b].offset
-    n = np.linalg.norm(d)
-    return W.apply(d / n) if n > 1e-9 else None
+        u, how = np.array([0.0, 1.0, 0.0]), "default"
+        log.warning("%s: no clear up axis in the rest pose or the motion; taking +y (pass up=... if it is not)", src)
+    if how != "given" and motion_up is not None and motion_strength >= 0.9 and not np.allclose(motion_up, u):
+        log.warning("%s: the body's up is %s in the motion but %s at rest; using %s (pass up=... to change)",
+                    src, _axis_name(motion_up), _axis_name(u), _axis_name(u))
+    use_rest = rest_up is not None and rest_strength >= 0.8 and np.allclose(rest_up, u)
+    frame = rest if use_rest else pos[0]
+    left = None
+    for a, b in _SIDE_PAIRS:
+        ia, ib = jm.bvh(a), jm.bvh(b)
+        if ia is None or ib is None:
+            continue
+        v = frame[ia] - frame[ib]
+        v = v - (v @ u) * u
+        if np.linalg.norm(v) > eps:
+            left = _axis(v)[0]
+            break
+    if left is None:
+        left = np.roll(np.abs(u), 1)  # any axis across up
+        log.warning("%s: no left/right joints to find the facing; taking %s as left", src, _axis_name(left))
+    M = np.stack([np.cross(left, u), left, u])
+    return Rotation.from_matrix(M), _axis_name(u), how
 
 
-def _resolve_map(bvh: Bvh, name_map, path: Path) -> dict[int, int]:
-    names = [j.name for j in bvh.joints]
-    if isinstance(name_map, dict):
-        cands = [{_strip(k): v for k, v in name_map.items()}]
-    elif isinstance(name_map, str):
-        if name_map not in NAME_MAPS:
-            raise InputError(f"{path}: unknown name map {name_map!r}; expected one of {sorted(NAME_MAPS)}")
-        cands = [NAME_MAPS[name_map]]
-    else:
-        cands = [OURS_MAP, CMU_MAP if any(_strip(n) == "lowerback" for n in names) else MIXAMO_MAP]
-    best: dict[int, int] = {}
-    for m in cands:
-        out: dict[int, int] = {}
-        for i, n in enumerate(names):
-            ours = m.get(_strip(n))
-            if ours is not None and ours in SKELETON.names and SKELETON.index(ours) not in out.values():
-                out[i] = SKELETON.index(ours)
-        if len(out) > len(best):
-            best = out
-    if len(best) < 6:
-        raise InputError(f"{path}: could map only {len(best)} BVH joints to the skeleton; pass a name map")
-    return best
+# ---------------------------------------------------------------------------------------------
+# Rest-pose alignment
+
+
+def _unit_vec(v: np.ndarray) -> np.ndarray:
+    return v / np.linalg.norm(v)
+
+
+def _alignment(bvh: Bvh, j: int, jm: JointMap, rest_o: np.ndarray, eps: float, W: Rotation) -> Rotation:
+    """The rest rotation taking our joint j's body part onto the BVH joint's (our axes).
+
+    A direction is compared only where the BVH bone has a length: down our main chain to the
+    first mapped joint away from this one, for our leaf joints up to a mapped ancestor, else
+    towards the BVH joint's own nearest non-coincident descendant or End Site."""
+    ours = SKELETON.rest_positions()
+    b = jm.joints[j]
+    if j == 0:
+        return _pelvis_alignment(jm, rest_o, eps)
+    name = SKELETON.names[j]
+    c = _MAIN_CHILD.get(name)
+    while c is not None:
+        bc = jm.bvh(c)
+        if bc is not None and np.linalg.norm(rest_o[bc] - rest_o[b]) > eps:
+            return rest_alignment(_unit_vec(ours[SKELETON.index(c)] - ours[j]), _unit_vec(rest_o[bc] - rest_o[b]))
+        c = _MAIN_CHILD.get(c)
+    if name not in _MAIN_CHILD:  # a leaf of ours: the bone that leads to it
+        p = int(SKELETON.parents[j])
+        while p >= 0:
+            bp = jm.joints.get(p)
+            if bp is not None and np.linalg.norm(rest_o[b] - rest_o[bp]) > eps:
+                return rest_alignment(_unit_vec(ours[j] - ours[p]), _unit_vec(rest_o[b] - rest_o[bp]))
+            p = int(SKELETON.parents[p])
+    d = _descendant_direction(bvh, b, rest_o, eps, W)
+    return rest_alignment(our_bone_direction(j), d) if d is not None else Rotation.identity()
+
+
+def _descendant_direction(bvh: Bvh, b: int, rest_o: np.ndarray, eps: float, W: Rotation) -> np.ndarray | None:
+    """Unit direction (our axes) from BVH joint b to its first descendant (depth first) or End Site that is not at b."""
+    children: dict[int, list[int]] = {}
+    for i, jt in enumerate(bvh.joints):
+        children.setdefault(jt.parent, []).append(i)
+    stack = [b]
+    while stack:
+        i = stack.pop(0)
+        if i != b and np.linalg.norm(rest_o[i] - rest_o[b]) > eps:
+            return _unit_vec(rest_o[i] - rest_o[b])
+        end = bvh.joints[i].end_site
+        if end is not None:
+            d = rest_o[i] + W.apply(end) - rest_o[b]
+            if np.linalg.norm(d) > eps:
+                return _unit_vec(d)
+        stack = children.get(i, []) + stack
+    return None
+
+
+def _pelvis_alignment(jm: JointMap, rest_o: np.ndarray, eps: float) -> Rotation:
+    """Our pelvis' (up, left) at rest onto the BVH's: up towards the nearest spine joint away from
+    the pelvis, left from the right hip to the left hip (or shoulders)."""
+    ours = SKELETON.rest_positions()
+    b0 = jm.joints[0]
+    up = next(((rest_o[b] - rest_o[b0], ours[SKELETON.index(n)]) for n in reversed(_UP_CHAIN)
+               if (b := jm.bvh(n)) is not None and np.linalg.norm(rest_o[b] - rest_o[b0]) > eps), None)
+    left = None
+    for a, c in _SIDE_PAIRS:
+        ia, ic = jm.bvh(a), jm.bvh(c)
+        if ia is not None and ic is not None and np.linalg.norm(rest_o[ia] - rest_o[ic]) > eps:
+            left = (rest_o[ia] - rest_o[ic], ours[SKELETON.index(a)] - ours[SKELETON.index(c)])
+            break
+    if up is not None and left is not None and np.linalg.norm(np.cross(_unit_vec(up[0]), _unit_vec(left[0]))) > 1e-3:
+        src = np.stack([_unit_vec(up[0]), _unit_vec(left[0])])
+        dst = np.stack([_unit_vec(up[1]), _unit_vec(left[1])])
+        if np.allclose(src, dst, atol=1e-12):
+            return Rotation.identity()
+        rot, _ = Rotation.align_vectors(src, dst, weights=[np.inf, 1.0])
+        return rot
+    for pair in (up, left):
+        if pair is not None:
+            return rest_alignment(_unit_vec(pair[1]), _unit_vec(pair[0]))
+    return Rotation.identity()
+
+
+def _bone_lengths(rest: np.ndarray, jm: JointMap, unit_m: float) -> dict[str, float]:
+    """Our joint -> the file's length (m) from the nearest mapped ancestor joint to it."""
+    out = {}
+    for j, b in jm.joints.items():
+        p = int(SKELETON.parents[j])
+        while p >= 0 and p not in jm.joints:
+            p = int(SKELETON.parents[p])
+        if p >= 0:
+            out[SKELETON.names[j]] = round(float(np.linalg.norm(rest[b] - rest[jm.joints[p]]) * unit_m), 6)
+    return out
 
 
 # ---------------------------------------------------------------------------------------------
