@@ -49,6 +49,9 @@ class TrackOptions:
     config: Path | None = None  # user config merged over the defaults
     force: bool = False  # write into a non-empty DIR
     video: bool = True  # render the side-by-side MP4
+    name_map: str | None = None  # BVH input: load_bvh's name_map (None: detected)
+    bvh_scale: str | None = None  # BVH input: load_bvh's scale, a unit name or metres per unit (None: detected)
+    bvh_up: str | None = None  # BVH input: load_bvh's up axis (None or 'auto': detected)
 
 
 @dataclass(frozen=True)
@@ -147,12 +150,12 @@ def check_out_dir(out: Path, force: bool) -> None:
         raise InputError(f"{out}: folder is not empty (pass --force to overwrite what track writes there)")
 
 
-def read_motion(path: Path) -> MotionClip:
-    """`motion convert`'s reader at 30 Hz; any unreadable file is one InputError line."""
+def read_motion(path: Path, name_map: str | None = None, bvh_scale: str | None = None, bvh_up: str | None = None) -> MotionClip:
+    """`motion convert`'s reader at 30 Hz (BVH options as its); any unreadable file is one InputError line."""
     from pacerplus.pipeline.commands.motion import read_any
 
     try:
-        clip = read_any(path, fps=FPS)
+        clip = read_any(path, fps=FPS, name_map=name_map, bvh_scale=bvh_scale, bvh_up=bvh_up)
     except (OSError, ValueError, KeyError, zipfile.BadZipFile, UnicodeDecodeError) as exc:
         raise InputError(f"{path}: not a readable motion file ({type(exc).__name__}: {exc})") from None
     if clip.num_frames < 2:
@@ -232,7 +235,7 @@ def track(motion: Path, out: Path, opts: TrackOptions = TrackOptions()) -> Track
     if opts.terrain is not None and not opts.terrain.is_file():
         raise InputError(f"{opts.terrain}: terrain file not found (expected flat or a HeightGrid .npz)")
     terrain = HeightGrid.load(opts.terrain) if opts.terrain is not None else None
-    raw = read_motion(motion)
+    raw = read_motion(motion, opts.name_map, opts.bvh_scale, opts.bvh_up)
     retarget = retarget_report(motion, raw)
     reference, offset = grounded(raw, terrain)
     mask = parse_mask_spec(opts.mask, reference.times) if opts.mask else np.ones((reference.num_frames, SKELETON.num_joints), bool)

@@ -24,7 +24,7 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
     c.add_argument("-o", "--out", type=Path, required=True, help="output: .npz (MotionClip) or .bvh")
     c.add_argument("--amass", action="store_true", help="write the .npz output in AMASS style instead of a MotionClip")
     c.add_argument("--up", choices=("z", "y"), default="z", help="world up axis of an AMASS/SMPL input (or output with --amass)")
-    c.add_argument("--name-map", default=None, help="BVH joint names: ours | cmu | mixamo (default: detected)")
+    add_bvh_arguments(c)
     c.add_argument("--fps", type=float, default=30.0, help="output frame rate (default 30)")
     c.add_argument("--cycles", type=int, default=1, help="DeepMimic: repeat a looping clip this many times")
     g = sub.add_parser("generate", help="procedural pedestrian from a YAML spec (path, speed, gestures, stops, seed)")
@@ -44,15 +44,35 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
     s.add_argument("--distance", type=float, default=4.0, help="camera distance (m)")
 
 
-def read_any(path: Path, up: str = "z", name_map: str | None = None, fps: float | None = 30.0, cycles: int = 1) -> MotionClip:
-    """A MotionClip from any supported file, by extension and content."""
+def add_bvh_arguments(p: argparse.ArgumentParser) -> None:
+    """--name-map, --bvh-scale, --bvh-up (`motion convert`, `track`). Their values are checked by
+    load_bvh, so a bad one is one line naming the file, like a malformed file."""
+    from pacerplus.motion.bvh import NAME_MAPS, UNITS, UP_AXES
+
+    p.add_argument("--name-map", default=None, metavar="MAP",
+                   help=f"BVH joint names: {' | '.join(NAME_MAPS)} or a YAML/JSON file {{BVH name: our joint or null}} "
+                        "(default: detected, the built-in map naming the most joints)")
+    p.add_argument("--bvh-scale", default=None, metavar="UNIT",
+                   help=f"BVH length unit: {' | '.join(UNITS)} or metres per unit, e.g. 0.01 "
+                        "(default: detected from the leg length)")
+    p.add_argument("--bvh-up", default="auto", metavar="AXIS",
+                   help=f"BVH up axis: auto | {' | '.join(UP_AXES)} (default auto: from the rest pose, else the motion); "
+                        "a negative axis as --bvh-up=-y")
+
+
+def read_any(path: Path, up: str = "z", name_map: str | None = None, fps: float | None = 30.0, cycles: int = 1,
+             bvh_scale: str | float | None = None, bvh_up: str | None = None) -> MotionClip:
+    """A MotionClip from any supported file, by extension and content. `name_map`, `bvh_scale`,
+    `bvh_up`: load_bvh's name_map / scale / up, checked there (a bad value is one line naming the file)."""
     if not path.exists():
         raise InputError(f"{path}: file not found")
     suffix = path.suffix.lower()
+    if suffix != ".bvh" and (name_map is not None or bvh_scale is not None or bvh_up not in (None, "auto")):
+        log.warning("%s: --name-map, --bvh-scale and --bvh-up apply to BVH files only; ignored", path)
     if suffix == ".bvh":
         from pacerplus.motion.bvh import load_bvh
 
-        return load_bvh(path, name_map=name_map, fps=fps)
+        return load_bvh(path, name_map=name_map, fps=fps, scale=bvh_scale, up=bvh_up)
     if suffix in (".txt", ".json"):
         from pacerplus.motion.deepmimic import load_deepmimic
 
@@ -101,7 +121,8 @@ def _terrain(path: Path | None) -> HeightGrid | None:
 
 def run(args: argparse.Namespace) -> int:
     if args.motion_command == "convert":
-        clip = read_any(args.input, up=args.up, name_map=args.name_map, fps=args.fps, cycles=args.cycles)
+        clip = read_any(args.input, up=args.up, name_map=args.name_map, fps=args.fps, cycles=args.cycles,
+                        bvh_scale=args.bvh_scale, bvh_up=args.bvh_up)
         out = write_any(clip, args.out, amass=args.amass, up=args.up)
         log.info("%s: %d frames at %g Hz -> %s", args.input, clip.num_frames, clip.fps, out)
         return 0

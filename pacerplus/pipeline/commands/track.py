@@ -12,6 +12,8 @@ HELP = "simulate a motion file (BVH, AMASS .npz, DeepMimic, clip .npz) on the hu
 
 
 def add_arguments(p: argparse.ArgumentParser) -> None:
+    from pacerplus.pipeline.commands.motion import add_bvh_arguments
+
     p.add_argument("motion", type=Path, help="motion file: .bvh, AMASS/SMPL .npz, DeepMimic .txt/.json, clip .npz")
     p.add_argument("--out", type=Path, required=True, help="output folder (must be empty unless --force)")
     p.add_argument("--terrain", default="flat", help="flat (default: ground at z = 0) or a HeightGrid .npz")
@@ -20,6 +22,7 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
                    "PART@none: never); hidden joints are infilled by the simulate stage's prior")
     p.add_argument("--controller", default=None, help="simulate.controller: pd | speed | policy | guarded (default: the config's, speed)")
     p.add_argument("--config", type=Path, default=None, help="user config merged over the defaults (simulate, run, report sections)")
+    add_bvh_arguments(p)
     p.add_argument("--no-video", action="store_true", help="skip the side-by-side MP4")
     p.add_argument("--force", action="store_true", help="write into a non-empty output folder")
 
@@ -32,7 +35,8 @@ def run(args: argparse.Namespace) -> int:
 
     terrain = None if args.terrain == "flat" else Path(args.terrain)
     opts = TrackOptions(terrain=terrain, mask=args.mask, controller=args.controller, config=args.config,
-                        force=args.force, video=not args.no_video)
+                        force=args.force, video=not args.no_video,
+                        name_map=args.name_map, bvh_scale=args.bvh_scale, bvh_up=args.bvh_up)
     result = track(args.motion, args.out, opts)
     print(result.line)
     print("wrote " + ", ".join(str(p) for p in result.files.values()))
