@@ -14,10 +14,13 @@ from pacerplus.core.artefacts import read_npz
 from pacerplus.core.catalogue import SIM, TRACK_BVH, TRACK_METRICS, TRACK_SIM, TRACK_VIDEO, read_sim_motion
 from pacerplus.core.config import validate
 from pacerplus.core.errors import UsageError
+from pacerplus.core.heightgrid import HeightGrid
+from pacerplus.core.paths import MOTIONS_DIR
+from pacerplus.motion.amass import write_amass
 from pacerplus.motion.bvh import bvh_text, load_bvh, write_bvh
 from pacerplus.motion.procedural import PedestrianSpec, generate
 from pacerplus.pipeline.cli import main
-from pacerplus.pipeline.track import parse_mask_spec, retarget_report
+from pacerplus.pipeline.track import grounded, parse_mask_spec, read_motion, retarget_line, retarget_report
 from pacerplus.stages.report.settings import ReportSettings
 
 TINY = "simulate:\n  search: {beam: 2, samples: 3, lookahead_steps: 3}\n"  # as tests/test_simulate.py shrinks the search
@@ -131,6 +134,49 @@ def test_a_bvh_in_centimetres_of_a_taller_body_reports_its_bones_and_scale(tmp_p
     assert knee["scaled_m"] == pytest.approx(knee["humanoid_m"], rel=2e-3)
     spine = r["bones"]["Spine"]  # not a leg bone: as long as ours in the file, shorter once fitted
     assert spine["file_m"] == pytest.approx(spine["humanoid_m"], rel=1e-3)
+
+
+def test_the_printed_retarget_line_names_the_files_bones_beside_the_humanoids(tmp_path: Path) -> None:
+    path = _scaled_bvh(tmp_path, 100.0, leg=1.2)
+    r = retarget_report(path, read_motion(path))
+    line = retarget_line(r, 0.0123)
+    knee, spine = r["bones"]["L_Knee"], r["bones"]["Spine"]
+    assert line.startswith("retarget: bvh, unit cm (0.01 m), fit x0.833 to the humanoid")
+    assert f"L_Knee {knee['file_m']:.3f} -> {knee['humanoid_m']:.3f}" in line and abs(knee["file_m"] - 0.434) < 0.002
+    assert f"Spine {spine['file_m']:.3f} -> {spine['humanoid_m']:.3f}" in line and "ground offset +12.3 mm" in line
+
+
+def _amass_walk(tmp: Path) -> Path:
+    clip = generate(PedestrianSpec(path=[(0.0, 0.0), (3.0, 0.0)], speed=1.3, duration=0.6, seed=1))
+    return write_amass(clip, tmp / "walk_amass.npz")
+
+
+@pytest.mark.parametrize("kind", ["deepmimic", "amass_on_a_raised_terrain"])
+def test_other_formats_run_end_to_end(tmp_path: Path, capsys: pytest.CaptureFixture, kind: str) -> None:
+    """DeepMimic and AMASS hold no skeleton: no bones reported; the reference is grounded on the terrain given."""
+    motion = MOTIONS_DIR / "humanoid3d_walk.txt" if kind == "deepmimic" else _amass_walk(tmp_path)
+    terrain = []
+    if kind != "deepmimic":
+        HeightGrid.flat((1.5, 0.0), 8.0, 0.1, z=0.25).save(tmp_path / "raised.npz")
+        terrain = ["--terrain", str(tmp_path / "raised.npz")]
+    (tmp_path / "tiny.yaml").write_text(TINY)
+    out = tmp_path / "out"
+    rc = main(["track", str(motion), "--out", str(out), "--controller", "pd", "--config", str(tmp_path / "tiny.yaml"),
+               "--no-video", *terrain])
+    printed = capsys.readouterr().out
+    assert rc == 0 and not (out / TRACK_VIDEO).exists()
+    raw = read_motion(motion)
+    arrays, meta = read_npz(out / TRACK_SIM)
+    m = json.loads((out / TRACK_METRICS).read_text())
+    assert len(arrays["t"]) == raw.num_frames == m["frames"] and np.isfinite(m["all"]["mpjpe_mm"])
+    assert m["retarget"]["bones"] == {} and "no bone lengths in the file" in printed.splitlines()[1]
+    if terrain:
+        assert meta["terrain"] == "heightgrid" and m["terrain"] == terrain[1]
+        assert m["retarget"]["ground_offset_m"] == pytest.approx(grounded(raw, None)[1] + 0.25, abs=1e-6)
+        ankles = SKELETON.indices(["L_Ankle", "R_Ankle"])  # ~5 cm over the sole
+        assert arrays["joint_pos"][:, ankles, 2].min() > 0.27  # stood on the raised ground, not on z = 0
+    else:
+        assert meta["terrain"] == "flat" and m["retarget"]["format"] == "txt"
 
 
 def test_formats_without_a_skeleton_say_so(tmp_path: Path) -> None:
