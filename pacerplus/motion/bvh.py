@@ -77,6 +77,8 @@ def load_bvh(
 
     rest_o = W.apply(rest)
     world_rot = {j: W * world[b] * W.inv() * _alignment(bvh, j, jm, rest_o, eps, W) for j, b in jm.joints.items()}
+    for j in world_rot:
+        world_rot[j] = _through_dropped(bvh, j, jm, world_rot[j], pos, rest_o, eps, W)
     local = retarget(world_rot, {}, None, bvh.num_frames)
     root = W.apply(pos[:, jm.joints[0]]) * unit_m * fit
 
@@ -246,12 +248,9 @@ def _alignment(bvh: Bvh, j: int, jm: JointMap, rest_o: np.ndarray, eps: float, W
     if j == 0:
         return _pelvis_alignment(jm, rest_o, eps)
     name = SKELETON.names[j]
-    c = _MAIN_CHILD.get(name)
-    while c is not None:
-        bc = jm.bvh(c)
-        if bc is not None and np.linalg.norm(rest_o[bc] - rest_o[b]) > eps:
-            return rest_alignment(_unit_vec(ours[SKELETON.index(c)] - ours[j]), _unit_vec(rest_o[bc] - rest_o[b]))
-        c = _MAIN_CHILD.get(c)
+    if (found := _mapped_main_child(j, jm, rest_o, eps)) is not None:
+        c, bc = found
+        return rest_alignment(_unit_vec(ours[c] - ours[j]), _unit_vec(rest_o[bc] - rest_o[b]))
     if name not in _MAIN_CHILD:  # a leaf of ours: the bone that leads to it
         p = int(SKELETON.parents[j])
         while p >= 0:
@@ -261,6 +260,43 @@ def _alignment(bvh: Bvh, j: int, jm: JointMap, rest_o: np.ndarray, eps: float, W
             p = int(SKELETON.parents[p])
     d = _descendant_direction(bvh, b, rest_o, eps, W)
     return rest_alignment(our_bone_direction(j), d) if d is not None else Rotation.identity()
+
+
+def _mapped_main_child(j: int, jm: JointMap, rest_o: np.ndarray, eps: float) -> tuple[int, int] | None:
+    """(our joint, its BVH joint): the first mapped joint down our main chain from j that is not at j's place at rest."""
+    b = jm.joints[j]
+    c = _MAIN_CHILD.get(SKELETON.names[j])
+    while c is not None:
+        bc = jm.bvh(c)
+        if bc is not None and np.linalg.norm(rest_o[bc] - rest_o[b]) > eps:
+            return SKELETON.index(c), bc
+        c = _MAIN_CHILD.get(c)
+    return None
+
+
+def _through_dropped(bvh: Bvh, j: int, jm: JointMap, rot: Rotation, pos: np.ndarray, rest_o: np.ndarray, eps: float,
+                     W: Rotation) -> Rotation:
+    """Our joint j's world rotation swung (per frame, the smallest turn) so that its bone points at its
+    mapped main child where the file's does, when dropped joints lie between the two in the file
+    (CMU's Neck1, LeftFingerBase, Blender's spine.005): their rotations bend that bone too."""
+    found = _mapped_main_child(j, jm, rest_o, eps) if j else None
+    if found is None or bvh.joints[found[1]].parent == jm.joints[j]:
+        return rot
+    c, bc = found
+    ours = SKELETON.rest_positions()
+    have = rot.apply(np.tile(_unit_vec(ours[c] - ours[j]), (len(rot), 1)))
+    want = W.apply(pos[:, bc] - pos[:, jm.joints[j]])
+    n = np.linalg.norm(want, axis=1)
+    want = np.where(n[:, None] > eps, want / np.maximum(n, eps)[:, None], have)  # a bone folded to nothing: leave it
+    axis = np.cross(have, want)
+    s, cos = np.linalg.norm(axis, axis=1), np.einsum("ij,ij->i", have, want)
+    flip = (s < 1e-9) & (cos < 0)  # turned right round: about any axis across the bone
+    if flip.any():
+        side = np.cross(have[flip], np.eye(3)[np.argmin(np.abs(have[flip]), axis=1)])
+        axis[flip], s[flip] = side, np.linalg.norm(side, axis=1)
+    angle = np.arctan2(np.linalg.norm(np.cross(have, want), axis=1), cos)
+    angle[flip] = np.pi
+    return Rotation.from_rotvec(axis / np.maximum(s, 1e-300)[:, None] * angle[:, None]) * rot
 
 
 def _descendant_direction(bvh: Bvh, b: int, rest_o: np.ndarray, eps: float, W: Rotation) -> np.ndarray | None:
