@@ -10,6 +10,7 @@ searched, and everything before the first search is the policy's own rollout.
 
 from __future__ import annotations
 
+from dataclasses import replace
 from pathlib import Path
 
 import mujoco
@@ -20,8 +21,10 @@ from pacerplus.core.artefacts import read_npz
 from pacerplus.core.config import load_config
 from pacerplus.core.stage import StageContext
 from pacerplus.pipeline.registry import run_stage
+from pacerplus.stages.simulate import stage as stage_module
 
 from test_simulate_policy import _inputs, _model
+import test_simulate_replay
 from test_simulate_replay import TOLERANCE_M, _push, replay
 
 TINY = {"beam": 2, "samples": 3, "lookahead_steps": 3}
@@ -111,5 +114,32 @@ def test_where_the_small_search_still_falls_the_full_search_redoes_the_stretch(t
     assert not np.array_equal(a["ctrl"][first:first + 3], off["ctrl"][first:first + 3])
     for key in ("qpos", "ctrl", "fall", "reset_state"):
         assert np.array_equal(a[key], b[key]), key
+    assert meta["external_force"] == 0.0
+    assert np.abs(replay(a, meta, cfg["simulate"]) - a["qpos"]).max() < TOLERANCE_M
+
+
+def test_where_the_full_search_falls_too_a_fallback_setting_redoes_the_stretch(
+        tmp_path: Path, model: Path, monkeypatch: pytest.MonkeyPatch) -> None:
+    """`escalate_fallbacks`: the main setting's fall height (0.95 m) fails every search; a fallback setting
+    whose own fall height is 0.3 m (the same physics: the config cannot set that, so it is patched in)
+    gets its full search through, so its path is kept, recorded as setting 1, and replays."""
+    fallback = lambda s: [replace(s, fallback=(), fall_height=0.3)]  # noqa: E731
+    monkeypatch.setattr(stage_module, "fallback_settings", fallback)
+    monkeypatch.setattr(test_simulate_replay, "fallback_settings", fallback)  # its replay rebuilds the same settings
+    small = {"max_cost": None, "beam": 1, "samples": 1, "sigma": 0.0, "escalate_windows": 4}
+    over = {"fall_height": 0.95, "reset_delay": 0.3}
+    _, off, off_meta = _run(tmp_path / "off", model, guarded={**small, "escalate_fallbacks": False}, **over)
+    cfg, a, meta = _run(tmp_path / "a", model, guarded=small, **over)
+    g, g_off = meta["guarded_windows"], off_meta["guarded_windows"]
+    assert g_off["fallback_searches"] == 0 and {w["setting"] for w in off_meta["windows"]} == {0}
+    assert g["fallback_searches"] >= 1 and meta["fallback_searches"] == g["fallback_searches"]
+    first = g["fallback_frames"][0]
+    assert first == g_off["escalate_frames"][0]  # the same run up to the first escalation (its full search fell)
+    assert np.array_equal(a["ctrl"][:first], off["ctrl"][:first])
+    fb = [w for w in meta["windows"] if w["setting"] == 1]
+    assert fb and fb[0]["start"] == first and meta["n_falls"] < off_meta["n_falls"]
+    pieces = sorted(meta["windows"], key=lambda w: w["start"])  # the pieces tile the simulated frames
+    assert pieces[0]["start"] == meta["start_frame"] and pieces[-1]["end"] == len(a["t"]) - 1
+    assert all(p["end"] == q["start"] for p, q in zip(pieces, pieces[1:]))
     assert meta["external_force"] == 0.0
     assert np.abs(replay(a, meta, cfg["simulate"]) - a["qpos"]).max() < TOLERANCE_M

@@ -14,9 +14,13 @@ Per window of `search.segment_steps` 30 Hz frames (the search's segment, 0.1 s):
 4. escalation (`escalate`: a searched controller, e.g. `speed`): where that small search's path still
    falls, the full search (all of `simulate.search`, backtracking included: what `controller: speed`
    runs) with that controller redoes the stretch from the window's start over `escalate_windows`
-   windows, and the policy takes over again at its end.
+   windows, and the policy takes over again at its end; where that path falls too and
+   `escalate_fallbacks` is on, each `simulate.fallback` setting (e.g. lighter legs, wider sampling)
+   in turn runs the full search over the same stretch, as `controller: speed` does where its main
+   setting falls: the first to get through (else the one that got furthest) is kept; its frames
+   are recorded as that setting's (`SimResult.windows`), and the main setting takes over again.
 Falls are handled as in the other modes (`runner._recover`: recorded, `reset_delay` s of the plain
-PD, reset to the reference); no fallback settings. Deterministic for a seed (the search's only
+PD, reset to the reference). Deterministic for a seed (the search's only
 randomness is `np.random.default_rng(seed)`). With `max_cost: null` and `check_falls: false`
 nothing is searched and the result is `simulate_policy`'s bit for bit (tested).
 """
@@ -26,6 +30,7 @@ from __future__ import annotations
 import dataclasses
 import math
 import time
+from collections.abc import Sequence
 from dataclasses import dataclass, field
 
 import mujoco
@@ -35,7 +40,7 @@ from pacerplus.core.heightgrid import HeightGrid
 from pacerplus.stages.simulate.interface import Controller
 from pacerplus.stages.simulate.model import SimModel
 from pacerplus.stages.simulate.recorder import applied_force
-from pacerplus.stages.simulate.runner import SimResult, _fallen, _recover, reference_state, target_goals
+from pacerplus.stages.simulate.runner import Setting, SimResult, _fallen, _recover, reference_state, target_goals
 from pacerplus.stages.simulate.search import BeamSearch, SearchConfig
 from pacerplus.stages.simulate.settings import GuardedParams
 from pacerplus.stages.simulate.target import TrackingTarget
@@ -56,13 +61,16 @@ class GuardStats:
     escalations: int = 0  # small searches that still fell, redone by the full search
     escalate_cpu_s: float = 0.0  # CPU s of the full searches
     escalate_frames: list[int] = field(default_factory=list)  # first frame of each escalation
+    fallback_searches: int = 0  # escalations' fallback-setting searches run (where the full search fell too)
+    fallback_frames: list[int] = field(default_factory=list)  # first frame of each escalation that tried them
 
     def as_meta(self) -> dict:
         return {"windows": self.windows, "checked": self.checked, "searched_windows": self.searched, "searches": self.searches,
                 "check_cpu_s": round(self.check_cpu_s, 3), "search_cpu_s": round(self.search_cpu_s, 3),
                 "check_frames": self.check_frames, "check_cost": self.check_cost, "check_fell": self.check_fell,
                 "search_frames": self.search_frames, "escalations": self.escalations,
-                "escalate_cpu_s": round(self.escalate_cpu_s, 3), "escalate_frames": self.escalate_frames}
+                "escalate_cpu_s": round(self.escalate_cpu_s, 3), "escalate_frames": self.escalate_frames,
+                "fallback_searches": self.fallback_searches, "fallback_frames": self.fallback_frames}
 
 
 def guarded_search_config(cfg: SearchConfig, p: GuardedParams) -> SearchConfig:
@@ -72,15 +80,22 @@ def guarded_search_config(cfg: SearchConfig, p: GuardedParams) -> SearchConfig:
 
 def simulate_guarded(sim: SimModel, target: TrackingTarget, policy: Controller, plain: Controller, cfg: SearchConfig,
                      params: GuardedParams, terrain: HeightGrid | None, seed: int, start_frame: int = 0,
-                     reset_delay: float = 0.5, escalation: Controller | None = None) -> SimResult:
+                     reset_delay: float = 0.5, escalation: Controller | None = None,
+                     fallbacks: Sequence[Setting] = ()) -> SimResult:
     """Frames start_frame..T-1 under the policy, searched where the window's check fails (module docstring);
-    `escalation`: the searched controller of the full search where the small one still falls (None: none)."""
+    `escalation`: the searched controller of the full search where the small one still falls (None: none);
+    `fallbacks`: the settings its full search tries in turn where the main setting's falls too."""
     t_cpu = time.process_time()
     T = target.num_frames
     m = sim.model
     helper = BeamSearch(sim, target, plain, dataclasses.replace(cfg, threads=1), terrain, np.random.default_rng(0))
     search = BeamSearch(sim, target, policy, guarded_search_config(cfg, params), terrain, np.random.default_rng(seed))
     full = None if escalation is None else BeamSearch(sim, target, escalation, cfg, terrain, np.random.default_rng([seed, 1]))
+    for fb in fallbacks:
+        if fb.sim.nstate != sim.nstate or fb.sim.model.nu != sim.model.nu:
+            raise ValueError("a fallback setting must use a model with the same structure as the main one")
+    alts = [] if full is None else [BeamSearch(fb.sim, target, escalation, fb.cfg, terrain, np.random.default_rng([seed, 1, i]))
+                                    for i, fb in enumerate(fallbacks, start=1)]
     goals = target_goals(target, terrain)
     W = max(1, int(cfg.segment_steps))
     L = max(0, int(params.lookahead_steps))
@@ -89,6 +104,7 @@ def simulate_guarded(sim: SimModel, target: TrackingTarget, policy: Controller, 
     states = np.empty((T, sim.nstate))
     ctrl = np.zeros((T, m.nu))
     fall = np.zeros(T, bool)
+    owner = np.zeros(T, int)  # the setting whose physics stepped from each frame (0 = main, i = fallback i)
     falls: list[dict] = []
     stats = GuardStats()
     k = start_frame
@@ -117,20 +133,49 @@ def simulate_guarded(sim: SimModel, target: TrackingTarget, policy: Controller, 
         return _fallen(m, data, ground_z, cfg.fall_height, is_ground, is_foot)
 
     def recover(kf: int) -> int:
+        owner[kf:] = 0
         kr = _recover(helper, sim, target, terrain, d_recover, states, ctrl, fall, kf, n_delay, falls, resets)
         mujoco.mj_setState(m, d, states[kr], kind)
         return kr
 
-    def searched(bs: BeamSearch, ka: int, ke: int) -> tuple[int, int | None]:
-        """Search frames ka..ke from states[ka] and keep the path; (frames done, the first fallen frame or None)."""
+    def attempt(bs: BeamSearch, ka: int, ke: int) -> tuple[np.ndarray, np.ndarray, int, int | None]:
+        """Search frames ka..ke from states[ka]: (path, its ctrl, frames done, the first fallen frame or None)."""
         path, path_ctrl, done = bs.run(states[ka], ka, ke)
+        for j in range(done):  # the fall test (the search's own height) on every searched frame, as on the live ones
+            mujoco.mj_setState(m, d, path[j], kind)
+            if _fallen(m, d, float(helper.ground_z(d.qpos[None, :2])[0]), bs.cfg.fall_height, is_ground, is_foot):
+                return path, path_ctrl, done, ka + 1 + j
+        return path, path_ctrl, done, (ka + done if done < ke - ka else None)  # stopped early: its best state fell
+
+    def keep(ka: int, path: np.ndarray, path_ctrl: np.ndarray, done: int, setting: int) -> None:
         states[ka + 1:ka + done + 1] = path[:done]
         ctrl[ka:ka + done] = path_ctrl[:done]
-        for f in range(ka + 1, ka + done + 1):  # the fall test on every searched frame, as on the live ones
-            mujoco.mj_setState(m, d, states[f], kind)
-            if fallen(d, float(helper.ground_z(d.qpos[None, :2])[0])):
-                return done, f
-        return done, (ka + done if done < ke - ka else None)  # stopped early: its best state fell
+        owner[ka:ka + done] = setting
+
+    def searched(bs: BeamSearch, ka: int, ke: int) -> tuple[int, int | None]:
+        """Search frames ka..ke from states[ka] and keep the path; (frames done, the first fallen frame or None)."""
+        path, path_ctrl, done, fell_at = attempt(bs, ka, ke)
+        keep(ka, path, path_ctrl, done, 0)
+        return done, fell_at
+
+    def with_fallbacks(ka: int, ke: int, done: int, fell_at: int) -> tuple[int, int | None]:
+        """Each fallback setting's full search over ka..ke in turn (the main one fell at `fell_at`): the first
+        that gets through, else the one that got furthest if further than the main, replaces its path."""
+        stats.fallback_frames.append(int(ka))
+        best = None
+        for i, alt in enumerate(alts, start=1):
+            stats.fallback_searches += 1
+            path, path_ctrl, alt_done, alt_fell = attempt(alt, ka, ke)
+            reach = ke if alt_fell is None else alt_fell
+            if reach > fell_at and (best is None or reach > best[0]):
+                best = (reach, i, path, path_ctrl, alt_done, alt_fell)
+            if alt_fell is None:
+                break
+        if best is None:
+            return done, fell_at
+        _, i, path, path_ctrl, alt_done, alt_fell = best
+        keep(ka, path, path_ctrl, alt_done, i)
+        return alt_done, alt_fell
 
     mujoco.mj_setState(m, d, states[k], kind)
     obs = helper.observe(states[k][None])
@@ -187,7 +232,10 @@ def simulate_guarded(sim: SimModel, target: TrackingTarget, policy: Controller, 
                 stats.search_cpu_s += time.process_time() - t_search
                 if fell_at is not None and full is not None:  # still falls: the full search redoes the stretch
                     t_search = time.process_time()
-                    done, fell_at = searched(full, ka, min(ka + max(1, int(params.escalate_windows)) * W, T - 1))
+                    ke = min(ka + max(1, int(params.escalate_windows)) * W, T - 1)
+                    done, fell_at = searched(full, ka, ke)
+                    if fell_at is not None and alts:
+                        done, fell_at = with_fallbacks(ka, ke, done, fell_at)
                     stats.escalations += 1
                     stats.escalate_frames.append(int(ka))
                     stats.escalate_cpu_s += time.process_time() - t_search
@@ -206,13 +254,24 @@ def simulate_guarded(sim: SimModel, target: TrackingTarget, policy: Controller, 
     finally:
         helper.close()
         search.close()
-        if full is not None:
-            full.close()
+        for bs in ([full] if full is not None else []) + alts:
+            bs.close()
     ctrl[T - 1] = ctrl[T - 2] if T > 1 else ctrl[T - 1]
-    used = [helper, search] + ([full] if full is not None else [])
-    pieces = [{"start": int(start_frame), "end": int(T - 1), "setting": 0}] if T - 1 > start_frame else []
+    used = [helper, search] + ([full] if full is not None else []) + alts
     res = SimResult(states, ctrl, fall, start_frame, falls, time.process_time() - t_cpu,
-                    steps + sum(b.stats.rollouts for b in used), sum(b.stats.backtracks for b in used), pieces, 0, resets,
+                    steps + sum(b.stats.rollouts for b in used), sum(b.stats.backtracks for b in used),
+                    _pieces(owner, start_frame, T), stats.fallback_searches, resets,
                     max(applied, *(b.stats.applied_force for b in used)))
     res.guarded = stats.as_meta()
     return res
+
+
+def _pieces(owner: np.ndarray, start_frame: int, T: int) -> list[dict]:
+    """Runs of frames start_frame..T-1 stepped by one setting, as `SimResult.windows` ({start, end, setting})."""
+    pieces: list[dict] = []
+    for k in range(start_frame, T - 1):
+        if pieces and pieces[-1]["setting"] == owner[k]:
+            pieces[-1]["end"] = k + 1
+        else:
+            pieces.append({"start": int(k), "end": int(k + 1), "setting": int(owner[k])})
+    return pieces

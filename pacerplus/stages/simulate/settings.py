@@ -39,6 +39,7 @@ class GuardedParams:
     sigma: float = 0.05  # std of the sampled PD-target offsets (rad)
     escalate: str | None = "speed"  # where the small search still falls: the full search (simulate.search) with this searched controller redoes it (None = off)
     escalate_windows: int = 10  # windows one escalation covers (10 = 1 s)
+    escalate_fallbacks: bool = True  # where the escalation's full search falls too: each simulate.fallback setting's full search in turn
 
 
 @dataclass(frozen=True)

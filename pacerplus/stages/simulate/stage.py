@@ -102,7 +102,8 @@ def run_variant(reference: MotionClip, mask: np.ndarray, variant: str, s: Simula
         p = controller_params(s)
         res = simulate_guarded(sim, target, build_controller(s, sim, terrain), build_controller(s, name="pd"), cfg, p,
                                terrain, seed, k0, s.reset_delay,
-                               escalation=build_controller(s, sim, terrain, name=p.escalate) if p.escalate else None)
+                               escalation=build_controller(s, sim, terrain, name=p.escalate) if p.escalate else None,
+                               fallbacks=fallbacks if p.escalate_fallbacks else ())
     else:  # drives alone (the learned tracker): one rollout, no search; `pd` in its fall handling
         res = simulate_policy(sim, target, build_controller(s, sim, terrain), build_controller(s, name="pd"), cfg, terrain,
                               k0, s.reset_delay)
