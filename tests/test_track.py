@@ -245,3 +245,18 @@ def test_a_bad_mask_or_terrain_is_one_line_before_any_work(tmp_path: Path, capsy
     err = capsys.readouterr().err.strip()
     assert rc == 3 and len(err.splitlines()) == 1 and "terrain file not found" in err
     assert not (tmp_path / "a" / TRACK_SIM).exists() and not (tmp_path / "b" / TRACK_SIM).exists()
+
+
+def test_an_unknown_controller_or_a_missing_policy_model_is_one_line_and_writes_nothing(
+        tmp_path: Path, capsys: pytest.CaptureFixture) -> None:
+    motion = _walk(tmp_path, 0.5)
+    with pytest.raises(SystemExit) as stop:  # argparse: a usage error naming the option and the choices
+        main(["track", str(motion), "--out", str(tmp_path / "a"), "--controller", "foo"])
+    err = capsys.readouterr().err
+    assert stop.value.code == 2 and "--controller: invalid choice: 'foo'" in err and "guarded" in err
+    config = tmp_path / "c.yaml"
+    config.write_text(f"simulate: {{controller_params: {{policy: {{model: {tmp_path / 'none.onnx'}}}}}}}\n")
+    rc = main(["track", str(motion), "--out", str(tmp_path / "b"), "--controller", "policy", "--config", str(config)])
+    err = capsys.readouterr().err.strip()
+    assert rc == 3 and len(err.splitlines()) == 1 and "policy model not found" in err
+    assert not (tmp_path / "a").exists() and not (tmp_path / "b").exists()

@@ -226,6 +226,7 @@ def track(motion: Path, out: Path, opts: TrackOptions = TrackOptions()) -> Track
     from pacerplus.stages.evaluate.scoring import FootContext, score_pedestrian
     from pacerplus.stages.evaluate.settings import EvaluateSettings
     from pacerplus.stages.report.settings import ReportSettings
+    from pacerplus.stages.simulate.budget import check as simulate_preflight
     from pacerplus.stages.simulate.settings import SimulateSettings
     from pacerplus.stages.simulate.stage import cpu_per_simulated_second, run_variant, start_frame, write_sim
 
@@ -241,6 +242,7 @@ def track(motion: Path, out: Path, opts: TrackOptions = TrackOptions()) -> Track
     mask = parse_mask_spec(opts.mask, reference.times) if opts.mask else np.ones((reference.num_frames, SKELETON.num_joints), bool)
     variant = "masked" if opts.mask else "full"
     s = from_section(SimulateSettings, config["simulate"], "simulate")
+    simulate_preflight(config)  # e.g. the policy's model file: refused before anything is written
     run = from_section(RunSettings, config["run"], "run")
     ev = from_section(EvaluateSettings, config["evaluate"], "evaluate")
     name = motion.stem

@@ -20,7 +20,10 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
     p.add_argument("--mask", default=None, help="which joints are trusted when: PART@A-B[,...] in seconds, e.g. "
                    "legs@2-5,right_arm@0-10 (parts: lower, upper, legs, left_arm, right_arm, head, whole or a joint; "
                    "PART@none: never); hidden joints are infilled by the simulate stage's prior")
-    p.add_argument("--controller", default=None, help="simulate.controller: pd | speed | policy | guarded (default: the config's, speed)")
+    from pacerplus.stages.simulate.controllers import CONTROLLERS
+
+    p.add_argument("--controller", default=None, choices=sorted(CONTROLLERS),
+                   help="simulate.controller (default: the config's, speed)")
     p.add_argument("--config", type=Path, default=None, help="user config merged over the defaults (simulate, run, report sections)")
     add_bvh_arguments(p)
     p.add_argument("--no-video", action="store_true", help="skip the side-by-side MP4")
