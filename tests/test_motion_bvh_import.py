@@ -312,6 +312,19 @@ def test_a_matching_frames_header_does_not_warn(caplog: pytest.LogCaptureFixture
     assert not [r for r in caplog.records if r.levelno >= logging.WARNING]
 
 
+@pytest.mark.parametrize("frame_time, fps, frames_at_30", [("0.0083333", 120.0, 31), ("0.0333333", 30.0, 121), ("0.0333667", 1 / 0.0333667, 121)])
+def test_a_short_printed_frame_time_is_the_whole_rate_and_no_frame_is_lost(tmp_path: Path, frame_time: str, fps: float,
+                                                                          frames_at_30: int) -> None:
+    text = (DATA / "cmu_cgspeed.bvh").read_text()
+    rows = np.repeat(parse_bvh(text).motion[:1], 121, axis=0)
+    rows[:, 2] = np.arange(121)  # walking along z
+    path = tmp_path / "rate.bvh"
+    path.write_text(_with_motion(text, rows).replace("Frame Time: 0.0333333", f"Frame Time: {frame_time}"))
+    assert load_bvh(path, fps=None).fps == pytest.approx(fps, rel=1e-12)  # 120 and 30 exactly; 29.97 Hz stays
+    clip = load_bvh(path)  # 30 Hz
+    assert clip.num_frames == frames_at_30 and clip.fps == 30.0
+
+
 # -- overrides -----------------------------------------------------------------------------------------
 
 def test_bvh_scale_sets_the_unit_and_the_reported_sizes_not_the_fitted_motion() -> None:

@@ -89,7 +89,10 @@ def load_bvh(
         "bvh_bone_lengths_m": _bone_lengths(rest, jm, unit_m), "bvh_dropped": jm.dropped, "bvh_filled": jm.filled,
     }
     _report(src, bvh, jm, meta, measured)
-    clip = MotionClip(root, local, fps=1.0 / bvh.frame_time, t0=0.0, meta=meta)
+    rate = 1.0 / bvh.frame_time
+    if (whole := round(rate)) > 0 and abs(rate - whole) <= 1e-4 * whole:  # Frame Time printed short (0.0333333): 30 Hz
+        rate = float(whole)
+    clip = MotionClip(root, local, fps=rate, t0=0.0, meta=meta)
     return clip.resample(fps) if fps and abs(fps - clip.fps) > 1e-6 else clip
 
 
