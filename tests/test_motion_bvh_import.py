@@ -394,11 +394,11 @@ def _drop_last_value(n: int) -> str:
     return "\n".join(lines) + "\n"
 
 
-def _bad_value(n: int) -> str:
+def _bad_value(n: int, value: str = "1.2.3") -> str:
     lines = _mixamo_lines()
     k = _data_line(n) - 1
     vals = lines[k].split()
-    vals[7] = "1.2.3"
+    vals[7] = value
     lines[k] = " ".join(vals)
     return "\n".join(lines) + "\n"
 
@@ -417,6 +417,7 @@ MALFORMED = {
     "no_hierarchy": (lambda: ("\n".join(_mixamo_lines()[1:]) + "\n", 1), "not a BVH file: expected 'HIERARCHY', found 'ROOT'"),
     "bad_offset": (lambda: _edit("OFFSET", "OFFSET 8.2 abc 0", 1), "OFFSET value 'abc' is not a number"),
     "bad_value": (lambda: (_bad_value(2), _data_line(2)), "value '1.2.3' is not a number"),
+    "nan_value": (lambda: (_bad_value(4, "nan"), _data_line(4)), "value 'nan' is not a finite number"),
     "short_motion_line": (lambda: (_drop_last_value(3), _data_line(3)), f"motion line has {N_CH - 1} values, expected {N_CH}"),
     "unknown_channel": (lambda: _edit("CHANNELS", "CHANNELS 3 Zrotation Wrotation Yrotation", 2), "'Wrotation' is not a channel name"),
     "missing_brace": (lambda: _unbalanced(False), "missing '}': JOINT"),

@@ -130,7 +130,12 @@ def _number(tok: str, where: str, what: str) -> float:
 def parse_bvh(text: str, source: str = "bvh") -> Bvh:
     """The hierarchy and motion of a BVH text; `source` names the file in messages."""
     lines = text.lstrip("\ufeff").splitlines()
-    tokens = [(tok, n) for n, line in enumerate(lines, 1) for tok in line.split()]
+    tokens: list[tuple[str, int]] = []
+    for n, line in enumerate(lines, 1):  # up to MOTION: the motion lines are _parse_motion's, read once
+        words = line.split()
+        tokens.extend((tok, n) for tok in words)
+        if any(w.upper() == "MOTION" for w in words):
+            break
     if not tokens:
         raise InputError(f"{source}:1: empty file (expected a BVH file starting with HIERARCHY)")
     if tokens[0][0].upper() != "HIERARCHY":
@@ -309,18 +314,18 @@ def _parse_motion(lines: list[str], motion_line: int, joints: list[BvhJoint], so
     data = body[2:]
     if not data:
         raise InputError(f"{source}:{dt_line}: MOTION has no frames (the header says Frames: {n_header})")
-    rows = []
-    for ln, text in data:
+    values = np.empty((len(data), n_ch))  # filled line by line: no list of every value as a string
+    for r, (ln, text) in enumerate(data):
         vals = text.split()
         if len(vals) != n_ch:
             raise InputError(f"{source}:{ln}: motion line has {len(vals)} values, expected {n_ch} (the CHANNELS of the HIERARCHY)")
-        rows.append(vals)
-    try:
-        values = np.array(rows, dtype=float)
-    except ValueError:
-        values = None
-    if values is None or not np.all(np.isfinite(values)):
-        for (ln, _), vals in zip(data, rows):
+        try:
+            values[r] = vals
+        except ValueError:
+            ok = False
+        else:
+            ok = bool(np.isfinite(values[r]).all())
+        if not ok:
             for v in vals:
                 _number(v, f"{source}:{ln}", "value")
     if len(data) != n_header:
