@@ -1,0 +1,1 @@
+"""Plain video in: `pacerplus import-video` (source -> detector -> tracker -> camera -> boxes -> log)."""

@@ -1,0 +1,198 @@
+"""Person boxes in a frame from the shipped BlazePose person detector (ONNX, onnxruntime).
+
+The detector sees a 224 x 224 letterboxed square; people smaller than about a fifth of that
+square are missed, so a frame is searched in windows: `scan_windows` covers the (downscaled)
+frame with overlapping squares from its short side down to `min_window` px (half-overlapping,
+so every person small enough for a size lies wholly inside one window of it), and a tracked
+person is looked for each frame in one window around where they are predicted (`around`). Each
+detection's whole-body circle (hips' midpoint and radius, pacerplus/video/anchors.py) becomes an
+upright box: 2 radii tall with `BODY_WIDTH_RATIO` radii wide, its bottom at the feet.
+Detections from all windows are merged by non-maximum suppression.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+from pathlib import Path
+
+import cv2
+import numpy as np
+
+from pacerplus.core.errors import InputError
+from pacerplus.core.paths import MODELS_DIR
+from pacerplus.video import anchors as anc
+
+DETECTOR_MODEL = MODELS_DIR / "blazepose_detector.onnx"
+MIN_SCORE = 0.5  # detections below are dropped
+NMS_IOU = 0.35  # person boxes overlapping more are one detection
+BODY_WIDTH_RATIO = 0.75  # person box width / body radius (box height = 2 radii)
+MIN_WINDOW = 240  # px of the detection image: the smallest scan window (people down to ~55 px)
+WINDOW_STEP = 0.55  # ratio between successive scan window sizes
+EDGE_TOLERANCE = 0.15  # a detection may stick out of its window by this share of its radius
+
+
+@dataclass(frozen=True)
+class Detections:
+    """Person detections in image pixels: boxes [N, 4] (x0, y0, x1, y1), scores [N], circles [N, 3]."""
+
+    boxes: np.ndarray
+    scores: np.ndarray
+    circles: np.ndarray
+
+    @classmethod
+    def empty(cls) -> Detections:
+        return cls(np.zeros((0, 4)), np.zeros(0), np.zeros((0, 3)))
+
+    def __len__(self) -> int:
+        return len(self.scores)
+
+    def scaled(self, s: float) -> Detections:
+        return Detections(self.boxes * s, self.scores, self.circles * s)
+
+
+def circle_boxes(circles: np.ndarray) -> np.ndarray:
+    """Upright person boxes [N, 4] from body circles [N, 3] (x, y, r)."""
+    x, y, r = circles[:, 0], circles[:, 1], circles[:, 2]
+    half_w = 0.5 * BODY_WIDTH_RATIO * r
+    return np.stack([x - half_w, y - r, x + half_w, y + r], axis=1)
+
+
+def scan_windows(width: int, height: int, min_window: int = MIN_WINDOW, step: float = WINDOW_STEP) -> list[tuple[int, int, int]]:
+    """Square windows (x0, y0, size) covering a width x height image at every size from its short
+    side down to `min_window`, each size's windows half-overlapping."""
+    out = []
+    size = float(min(width, height))
+    while True:
+        s = int(round(size))
+        out += [(x, y, s) for y in _starts(height, s) for x in _starts(width, s)]
+        if s <= min_window:
+            break
+        size = max(size * step, min_window)
+    return out
+
+
+def _starts(length: int, size: int) -> list[int]:
+    if size >= length:
+        return [0]
+    n = int(np.ceil((length - size) / (size / 2))) + 1
+    return [int(round(v)) for v in np.linspace(0, length - size, n)]
+
+
+class PersonDetector:
+    """onnxruntime session of the detector; `detect(image, windows)` -> Detections."""
+
+    def __init__(self, model: str | Path = DETECTOR_MODEL, threads: int = 1, min_score: float = MIN_SCORE) -> None:
+        import onnxruntime as ort
+
+        path = Path(model)
+        if not path.exists():
+            raise InputError(f"{path}: person detector model not found (scripts/convert_blazepose_detector.sh makes it)")
+        opts = ort.SessionOptions()
+        opts.intra_op_num_threads = max(int(threads), 1)
+        opts.inter_op_num_threads = 1
+        try:
+            self.session = ort.InferenceSession(str(path), opts, providers=["CPUExecutionProvider"])
+        except Exception as exc:  # onnxruntime raises its own exception types
+            raise InputError(f"{path}: not a loadable ONNX model: {exc}") from exc
+        self.input_name = self.session.get_inputs()[0].name
+        self.anchors = anc.ssd_anchors()
+        self.min_score = float(min_score)
+        self.calls = 0
+
+    def detect_window(self, image: np.ndarray, window: tuple[int, int, int]) -> Detections:
+        """Detections of one square window (x0, y0, size) of an RGB image (outside the image: black)."""
+        x0, y0, size = (int(v) for v in window)
+        h, w = image.shape[:2]
+        crop = np.zeros((size, size, 3), np.uint8)
+        cx0, cy0, cx1, cy1 = max(x0, 0), max(y0, 0), min(x0 + size, w), min(y0 + size, h)
+        if cx1 <= cx0 or cy1 <= cy0:
+            return Detections.empty()
+        crop[cy0 - y0:cy1 - y0, cx0 - x0:cx1 - x0] = image[cy0:cy1, cx0:cx1]
+        interp = cv2.INTER_AREA if size > anc.INPUT_SIZE else cv2.INTER_LINEAR
+        x = cv2.resize(crop, (anc.INPUT_SIZE, anc.INPUT_SIZE), interpolation=interp)
+        x = (x.astype(np.float32) / 127.5 - 1.0)[None]
+        raw_boxes, raw_scores = self.session.run(None, {self.input_name: x})
+        self.calls += 1
+        _, kp, scores = anc.decode(raw_boxes, raw_scores, self.anchors)
+        keep = scores >= self.min_score
+        if not keep.any():
+            return Detections.empty()
+        circles = anc.body_circles(kp[keep]) * size + np.array([x0, y0, 0.0])
+        scores = scores[keep]
+        boxes = circle_boxes(circles)
+        # a person cut by the window's border (not the image's) is found whole in another window
+        tol = EDGE_TOLERANCE * circles[:, 2:3]
+        lo = np.array([x0 if x0 > 0 else -np.inf, y0 if y0 > 0 else -np.inf])
+        hi = np.array([x0 + size if x0 + size < w else np.inf, y0 + size if y0 + size < h else np.inf])
+        inside = (boxes[:, :2] >= lo - tol).all(1) & (boxes[:, 2:] <= hi + tol).all(1)
+        return _nms(Detections(boxes[inside], scores[inside], circles[inside]))
+
+    def detect(self, image: np.ndarray, windows: list[tuple[int, int, int]]) -> Detections:
+        """Detections of every window, merged (NMS)."""
+        found = [self.detect_window(image, win) for win in windows]
+        found = [d for d in found if len(d)]
+        if not found:
+            return Detections.empty()
+        return _nms(Detections(np.concatenate([d.boxes for d in found]), np.concatenate([d.scores for d in found]),
+                               np.concatenate([d.circles for d in found])))
+
+
+def around(box: np.ndarray, scale: float = 3.0, min_size: int = anc.INPUT_SIZE // 2) -> tuple[int, int, int]:
+    """A square window centred on a person box, `scale` times its height."""
+    x0, y0, x1, y1 = (float(v) for v in box)
+    size = int(round(max(scale * (y1 - y0), min_size)))
+    return int(round(0.5 * (x0 + x1) - size / 2)), int(round(0.5 * (y0 + y1) - size / 2)), size
+
+
+def _nms(d: Detections) -> Detections:
+    if len(d) <= 1:
+        return d
+    keep = anc.nms(d.boxes, d.scores, NMS_IOU)
+    return Detections(d.boxes[keep], d.scores[keep], d.circles[keep])
+
+
+# ---- tight boxes from the landmark model ----------------------------------------------------------
+
+FOOT_LANDMARKS = (27, 28, 29, 30, 31, 32)  # BlazePose ankles, heels, foot tips
+LANDMARK_CONF = 0.5  # landmarks below this are not used for the box
+SOLE = 0.02  # the sole's height below the lowest foot landmark, share of the box height
+HEAD_TOP = 0.06  # the top of the head above the highest face landmark, share of the box height
+
+
+@dataclass(frozen=True)
+class Refined:
+    """Tight person boxes [N, 4] from landmarks, and whether each one's feet were seen [N]."""
+
+    boxes: np.ndarray
+    feet: np.ndarray
+
+
+class BoxRefiner:
+    """The shipped BlazePose landmark model (keypoints stage's adapter) run on each detection:
+    its landmarks give a tight box whose bottom is the feet (the detector's circle is +-15 % off)."""
+
+    def __init__(self, threads: int = 1) -> None:
+        from pacerplus.stages.keypoints.adapters import load_model
+        from pacerplus.stages.keypoints.predict import KeypointEstimator
+        from pacerplus.stages.keypoints.settings import ModelSettings
+
+        self.estimator = KeypointEstimator(load_model(ModelSettings(), threads=threads), batch_size=1)
+
+    def refine(self, image: np.ndarray, d: Detections) -> Refined:
+        if not len(d):
+            return Refined(np.zeros((0, 4)), np.zeros(0, bool))
+        kp = self.estimator.predict(image, d.boxes, 0.25)
+        boxes, feet = d.boxes.copy(), np.zeros(len(d), bool)
+        for i, (uv, conf) in enumerate(zip(kp.landmarks_uv, kp.landmarks_conf)):
+            ok = conf[:33] >= LANDMARK_CONF
+            if ok.sum() < 6:
+                continue
+            pts = uv[:33][ok]
+            foot_ok = ok[list(FOOT_LANDMARKS)]
+            y_top = float(pts[:, 1].min())
+            y_feet = float(uv[list(FOOT_LANDMARKS), 1][foot_ok].max()) if foot_ok.any() else float(d.boxes[i, 3])
+            h = max(y_feet - y_top, 1.0)
+            boxes[i] = (pts[:, 0].min() - 0.04 * h, y_top - HEAD_TOP * h, pts[:, 0].max() + 0.04 * h,
+                        y_feet + SOLE * h)
+            feet[i] = bool(foot_ok.sum() >= 2)
+        return Refined(boxes, feet)
