@@ -21,6 +21,7 @@ COMMAND_MODULES: tuple[str, ...] = (
     "run",
     "stage",
     "synth",
+    "import_video",
     "motion",
     "track",
     "keypoints",
