@@ -1,0 +1,90 @@
+"""pacerplus.video pieces without a video: anchors / decoding, camera geometry and its estimate, tracker."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+from pacerplus.core.errors import UsageError
+from pacerplus.video import anchors as anc
+from pacerplus.video.camera import Camera, estimate_mount, intrinsics
+from pacerplus.video.tracker import Tracker, TrackerSettings
+
+
+def test_anchors_count_order_and_decoding():
+    a = anc.ssd_anchors()
+    assert a.shape == (2254, 2)
+    assert np.allclose(a[0], [0.5 / 28, 0.5 / 28]) and np.allclose(a[1], a[0])  # two anchors per 28x28 cell
+    assert np.allclose(a[1568], [0.5 / 14, 0.5 / 14])  # then the 14x14 layer
+    assert np.allclose(a[-1], [6.5 / 7, 6.5 / 7])  # three stride-32 layers share the 7x7 cells
+    raw = np.zeros((2254, 12))
+    raw[100, 4:8] = [11.2, -22.4, 11.2, -22.4 - 44.8]  # hips 11.2 px right / 22.4 px up of the anchor
+    scores = np.full(2254, -200.0)
+    scores[100] = 3.0
+    boxes, kp, s = anc.decode(raw, scores, a)
+    circle = anc.body_circles(kp[100:101])[0]
+    assert np.allclose(circle, [a[100, 0] + 0.05, a[100, 1] - 0.1, 0.2])
+    assert s[100] == pytest.approx(1 / (1 + np.exp(-3.0))) and s[0] == pytest.approx(1 / (1 + np.exp(100.0)))
+
+
+def test_nms_keeps_the_best_of_overlapping_boxes():
+    boxes = np.array([[0, 0, 10, 10], [1, 1, 11, 11], [50, 50, 60, 60]], float)
+    assert anc.nms(boxes, np.array([0.5, 0.9, 0.7]), 0.35).tolist() == [1, 2]
+
+
+def test_intrinsics_and_refusals():
+    fx, fy, cx, cy = intrinsics(1280, 720, 90.0, None)
+    assert fx == pytest.approx(640.0) and (cx, cy) == (640.0, 360.0)
+    assert intrinsics(640, 480, None, "500,510,320,240") == (500.0, 510.0, 320.0, 240.0)
+    for fov in (19.0, 151.0):
+        with pytest.raises(UsageError, match="--fov"):
+            intrinsics(640, 480, fov, None)
+    with pytest.raises(UsageError, match="--intrinsics"):
+        intrinsics(640, 480, None, "500,510")
+
+
+def test_ground_back_projection_round_trip():
+    cam = Camera(1000.0, 1000.0, 640.0, 360.0, 1280, 720, 2.1, np.radians(3.0))
+    pts = np.array([[5.0, 1.0, 0.0], [20.0, -3.0, 0.0], [40.0, 4.0, 0.0]])
+    uv = cam.project(pts)
+    back, ok = cam.ground_points(uv[:, 0], uv[:, 1])
+    assert ok.all() and np.allclose(back, pts, atol=1e-9)
+    _, ok = cam.ground_points(np.array([640.0]), np.array([300.0]))  # above the horizon
+    assert not ok.any()
+
+
+def test_mount_estimate_recovers_height_and_pitch():
+    true = Camera(900.0, 900.0, 640.0, 360.0, 1280, 720, 2.4, np.radians(4.0))
+    rng = np.random.default_rng(0)
+    feet = np.column_stack([rng.uniform(6, 30, 60), rng.uniform(-5, 5, 60), np.zeros(60)])
+    foot_uv = true.project(feet)
+    top = true.project(feet + [0, 0, 1.7])[:, 1] + rng.normal(0, 0.5, 60)
+    top[:3] -= 40  # a few bad boxes (arms raised): the robust loss ignores them
+    est = estimate_mount(Camera(900.0, 900.0, 640.0, 360.0, 1280, 720, 1.5, 0.0), foot_uv, top,
+                         np.arange(60) // 6, person=1.7)
+    assert est.height == pytest.approx(2.4, abs=0.05)
+    assert np.degrees(est.pitch) == pytest.approx(4.0, abs=0.3)
+    assert est.height_spread < 0.2
+
+
+def _walk(x0: float, vx: float, frames: range, h: float = 100.0) -> dict[int, np.ndarray]:
+    return {k: np.array([x0 + vx * k, 300.0, x0 + vx * k + 0.4 * h, 300.0 + h]) for k in frames}
+
+
+def test_tracker_keeps_ids_through_a_gap_and_drops_short_tracks():
+    fps = 30.0
+    a = _walk(100.0, 4.0, range(0, 90))  # moves right
+    b = _walk(900.0, -4.0, [k for k in range(0, 90) if not 30 <= k < 55])  # hidden for 25 frames, comes back
+    blip = _walk(600.0, 0.0, range(10, 16))  # 6 frames: shorter than the minimum track
+    tr = Tracker(TrackerSettings())
+    for k in range(90):
+        boxes = [d[k] for d in (a, b, blip) if k in d]
+        tr.update(k, k / fps, np.array(boxes).reshape(-1, 4), np.ones(len(boxes), bool))
+    tracks = tr.tracks(fps)
+    assert len(tracks) == 2
+    first = {t.uid: min(t.boxes) for t in tracks}
+    assert first == {0: 0, 1: 0}
+    right = next(t for t in tracks if t.boxes[0][0] < 500)
+    left = next(t for t in tracks if t.boxes[0][0] > 500)
+    assert len(right.boxes) == 90 and len(left.boxes) == 65  # the same id before and after the gap
+    assert min(k for k in left.boxes if k >= 55) == 55
