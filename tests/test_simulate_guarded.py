@@ -24,6 +24,7 @@ from pacerplus.pipeline.registry import run_stage
 from pacerplus.stages.simulate import stage as stage_module
 
 from test_simulate_policy import _inputs, _model
+import test_simulate_policy
 import test_simulate_replay
 from test_simulate_replay import TOLERANCE_M, _push, replay
 
@@ -142,4 +143,26 @@ def test_where_the_full_search_falls_too_a_fallback_setting_redoes_the_stretch(
     assert pieces[0]["start"] == meta["start_frame"] and pieces[-1]["end"] == len(a["t"]) - 1
     assert all(p["end"] == q["start"] for p, q in zip(pieces, pieces[1:]))
     assert meta["external_force"] == 0.0
+    assert np.abs(replay(a, meta, cfg["simulate"]) - a["qpos"]).max() < TOLERANCE_M
+
+
+def test_an_escalation_with_a_lead_starts_that_far_back_but_never_before_the_last_reset(
+        tmp_path: Path, model: Path, monkeypatch: pytest.MonkeyPatch) -> None:
+    """`escalate_lead`: the full search starts 0.2 s (6 frames) before the flagged window, clamped to the last
+    reset; without a lead it starts at the window. A 2 s walk whose policy stumbles after ~1 s."""
+    monkeypatch.setattr(test_simulate_policy, "FRAMES", 60)
+    small = {"max_cost": None, "beam": 1, "samples": 1, "sigma": 0.0, "escalate_windows": 4}
+    over = {"fall_height": 0.8, "reset_delay": 0.3}
+    _, base, base_meta = _run(tmp_path / "base", model, guarded=small, **over)
+    cfg, a, meta = _run(tmp_path / "a", model, guarded={**small, "escalate_lead": 0.2}, **over)
+    g, g_base = meta["guarded_windows"], base_meta["guarded_windows"]
+    assert g_base["escalations"] >= 1 and g_base["escalate_frames"] == g_base["search_frames"][:g_base["escalations"]]
+    assert g["escalations"] >= 1
+    for e, window in zip(g["escalate_frames"], g["search_frames"]):  # here every search escalates, from its window less the lead
+        last_reset = max(r for r in meta["reset_frames"] if r <= window)
+        assert e == max(last_reset, window - 6)
+    first = g["escalate_frames"][0]
+    assert first == g_base["escalate_frames"][0] - 6  # the first one leads back in full
+    assert np.array_equal(a["ctrl"][:first], base["ctrl"][:first])
+    assert not np.array_equal(a["ctrl"][first:first + 6], base["ctrl"][first:first + 6])
     assert np.abs(replay(a, meta, cfg["simulate"]) - a["qpos"]).max() < TOLERANCE_M

@@ -100,7 +100,7 @@ simulate:
   controller_params:         # each controller's parameters, by name (docs/stages/simulate.md)
     speed: {scale: 4.0, from_speed: 1.8, full_speed: 2.2, outputs: [swing_hip], position_rate: 5.0, stance_ankle_position: 0.818}
     policy: {model: models/policy/policy.onnx, threads: 1}  # ONNX file (relative: from the shipped files, pacerplus/), its threads
-    guarded: {max_cost: 0.8, check_falls: true, lookahead_steps: 15, span: 3, beam: 2, samples: 8, sigma: 0.05, escalate: speed, escalate_windows: 10, escalate_fallbacks: true}  # policy + search where a window's check (cost, fall) flags it
+    guarded: {max_cost: 0.8, check_falls: true, lookahead_steps: 15, span: 3, beam: 2, samples: 8, sigma: 0.05, escalate: speed, escalate_windows: 10, escalate_lead: 0.0, escalate_fallbacks: true}  # policy + search where a window's check (cost, fall) flags it
   velocity_feedforward: true  # PD around the reference hinge rate (target += kd/kp * rate): no 0.1 s actuator lag
   trajectory_smoothing: 0.2  # s: Gaussian low-pass of the goal root xy (perceived box tracks jitter at 10 Hz); 0 = off
   target_ramp: false         # targets move on toward the next frame's within a frame (off = held for the 30 Hz frame)

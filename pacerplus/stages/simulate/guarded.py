@@ -13,8 +13,8 @@ Per window of `search.segment_steps` 30 Hz frames (the search's segment, 0.1 s):
    fall-tested frame by frame, and the policy drives on from its end;
 4. escalation (`escalate`: a searched controller, e.g. `speed`): where that small search's path still
    falls, the full search (all of `simulate.search`, backtracking included: what `controller: speed`
-   runs) with that controller redoes the stretch from the window's start over `escalate_windows`
-   windows, and the policy takes over again at its end; where that path falls too and
+   runs) with that controller redoes the stretch from `escalate_lead` s before the window's start
+   (not before the last reset) to `escalate_windows` windows past it, and the policy takes over again at its end; where that path falls too and
    `escalate_fallbacks` is on, each `simulate.fallback` setting (e.g. lighter legs, wider sampling)
    in turn runs the full search over the same stretch, as `controller: speed` does where its main
    setting falls: the first to get through (else the one that got furthest) is kept; its frames
@@ -100,6 +100,7 @@ def simulate_guarded(sim: SimModel, target: TrackingTarget, policy: Controller, 
     W = max(1, int(cfg.segment_steps))
     L = max(0, int(params.lookahead_steps))
     span = max(1, int(params.span))
+    lead = max(0, int(round(params.escalate_lead * target.fps)))
     score = params.max_cost is not None
     states = np.empty((T, sim.nstate))
     ctrl = np.zeros((T, m.nu))
@@ -230,19 +231,21 @@ def simulate_guarded(sim: SimModel, target: TrackingTarget, policy: Controller, 
                 stats.searches += 1
                 stats.search_frames.append(int(ka))
                 stats.search_cpu_s += time.process_time() - t_search
+                ks = ka  # where the kept path starts
                 if fell_at is not None and full is not None:  # still falls: the full search redoes the stretch
                     t_search = time.process_time()
+                    ks = max(resets[-1], ka - lead)  # from `escalate_lead` s back (not before the last reset)
                     ke = min(ka + max(1, int(params.escalate_windows)) * W, T - 1)
-                    done, fell_at = searched(full, ka, ke)
+                    done, fell_at = searched(full, ks, ke)
                     if fell_at is not None and alts:
-                        done, fell_at = with_fallbacks(ka, ke, done, fell_at)
+                        done, fell_at = with_fallbacks(ks, ke, done, fell_at)
                     stats.escalations += 1
-                    stats.escalate_frames.append(int(ka))
+                    stats.escalate_frames.append(int(ks))
                     stats.escalate_cpu_s += time.process_time() - t_search
-                covered = max(1, math.ceil(done / W))
+                covered = max(1, math.ceil((ks + done - ka) / W))
                 stats.searched += covered
                 stats.windows += covered - 1
-                k = ka + done
+                k = ks + done
                 if fell_at is not None:
                     k = recover(fell_at)
                 else:

@@ -38,7 +38,8 @@ class GuardedParams:
     samples: int = 8  # ... and N samples per beam state, around the policy's targets
     sigma: float = 0.05  # std of the sampled PD-target offsets (rad)
     escalate: str | None = "speed"  # where the small search still falls: the full search (simulate.search) with this searched controller redoes it (None = off)
-    escalate_windows: int = 10  # windows one escalation covers (10 = 1 s)
+    escalate_windows: int = 10  # windows past the flagged one's start an escalation covers (10 = 1 s)
+    escalate_lead: float = 0.0  # s before the flagged window an escalation starts (not before the last reset)
     escalate_fallbacks: bool = True  # where the escalation's full search falls too: each simulate.fallback setting's full search in turn
 
 
