@@ -113,6 +113,8 @@ def import_video(video: str | Path, out: str | Path, opts: ImportOptions = Impor
                 w.add("vehicle_pose", ww.vehicle_pose_row(ts, pose))
                 w.add("camera_image", ww.camera_image_row(ts, CAMERA_NAME, jpeg, pose))
                 tick_frame.append(i)
+            if i in frame_time:  # the last frame again, for the ticks after it: already detected
+                continue
             frame_time[i] = t
             small = img if scale == 1.0 else cv2.resize(img, (det_w, det_h), interpolation=cv2.INTER_AREA)
             wins = [around(b * scale) for b in tracker.predicted_boxes(t)]

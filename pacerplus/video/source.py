@@ -8,11 +8,13 @@ decoded and skipped. Only one decoded frame is held at a time.
 
 from __future__ import annotations
 
+import os
 from collections.abc import Iterator
 from dataclasses import dataclass
 from pathlib import Path
 
-import cv2
+os.environ.setdefault("OPENCV_FFMPEG_LOGLEVEL", "-8")  # FFmpeg's own stderr lines: the error line says it
+import cv2  # noqa: E402
 import numpy as np
 
 from pacerplus.core.errors import InputError, UsageError
@@ -118,23 +120,29 @@ def ticks(src: VideoSource, start: float, end: float) -> Iterator[tuple[list[int
 
     Tick k is at start + k / 30 and shows the source frame nearest in time."""
     k = 0
+    last: tuple[int, float, np.ndarray] | None = None
     for i, img in src.iter_frames():
         t = i / src.fps
         nxt = (i + 1) / src.fps
         mine = []
-        while True:
+        while start + k / LOG_HZ < end:
             tk = start + k / LOG_HZ
-            if tk >= end:
+            if tk >= 0.5 * (t + nxt):  # nearer the next frame (ties to the later one)
                 break
-            # the tick belongs to frame i when i is its nearest frame (ties to the later one)
-            if tk < t - 0.5 / src.fps:
-                k += 1
-                continue
-            if tk >= 0.5 * (t + nxt):
-                break
-            mine.append(k)
+            if tk >= t - 0.5 / src.fps:
+                mine.append(k)
             k += 1
         if mine:
             yield mine, i, t, img
+        last = (i, t, img)
         if start + k / LOG_HZ >= end:
             return
+    # the last frame also shows the ticks of its own frame interval that fall after its midpoint
+    if last is not None:
+        i, t, img = last
+        rest = []
+        while start + k / LOG_HZ < min(end, t + 1.0 / src.fps):
+            rest.append(k)
+            k += 1
+        if rest:
+            yield rest, i, t, img

@@ -69,7 +69,7 @@ class _Progress:
             if self.task is None:
                 self.task = self.bar.add_task("import", total=total)
             self.bar.update(self.task, completed=min(done, total))
-        elif done == 1 or done % 100 == 0:
+        elif done % 100 == 0:
             print(f"importing: frame {done}/{total}", file=sys.stderr, flush=True)
 
     def say(self, line: str) -> None:
