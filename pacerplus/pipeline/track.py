@@ -142,12 +142,12 @@ def grounded(clip: MotionClip, terrain: HeightGrid | None) -> tuple[MotionClip, 
 
 # -- the run -----------------------------------------------------------------------------------------
 
-def check_out_dir(out: Path, force: bool) -> None:
+def check_out_dir(out: Path, force: bool, command: str = "track") -> None:
     """Refuse a non-empty DIR (unless `force`) or one that is a file, before any work."""
     if out.exists() and not out.is_dir():
         raise InputError(f"{out}: exists and is not a folder")
     if out.is_dir() and any(out.iterdir()) and not force:
-        raise InputError(f"{out}: folder is not empty (pass --force to overwrite what track writes there)")
+        raise InputError(f"{out}: folder is not empty (pass --force to overwrite what {command} writes there)")
 
 
 def read_motion(path: Path, name_map: str | None = None, bvh_scale: str | None = None, bvh_up: str | None = None) -> MotionClip:
@@ -219,16 +219,55 @@ def retarget_line(r: dict[str, Any], offset: float) -> str:
             f"{r['scale']:.4g} m per file unit; file bones (m) -> humanoid: {bones}; {ground}")
 
 
-def track(motion: Path, out: Path, opts: TrackOptions = TrackOptions()) -> TrackResult:
-    """Simulate `motion` on the humanoid and write SIM, the metrics, the video and the BVH into `out`."""
-    from pacerplus.motion.bvh import write_bvh
+@dataclass(frozen=True)
+class Simulated:
+    """One reference simulated, written and scored (`simulate_and_score`)."""
+
+    res: Any  # the simulate stage's SimResult
+    arrays: dict[str, np.ndarray]  # sim.npz's arrays
+    settings: dict[str, Any]  # sim.npz's settings metadata
+    sim_path: Path
+    by_set: dict[str, dict[str, Any]]  # evaluate's metrics by joint set (all, tracked, infilled, ...)
+    start_frame: int
+    cost: float  # CPU s per simulated s
+    wall_s: float
+
+
+def simulate_and_score(reference: MotionClip, mask: np.ndarray, variant: str, config: dict[str, Any],
+                       terrain: HeightGrid | None, name: str, sim_path: Path) -> Simulated:
+    """The simulate stage's `run_variant` on `reference` (settings from `config`), SIM written to `sim_path`
+    (`write_sim`), scored by evaluate's `score_pedestrian` with the reference as the ground truth on the
+    terrain (flat z = 0 without one). Shared by `track` and `animate`; the caller runs the preflight."""
     from pacerplus.stages.evaluate.inputs import PedestrianData, clip_track, read_sim
     from pacerplus.stages.evaluate.scoring import FootContext, score_pedestrian
     from pacerplus.stages.evaluate.settings import EvaluateSettings
+    from pacerplus.stages.simulate.settings import SimulateSettings
+    from pacerplus.stages.simulate.stage import cpu_per_simulated_second, run_variant, start_frame, write_sim
+
+    s = from_section(SimulateSettings, config["simulate"], "simulate")
+    run = from_section(RunSettings, config["run"], "run")
+    ev = from_section(EvaluateSettings, config["evaluate"], "evaluate")
+    k0 = start_frame(mask)
+    wall = time.perf_counter()
+    res, arrays, settings = run_variant(reference, mask, variant, s, terrain, run.seed, job_threads(config, "simulate"), k0,
+                                        run.contact_height)
+    wall = time.perf_counter() - wall
+    sim_path = write_sim(sim_path, arrays, settings, config, run.seed, name, reference.t0, terrain)
+    data = PedestrianData(name, clip_track(reference), None, None if variant == "full" else mask,
+                          {variant: read_sim(sim_path)}, clip_track(reference))
+    score = score_pedestrian(data, (f"physics_{variant}",), FootContext(terrain or FLAT_GRID, run.contact_height, ev.fall_height),
+                             "ground_truth")
+    by_set = {r["joints"]: {k: v for k, v in r.items() if k not in ("pedestrian", "row", "joints", "reference", "reference_joints")}
+              for r in score.records}
+    return Simulated(res, arrays, settings, sim_path, by_set, k0, cpu_per_simulated_second(res, reference, k0), wall)
+
+
+def track(motion: Path, out: Path, opts: TrackOptions = TrackOptions()) -> TrackResult:
+    """Simulate `motion` on the humanoid and write SIM, the metrics, the video and the BVH into `out`."""
+    from pacerplus.motion.bvh import write_bvh
     from pacerplus.stages.report.settings import ReportSettings
     from pacerplus.stages.simulate.budget import check as simulate_preflight
     from pacerplus.stages.simulate.settings import SimulateSettings
-    from pacerplus.stages.simulate.stage import cpu_per_simulated_second, run_variant, start_frame, write_sim
 
     check_out_dir(out, opts.force)
     overrides = {"simulate": {"controller": opts.controller}} if opts.controller else None
@@ -244,32 +283,21 @@ def track(motion: Path, out: Path, opts: TrackOptions = TrackOptions()) -> Track
     s = from_section(SimulateSettings, config["simulate"], "simulate")
     simulate_preflight(config)  # e.g. the policy's model file: refused before anything is written
     run = from_section(RunSettings, config["run"], "run")
-    ev = from_section(EvaluateSettings, config["evaluate"], "evaluate")
     name = motion.stem
-    k0 = start_frame(mask)
     out.mkdir(parents=True, exist_ok=True)
-    wall = time.perf_counter()
-    res, arrays, settings = run_variant(reference, mask, variant, s, terrain, run.seed, job_threads(config, "simulate"), k0,
-                                        run.contact_height)
-    wall = time.perf_counter() - wall
-    files = {"sim": write_sim(out / TRACK_SIM, arrays, settings, config, run.seed, name, reference.t0, terrain)}
-
-    data = PedestrianData(name, clip_track(reference), None, mask if opts.mask else None,
-                          {variant: read_sim(files["sim"])}, clip_track(reference))
-    score = score_pedestrian(data, (f"physics_{variant}",), FootContext(terrain or FLAT_GRID, run.contact_height, ev.fall_height),
-                             "ground_truth")
-    by_set = {r["joints"]: {k: v for k, v in r.items() if k not in ("pedestrian", "row", "joints", "reference", "reference_joints")}
-              for r in score.records}
-    cost = cpu_per_simulated_second(res, reference, k0)
+    sim = simulate_and_score(reference, mask, variant, config, terrain, name, out / TRACK_SIM)
+    res = sim.res
+    files = {"sim": sim.sim_path}
     metrics = _finite({
         **provenance(config, run.seed),
         "input": str(motion), "frames": reference.num_frames, "fps": FPS, "duration_s": reference.duration,
         "variant": variant, "controller": s.controller, "terrain": str(opts.terrain) if opts.terrain else "flat",
-        "mask": opts.mask, "start_frame": k0,
+        "mask": opts.mask, "start_frame": sim.start_frame,
         "retarget": {**retarget, "ground_offset_m": offset},
-        "falls": len(res.falls), "fall_events": res.falls, "cpu_s": res.cpu_seconds, "wall_s": wall, "cpu_s_per_sim_s": cost,
+        "falls": len(res.falls), "fall_events": res.falls, "cpu_s": res.cpu_seconds, "wall_s": sim.wall_s,
+        "cpu_s_per_sim_s": sim.cost,
         "reference": "the input, retargeted, scaled and grounded (evaluate's ground_truth reference)",
-        **by_set,
+        **sim.by_set,
     })
     files["metrics"] = write_json(out / TRACK_METRICS, metrics)
     files["bvh"] = write_bvh(read_sim_motion(files["sim"]), out / TRACK_BVH)
@@ -277,7 +305,7 @@ def track(motion: Path, out: Path, opts: TrackOptions = TrackOptions()) -> Track
         from pacerplus.motion.render import encode_mp4
 
         r = from_section(ReportSettings, config["report"], "report")
-        frames = _video_frames(reference, arrays["qpos"], terrain, r.panel_width, r.panel_height, r.camera_distance,
+        frames = _video_frames(reference, sim.arrays["qpos"], terrain, r.panel_width, r.panel_height, r.camera_distance,
                                int(round(r.max_video_seconds * FPS)))
         files["video"] = encode_mp4(out / TRACK_VIDEO, frames, FPS)
     return TrackResult(out, files, metrics, metrics_line(name, metrics) + "\n" + retarget_line(retarget, offset))
