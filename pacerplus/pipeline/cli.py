@@ -24,6 +24,7 @@ COMMAND_MODULES: tuple[str, ...] = (
     "import_video",
     "motion",
     "track",
+    "animate",
     "keypoints",
     "report",
     "export",

@@ -1,0 +1,151 @@
+"""`pacerplus animate SPEC --out DIR`: each pedestrian's reference (base motion + spliced content) and mask,
+simulated by the simulate stage's controller on the scene's terrain (`track.simulate_and_score`), its
+exports, the scene video and a metrics summary. Every check runs before DIR is made. docs/animate.md.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from pacerplus.animate.content import content_mask, splice, window_frames
+from pacerplus.animate.scene import Scene, base_motion, load_scene
+from pacerplus.animate.spec import AnimateSpec, Content, Pedestrian, load_spec
+from pacerplus.body.skeleton import SKELETON
+from pacerplus.core.artefacts import provenance, write_json
+from pacerplus.core.config import load_config
+from pacerplus.core.names import path_component
+from pacerplus.motion.clip import MotionClip
+
+SUMMARY = "animate.json"  # the metrics summary of every pedestrian
+VIDEO = "scene.mp4"  # every pedestrian in the scene
+REFERENCE = "reference.npz"  # per pedestrian: the spliced reference (MotionClip)
+SIM = "sim.npz"  # per pedestrian: the simulation (SIM's layout)
+EXPORT_VARIANT = "animated"  # the exports' variant name: <id>.animated.bvh / .npz / .glb
+EXPORT_FORMATS = ("bvh", "amass", "glb")
+
+
+@dataclass(frozen=True)
+class AnimateOptions:
+    controller: str | None = None  # simulate.controller override
+    config: Path | None = None  # user config merged over the defaults
+    force: bool = False  # write into a non-empty DIR
+    video: bool = True
+
+
+@dataclass(frozen=True)
+class Planned:
+    """A pedestrian ready to simulate: its spliced reference and mask."""
+
+    ped: Pedestrian
+    reference: MotionClip
+    mask: np.ndarray  # [T, 24] bool
+
+    @property
+    def variant(self) -> str:
+        return "full" if self.mask.all() else "masked"
+
+
+@dataclass(frozen=True)
+class AnimateResult:
+    out_dir: Path
+    files: list[Path]
+    summary: dict[str, Any]
+    lines: list[str]
+
+
+def plan(spec: AnimateSpec, scene: Scene) -> list[Planned]:
+    """Every pedestrian's reference and mask (reads every content file): all checks, nothing written."""
+    out = []
+    for i, p in enumerate(spec.pedestrians):
+        base, mask = base_motion(p, i, scene, spec)
+        times = base.times - base.t0
+        out.append(Planned(p, splice(base, p.content), content_mask(mask, times, p.content)))
+    return out
+
+
+def content_error(item: Content, reference: MotionClip, sim_joint_pos: np.ndarray, k0: int) -> dict[str, Any]:
+    """Tracking error (mm) of the item's joints inside its window, Pelvis-relative (as MPJPE), frames k0 on."""
+    times = reference.times - reference.t0
+    frames = window_frames(times, item)
+    frames = frames[frames >= k0]
+    joints = SKELETON.indices(list(item.joints))
+    ref = reference.joint_positions()
+    err = None
+    if len(frames):
+        d = (sim_joint_pos[frames][:, joints] - sim_joint_pos[frames][:, :1]) - (ref[frames][:, joints] - ref[frames][:, :1])
+        err = float(1000 * np.linalg.norm(d, axis=-1).mean())
+    return {"motion": item.motion, "parts": item.parts, "joints": list(item.joints), "start": item.start, "end": item.end,
+            "blend": item.blend, "loop": item.loop, "frames": int(len(frames)), "tracking_error_mm": err}
+
+
+def trajectory_error(reference: MotionClip, qpos: np.ndarray, k0: int) -> float:
+    """Mean horizontal distance (m) of the simulated pelvis from the reference's, frames k0 on."""
+    return float(np.linalg.norm(qpos[k0:, :2] - reference.root_pos[k0:, :2], axis=1).mean())
+
+
+def ped_line(m: dict[str, Any]) -> str:
+    items = "; ".join(f"{c['motion']} on {c['parts']} {c['start']:g}-{c['end']:g} s: "
+                      + ("n/a" if c["tracking_error_mm"] is None else f"{c['tracking_error_mm']:.0f} mm") for c in m["content"])
+    return (f"{m['id']}: falls {m['falls']}, trajectory error {m['trajectory_error_m']:.3f} m"
+            + (f", content {items}" if items else "") + f", {m['cpu_s_per_sim_s']:.2f} CPU s per simulated s")
+
+
+def animate(spec_path: Path, out: Path, opts: AnimateOptions = AnimateOptions()) -> AnimateResult:
+    from pacerplus.core.settings import RunSettings, from_section
+    from pacerplus.motion.export import ExportInfo, export_motion
+    from pacerplus.pipeline.track import _finite, check_out_dir, simulate_and_score
+    from pacerplus.stages.simulate.budget import check as simulate_preflight
+    from pacerplus.stages.simulate.settings import SimulateSettings
+
+    spec = load_spec(spec_path)
+    check_out_dir(out, opts.force, "animate")
+    config = load_config(opts.config, {"simulate": {"controller": opts.controller}} if opts.controller else None)
+    s = from_section(SimulateSettings, config["simulate"], "simulate")
+    simulate_preflight(config)
+    scene = load_scene(spec)
+    planned = plan(spec, scene)
+    run = from_section(RunSettings, config["run"], "run")
+
+    out.mkdir(parents=True, exist_ok=True)
+    files: list[Path] = []
+    peds: list[dict[str, Any]] = []
+    qpos: list[np.ndarray] = []
+    for pl in planned:
+        folder = out / path_component(pl.ped.id, "pedestrian id")
+        folder.mkdir(exist_ok=True)
+        files.append(pl.reference.save(folder / REFERENCE))
+        sim = simulate_and_score(pl.reference, pl.mask, pl.variant, config, scene.terrain, pl.ped.id, folder / SIM)
+        files.append(sim.sim_path)
+        from pacerplus.core.catalogue import read_sim_motion
+
+        clip = read_sim_motion(sim.sim_path)
+        info = ExportInfo(segment=scene.name, pedestrian=pl.ped.id, variant=EXPORT_VARIANT, source=sim.sim_path)
+        for fmt in EXPORT_FORMATS:
+            files += export_motion(clip, fmt, folder, info)
+        qpos.append(sim.arrays["qpos"])
+        peds.append({
+            "id": pl.ped.id, "from": pl.ped.source, "folder": folder.name, "frames": pl.reference.num_frames,
+            "duration_s": pl.reference.duration, "variant": pl.variant, "start_frame": sim.start_frame,
+            "falls": len(sim.res.falls), "fall_events": sim.res.falls,
+            "trajectory_error_m": trajectory_error(pl.reference, sim.arrays["qpos"], sim.start_frame),
+            "content": [content_error(c, pl.reference, sim.arrays["joint_pos"], sim.start_frame) for c in pl.ped.content],
+            "cpu_s": sim.res.cpu_seconds, "wall_s": sim.wall_s, "cpu_s_per_sim_s": sim.cost, **sim.by_set,
+        })
+    if opts.video:
+        from pacerplus.animate.video import scene_frames
+        from pacerplus.motion.render import encode_mp4
+        from pacerplus.stages.report.settings import ReportSettings
+
+        r = from_section(ReportSettings, config["report"], "report")
+        frames = scene_frames(qpos, scene.terrain, scene.props, spec.camera, int(round(r.max_video_seconds * 30)))
+        files.append(encode_mp4(out / VIDEO, frames, 30.0))
+    summary = _finite({
+        **provenance(config, run.seed), "spec": str(spec.file), "scene": {"kind": spec.scene_kind, "name": scene.name},
+        "controller": s.controller, "pedestrians": peds,
+    })
+    files.append(write_json(out / SUMMARY, summary))
+    return AnimateResult(out, files, summary, [ped_line(m) for m in summary["pedestrians"]])

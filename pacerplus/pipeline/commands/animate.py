@@ -1,0 +1,37 @@
+"""`pacerplus animate SPEC --out DIR`: pedestrians with content (gestures, motion files) spliced onto
+chosen body parts, simulated on the scene's terrain (pacerplus.animate; docs/animate.md)."""
+
+from __future__ import annotations
+
+import argparse
+import os
+from pathlib import Path
+
+NAME = "animate"
+HELP = "put gestures or motion files on chosen body parts of run / new pedestrians and simulate them: sim.npz, exports, MP4"
+
+
+def add_arguments(p: argparse.ArgumentParser) -> None:
+    from pacerplus.stages.simulate.controllers import CONTROLLERS
+
+    p.add_argument("spec", type=Path, help="scenario spec (YAML, data_schemas/animate.schema.json), e.g. examples/wave_at_car.yaml")
+    p.add_argument("--out", type=Path, required=True, help="output folder (must be empty unless --force)")
+    p.add_argument("--controller", default=None, choices=sorted(CONTROLLERS),
+                   help="simulate.controller (default: the config's, speed)")
+    p.add_argument("--config", type=Path, default=None, help="user config merged over the defaults (simulate, run, report sections)")
+    p.add_argument("--no-video", action="store_true", help="skip the scene MP4")
+    p.add_argument("--force", action="store_true", help="write into a non-empty output folder")
+
+
+def run(args: argparse.Namespace) -> int:
+    os.environ.setdefault("MUJOCO_GL", "osmesa")  # headless by default; read when mujoco is first imported
+    if os.environ["MUJOCO_GL"] == "osmesa":
+        os.environ.setdefault("PYOPENGL_PLATFORM", "osmesa")
+    from pacerplus.animate.runner import AnimateOptions, animate
+
+    opts = AnimateOptions(controller=args.controller, config=args.config, force=args.force, video=not args.no_video)
+    result = animate(args.spec, args.out, opts)
+    for line in result.lines:
+        print(line)
+    print(f"wrote {len(result.files)} file(s) in {result.out_dir}")
+    return 0
