@@ -21,6 +21,9 @@ from pacerplus.core.names import path_component
 from pacerplus.motion.clip import MotionClip
 
 SUMMARY = "animate.json"  # the metrics summary of every pedestrian
+REPORT = "report.md"  # a run's pedestrians: original and edited side by side
+COMPARE_VIDEO = "original_vs_edited.mp4"  # per edited run pedestrian: the run's simulation | the edited one
+RUN_FOLDER = "animate"  # RUN/<segment>/animate/<spec stem>/: a run's edits, beside its stages' folders
 VIDEO = "scene.mp4"  # every pedestrian in the scene
 REFERENCE = "reference.npz"  # per pedestrian: the spliced reference (MotionClip)
 SIM = "sim.npz"  # per pedestrian: the simulation (SIM's layout)
@@ -94,7 +97,60 @@ def ped_line(m: dict[str, Any]) -> str:
             + (f", content {items}" if items else "") + f", {m['cpu_s_per_sim_s']:.2f} CPU s per simulated s")
 
 
-def animate(spec_path: Path, out: Path, opts: AnimateOptions = AnimateOptions()) -> AnimateResult:
+def output_dir(spec: AnimateSpec, scene: Scene, out: Path | None, force: bool) -> Path:
+    """`out`, checked; without it (a run's scene only) RUN/<segment>/animate/<spec stem>, which must not exist."""
+    from pacerplus.core.errors import InputError, UsageError
+    from pacerplus.pipeline.track import check_out_dir
+
+    if out is not None:
+        check_out_dir(out, force, "animate")
+        return out
+    if scene.segment_dir is None:
+        raise UsageError("--out DIR is needed unless the scene is a run's segment (scene: {run: {dir: RUN}})")
+    out = scene.segment_dir / RUN_FOLDER / path_component(spec.file.stem, "spec name")
+    if out.exists():
+        raise InputError(f"{out}: exists; animate never overwrites a run's files (remove it or give --out DIR)")
+    return out
+
+
+def original(scene: Scene, pl: Planned, k0: int) -> dict[str, Any] | None:
+    """The run's own simulation of a `from:` pedestrian against the edited reference: falls, trajectory
+    error, the content joints' error (how far the original is from the new content); None without one."""
+    from pacerplus.core.artefacts import read_npz
+    from pacerplus.core.catalogue import SIM as RUN_SIM
+
+    if scene.segment_dir is None or pl.ped.source is None:
+        return None
+    path = RUN_SIM.path(scene.segment_dir, pl.ped.source, variant=scene.variant)
+    if not path.is_file():
+        return None
+    arrays, meta = read_npz(path)
+    n = min(len(arrays["qpos"]), pl.reference.num_frames)
+    ref = pl.reference.slice(0, n)
+    return {"sim": str(path), "variant": scene.variant, "falls": int(meta.get("n_falls", len(meta.get("falls", [])))),
+            "trajectory_error_m": trajectory_error(ref, arrays["qpos"][:n], k0),
+            "content": [content_error(c, ref, arrays["joint_pos"][:n], k0) for c in pl.ped.content],
+            "qpos": arrays["qpos"][:n]}
+
+
+def report_md(peds: list[dict[str, Any]]) -> str:
+    """The run's edited pedestrians, original and edited side by side (Markdown)."""
+    def mm(cs: list[dict[str, Any]]) -> str:
+        return ", ".join("n/a" if c["tracking_error_mm"] is None else f"{c['tracking_error_mm']:.0f}" for c in cs) or "-"
+
+    rows = ["| pedestrian | edited as | falls (original / edited) | trajectory error m (original / edited) | "
+            "content joints' error mm (original / edited) | video |", "|---|---|---|---|---|---|"]
+    for m in peds:
+        o = m.get("original")
+        if o is None:
+            continue
+        rows.append(f"| {m['from']} | {m['id']} | {o['falls']} / {m['falls']} | {o['trajectory_error_m']:.3f} / "
+                    f"{m['trajectory_error_m']:.3f} | {mm(o['content'])} / {mm(m['content'])} | "
+                    f"[{m['folder']}/{COMPARE_VIDEO}]({m['folder']}/{COMPARE_VIDEO}) |")
+    return "# Original and edited pedestrians\n\n" + "\n".join(rows) + "\n"
+
+
+def animate(spec_path: Path, out: Path | None, opts: AnimateOptions = AnimateOptions()) -> AnimateResult:
     from pacerplus.core.settings import RunSettings, from_section
     from pacerplus.motion.export import ExportInfo, export_motion
     from pacerplus.pipeline.track import _finite, check_out_dir, simulate_and_score
@@ -102,12 +158,14 @@ def animate(spec_path: Path, out: Path, opts: AnimateOptions = AnimateOptions())
     from pacerplus.stages.simulate.settings import SimulateSettings
 
     spec = load_spec(spec_path)
-    check_out_dir(out, opts.force, "animate")
+    if out is not None:
+        check_out_dir(out, opts.force, "animate")
     config = load_config(opts.config, {"simulate": {"controller": opts.controller}} if opts.controller else None)
     s = from_section(SimulateSettings, config["simulate"], "simulate")
     simulate_preflight(config)
     scene = load_scene(spec)
     planned = plan(spec, scene)
+    out = output_dir(spec, scene, out, opts.force)
     run = from_section(RunSettings, config["run"], "run")
 
     out.mkdir(parents=True, exist_ok=True)
@@ -135,6 +193,19 @@ def animate(spec_path: Path, out: Path, opts: AnimateOptions = AnimateOptions())
             "content": [content_error(c, pl.reference, sim.arrays["joint_pos"], sim.start_frame) for c in pl.ped.content],
             "cpu_s": sim.res.cpu_seconds, "wall_s": sim.wall_s, "cpu_s_per_sim_s": sim.cost, **sim.by_set,
         })
+        orig = original(scene, pl, sim.start_frame)
+        if orig is not None:
+            orig_qpos = orig.pop("qpos")
+            peds[-1]["original"] = orig
+            if opts.video:
+                from pacerplus.animate.video import side_by_side
+                from pacerplus.motion.render import encode_mp4
+                from pacerplus.stages.report.settings import ReportSettings
+
+                r = from_section(ReportSettings, config["report"], "report")
+                frames = side_by_side(orig_qpos, sim.arrays["qpos"], ("original", "edited"), scene.terrain, r.panel_width,
+                                      r.panel_height, r.camera_distance, int(round(r.max_video_seconds * 30)))
+                files.append(encode_mp4(folder / COMPARE_VIDEO, frames, 30.0))
     if opts.video:
         from pacerplus.animate.video import scene_frames
         from pacerplus.motion.render import encode_mp4
@@ -148,4 +219,8 @@ def animate(spec_path: Path, out: Path, opts: AnimateOptions = AnimateOptions())
         "controller": s.controller, "pedestrians": peds,
     })
     files.append(write_json(out / SUMMARY, summary))
+    if any("original" in m for m in summary["pedestrians"]):
+        from pacerplus.core.artefacts import write_bytes
+
+        files.append(write_bytes(out / REPORT, report_md(summary["pedestrians"]).encode()))
     return AnimateResult(out, files, summary, [ped_line(m) for m in summary["pedestrians"]])

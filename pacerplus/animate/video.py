@@ -56,3 +56,20 @@ def scene_frames(qpos: list[np.ndarray], terrain: HeightGrid | None, props: tupl
             yield renderer.render().copy()
     finally:
         renderer.close()
+
+
+def side_by_side(left: np.ndarray, right: np.ndarray, labels: tuple[str, str], terrain: HeightGrid | None,
+                 width: int, height: int, distance: float, max_frames: int) -> Iterator[np.ndarray]:
+    """Frames of two simulations of one pedestrian (qpos [T, 76] each), side by side, camera following each."""
+    from pacerplus.motion.render import BodyRenderer, label, terrain_window
+
+    n = min(len(left), len(right), max_frames)
+    if terrain is not None:
+        terrain = terrain_window(terrain, np.concatenate([left[:n, :2], right[:n, :2]]), 4.0, 80)
+    body = BodyRenderer(terrain, width, height, distance)
+    try:
+        for k in range(n):
+            yield np.concatenate([label(body.render(np.asarray(left[k], float)), labels[0]),
+                                  label(body.render(np.asarray(right[k], float)), labels[1])], axis=1)
+    finally:
+        body.close()

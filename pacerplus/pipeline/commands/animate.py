@@ -15,7 +15,9 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
     from pacerplus.stages.simulate.controllers import CONTROLLERS
 
     p.add_argument("spec", type=Path, help="scenario spec (YAML, data_schemas/animate.schema.json), e.g. examples/wave_at_car.yaml")
-    p.add_argument("--out", type=Path, required=True, help="output folder (must be empty unless --force)")
+    p.add_argument("--out", type=Path, default=None,
+                   help="output folder (must be empty unless --force); default for a run's scene: RUN/<segment>/animate/<spec name>, "
+                        "beside the run's own files, never overwritten")
     p.add_argument("--controller", default=None, choices=sorted(CONTROLLERS),
                    help="simulate.controller (default: the config's, speed)")
     p.add_argument("--config", type=Path, default=None, help="user config merged over the defaults (simulate, run, report sections)")
