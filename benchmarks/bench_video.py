@@ -33,6 +33,7 @@ def main() -> None:
     ap.add_argument("--keep", type=Path, default=None, help="keep videos and logs under this folder")
     args = ap.parse_args()
 
+    from pacerplus.core.errors import InputError
     from pacerplus.synth.presets import preset_scenarios
     from pacerplus.video.importer import ImportOptions, import_video
     from pacerplus.video.score import RANGE_BINS, Score, score_log
@@ -55,7 +56,12 @@ def main() -> None:
         log = work / f"log_{sc.name}"
         shutil.rmtree(log, ignore_errors=True)
         tic = time.perf_counter()
-        res = import_video(video, log, opts, say=lambda _: None)
+        try:
+            res = import_video(video, log, opts, say=lambda _: None)
+        except InputError as exc:  # e.g. no person found: every visible frame counts as missed
+            print(f"{sc.name:20s} {int(truth.visible.sum()):7d} {0:7d}    - {exc}")
+            total.add(Score(visible=int(truth.visible.sum())))
+            continue
         secs += time.perf_counter() - tic
         frames += res.frames
         sco = score_log(log, res.segment, truth)
