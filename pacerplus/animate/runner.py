@@ -21,6 +21,7 @@ from pacerplus.core.names import path_component
 from pacerplus.motion.clip import MotionClip
 
 SUMMARY = "animate.json"  # the metrics summary of every pedestrian
+SPEC_COPY = "spec.yaml"  # the spec that was run (the --text one as parsed)
 REPORT = "report.md"  # a run's pedestrians: original and edited side by side
 COMPARE_VIDEO = "original_vs_edited.mp4"  # per edited run pedestrian: the run's simulation | the edited one
 RUN_FOLDER = "animate"  # RUN/<segment>/animate/<spec stem>/: a run's edits, beside its stages' folders
@@ -150,14 +151,14 @@ def report_md(peds: list[dict[str, Any]]) -> str:
     return "# Original and edited pedestrians\n\n" + "\n".join(rows) + "\n"
 
 
-def animate(spec_path: Path, out: Path | None, opts: AnimateOptions = AnimateOptions()) -> AnimateResult:
+def animate(spec_in: Path | AnimateSpec, out: Path | None, opts: AnimateOptions = AnimateOptions()) -> AnimateResult:
     from pacerplus.core.settings import RunSettings, from_section
     from pacerplus.motion.export import ExportInfo, export_motion
     from pacerplus.pipeline.track import _finite, check_out_dir, simulate_and_score
     from pacerplus.stages.simulate.budget import check as simulate_preflight
     from pacerplus.stages.simulate.settings import SimulateSettings
 
-    spec = load_spec(spec_path)
+    spec = spec_in if isinstance(spec_in, AnimateSpec) else load_spec(spec_in)
     if out is not None:
         check_out_dir(out, opts.force, "animate")
     config = load_config(opts.config, {"simulate": {"controller": opts.controller}} if opts.controller else None)
@@ -219,8 +220,11 @@ def animate(spec_path: Path, out: Path | None, opts: AnimateOptions = AnimateOpt
         "controller": s.controller, "pedestrians": peds,
     })
     files.append(write_json(out / SUMMARY, summary))
-    if any("original" in m for m in summary["pedestrians"]):
-        from pacerplus.core.artefacts import write_bytes
+    import yaml
 
+    from pacerplus.core.artefacts import write_bytes
+
+    files.append(write_bytes(out / SPEC_COPY, yaml.safe_dump(spec.data, sort_keys=False).encode()))
+    if any("original" in m for m in summary["pedestrians"]):
         files.append(write_bytes(out / REPORT, report_md(summary["pedestrians"]).encode()))
     return AnimateResult(out, files, summary, [ped_line(m) for m in summary["pedestrians"]])

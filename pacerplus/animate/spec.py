@@ -74,6 +74,7 @@ class AnimateSpec:
     pedestrians: tuple[Pedestrian, ...]
     duration: float | None = None
     camera: Camera = Camera()
+    data: dict[str, Any] = field(default_factory=dict)  # the mapping it was parsed from (written as DIR/spec.yaml)
 
     @property
     def scene_kind(self) -> str:
@@ -163,6 +164,11 @@ def load_spec(path: Path) -> AnimateSpec:
     data = load_yaml_file(path, "animate spec")
     if not isinstance(data, dict):
         raise InputError(f"{path}: expected a mapping with 'scene' and 'pedestrians'")
+    return parse_spec(data, path)
+
+
+def parse_spec(data: dict[str, Any], path: Path) -> AnimateSpec:
+    """A spec from its mapping (a file's or `text.text_to_spec`'s); `path` names it and anchors relative files."""
     validate(data, SCHEMA, str(path))
     base = path.parent
     peds = tuple(parse_pedestrian(d, i, base, str(path)) for i, d in enumerate(data["pedestrians"]))
@@ -172,4 +178,4 @@ def load_spec(path: Path) -> AnimateSpec:
         raise InputError(f"{path}: pedestrian id(s) {', '.join(map(repr, dup))} given twice (name them with 'id')")
     cam = data.get("camera") or {}
     camera = Camera(**{k: (tuple(v) if k == "lookat" else v) for k, v in cam.items()})
-    return AnimateSpec(path, dict(data["scene"]), peds, float(data["duration"]) if "duration" in data else None, camera)
+    return AnimateSpec(path, dict(data["scene"]), peds, float(data["duration"]) if "duration" in data else None, camera, data)

@@ -14,7 +14,11 @@ HELP = "put gestures or motion files on chosen body parts of run / new pedestria
 def add_arguments(p: argparse.ArgumentParser) -> None:
     from pacerplus.stages.simulate.controllers import CONTROLLERS
 
-    p.add_argument("spec", type=Path, help="scenario spec (YAML, data_schemas/animate.schema.json), e.g. examples/wave_at_car.yaml")
+    p.add_argument("spec", type=Path, nargs="?", default=None,
+                   help="scenario spec (YAML, data_schemas/animate.schema.json), e.g. examples/wave_at_car.yaml")
+    p.add_argument("--text", default=None, help='the scenario in words instead of SPEC, e.g. "ped_3 waves with the right hand '
+                   'from 2 s to 4 s; a new pedestrian walks from (0, 0) to (10, 2) at 1.2 m/s talking on the phone" (docs/animate.md)')
+    p.add_argument("--scene", default="flat", help="with --text: flat (default), preset:NAME[:SCENARIO] or run:DIR[:SEGMENT]")
     p.add_argument("--out", type=Path, default=None,
                    help="output folder (must be empty unless --force); default for a run's scene: RUN/<segment>/animate/<spec name>, "
                         "beside the run's own files, never overwritten")
@@ -30,9 +34,18 @@ def run(args: argparse.Namespace) -> int:
     if os.environ["MUJOCO_GL"] == "osmesa":
         os.environ.setdefault("PYOPENGL_PLATFORM", "osmesa")
     from pacerplus.animate.runner import AnimateOptions, animate
+    from pacerplus.core.errors import UsageError
 
+    if (args.spec is None) == (args.text is None):
+        raise UsageError("give SPEC or --text, one of them")
+    spec = args.spec
+    if args.text is not None:
+        from pacerplus.animate.spec import parse_spec
+        from pacerplus.animate.text import scene_option, text_to_spec
+
+        spec = parse_spec(text_to_spec(args.text, scene_option(args.scene)), Path.cwd() / "--text")
     opts = AnimateOptions(controller=args.controller, config=args.config, force=args.force, video=not args.no_video)
-    result = animate(args.spec, args.out, opts)
+    result = animate(spec, args.out, opts)
     for line in result.lines:
         print(line)
     print(f"wrote {len(result.files)} file(s) in {result.out_dir}")
