@@ -11,7 +11,7 @@ from pacerplus.animate.spec import Content
 from pacerplus.body.skeleton import SKELETON, a_pose_local_quat
 from pacerplus.core.rotations import quat_mul, slerp, yaw_of, yaw_quat
 from pacerplus.motion.clip import MotionClip
-from pacerplus.motion.gestures import GESTURES, Gesture, _side, blend_weight
+from pacerplus.motion.gestures import GESTURES, Gesture, blend_weight, gesture_side
 
 FPS = 30.0
 
@@ -28,7 +28,7 @@ def source_rotations(item: Content, n: int) -> np.ndarray:
     if item.file is None:
         t = np.arange(n) / FPS
         lq = np.tile(a_pose_local_quat(), (n, 1, 1))
-        for j, q in GESTURES[item.motion](t, _side(item.motion, item.params), item.params).items():
+        for j, q in GESTURES[item.motion](t, gesture_side(item.motion, item.params), item.params).items():
             lq[:, j] = q
         return lq
     from pacerplus.pipeline.track import read_motion

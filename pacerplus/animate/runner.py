@@ -154,7 +154,8 @@ def report_md(peds: list[dict[str, Any]]) -> str:
 def animate(spec_in: Path | AnimateSpec, out: Path | None, opts: AnimateOptions = AnimateOptions()) -> AnimateResult:
     from pacerplus.core.settings import RunSettings, from_section
     from pacerplus.motion.export import ExportInfo, export_motion
-    from pacerplus.pipeline.track import _finite, check_out_dir, simulate_and_score
+    from pacerplus.core.artefacts import json_safe
+    from pacerplus.pipeline.track import check_out_dir, simulate_and_score
     from pacerplus.stages.simulate.budget import check as simulate_preflight
     from pacerplus.stages.simulate.settings import SimulateSettings
 
@@ -215,7 +216,7 @@ def animate(spec_in: Path | AnimateSpec, out: Path | None, opts: AnimateOptions 
         r = from_section(ReportSettings, config["report"], "report")
         frames = scene_frames(qpos, scene.terrain, scene.props, spec.camera, int(round(r.max_video_seconds * 30)))
         files.append(encode_mp4(out / VIDEO, frames, 30.0))
-    summary = _finite({
+    summary = json_safe({
         **provenance(config, run.seed), "spec": str(spec.file), "scene": {"kind": spec.scene_kind, "name": scene.name},
         "controller": s.controller, "pedestrians": peds,
     })

@@ -57,10 +57,10 @@ def _preset_scene(d: dict) -> Scene:
 
 def _run_scene(d: dict, spec_dir: Path) -> Scene:
     from pacerplus.core.catalogue import MASK, read_heightgrid, read_mask, read_reference, read_segment
-    from pacerplus.pipeline.commands.export import _segment_dir
+    from pacerplus.core.catalogue import find_segment_dir
 
     run_dir = Path(d["dir"]) if Path(d["dir"]).is_absolute() else spec_dir / d["dir"]
-    seg_dir = _segment_dir(run_dir, d.get("segment"))
+    seg_dir = find_segment_dir(run_dir, d.get("segment"))
     seg = read_segment(seg_dir)
 
     def base(ped: str) -> BaseFn:

@@ -14,6 +14,7 @@ from pathlib import Path
 from typing import TYPE_CHECKING, Any
 
 from pacerplus.core.artefacts import read_json, read_npz
+from pacerplus.core.errors import InputError
 from pacerplus.core.names import path_component
 
 if TYPE_CHECKING:  # the ground floor's own types; imported where read
@@ -120,6 +121,24 @@ ARTEFACTS: tuple[Artefact, ...] = tuple(v for v in list(globals().values()) if i
 def read_segment(segment_dir: Path) -> dict[str, Any]:
     """ingest's segment.json."""
     return read_json(SEGMENT.path(segment_dir))
+
+
+def find_segment_dir(run_dir: Path, segment: str | None) -> Path:
+    """RUN/<segment> of a run (`segment`: its name; None: the only one), or one InputError line."""
+    if not run_dir.is_dir():
+        raise InputError(f"{run_dir}: run folder not found")
+    found = sorted(p.parent.parent for p in run_dir.glob(f"*/{SEGMENT.stage}/{SEGMENT.name}"))
+    if not found:
+        raise InputError(f"{run_dir}: no segment in the run (no <segment>/{SEGMENT.stage}/{SEGMENT.name}; run the pipeline first)")
+    names = {d: read_segment(d)["segment"] for d in found}
+    if segment is None:
+        if len(found) > 1:
+            raise InputError(f"{run_dir}: {len(found)} segments ({', '.join(sorted(names.values()))}): pick one with --segment")
+        return found[0]
+    seg_dir = run_dir / path_component(segment, "segment")
+    if seg_dir not in names:
+        raise InputError(f"{run_dir}: no segment {segment!r} (segments: {', '.join(sorted(names.values()))})")
+    return seg_dir
 
 
 def read_reference(segment_dir: Path, pedestrian: str) -> "MotionClip":

@@ -98,7 +98,8 @@ def _head_pose(yaw: np.ndarray, pitch: np.ndarray) -> dict[int, np.ndarray]:
     return out
 
 
-def _side(name: str, params: dict[str, Any]) -> str:
+def gesture_side(name: str, params: dict[str, Any]) -> str:
+    """"L" or "R": the side a gesture acts on (a _left / _right name, else params["side"], default right)."""
     if name.endswith("_left"):
         return "L"
     if name.endswith("_right"):
@@ -180,7 +181,7 @@ GESTURES: dict[str, GestureFn] = {
 def gesture_mask(g: Gesture) -> np.ndarray:
     """[24] bool: the joints gesture `g` drives."""
     m = np.zeros(SKELETON.num_joints, bool)
-    m[list(GESTURES[g.name](np.zeros(1), _side(g.name, g.params), g.params))] = True
+    m[list(GESTURES[g.name](np.zeros(1), gesture_side(g.name, g.params), g.params))] = True
     return m
 
 
@@ -202,7 +203,7 @@ def apply_gestures(times: np.ndarray, local_quat: np.ndarray, gestures: list[Ges
         active = np.flatnonzero(w > 0)
         if len(active) == 0:
             continue
-        pose = GESTURES[g.name](times[active] - g.t0, _side(g.name, g.params), g.params)
+        pose = GESTURES[g.name](times[active] - g.t0, gesture_side(g.name, g.params), g.params)
         for j, q in pose.items():
             out[active, j] = slerp(out[active, j], q, w[active])
     return out

@@ -12,7 +12,6 @@ side-by-side pieces. docs/track.md.
 
 from __future__ import annotations
 
-import math
 import re
 import time
 import zipfile
@@ -26,7 +25,7 @@ import numpy as np
 from pacerplus.body.feet import foot_points_and_ground
 from pacerplus.body.humanoid import qpos_from_frame
 from pacerplus.body.skeleton import SKELETON, body_parts
-from pacerplus.core.artefacts import provenance, write_json
+from pacerplus.core.artefacts import json_safe, provenance, write_json
 from pacerplus.core.catalogue import TRACK_BVH, TRACK_METRICS, TRACK_SIM, TRACK_VIDEO, read_sim_motion
 from pacerplus.core.config import load_config
 from pacerplus.core.errors import InputError, UsageError
@@ -182,21 +181,6 @@ def _video_frames(ref: MotionClip, qpos: np.ndarray, terrain: HeightGrid | None,
         body.close()
 
 
-def _finite(x: Any) -> Any:
-    """JSON-safe: NaN -> None, numpy scalars -> Python."""
-    if isinstance(x, dict):
-        return {k: _finite(v) for k, v in x.items()}
-    if isinstance(x, (list, tuple)):
-        return [_finite(v) for v in x]
-    if isinstance(x, (np.floating, float)):
-        return None if not math.isfinite(float(x)) else float(x)
-    if isinstance(x, np.integer):
-        return int(x)
-    if isinstance(x, np.bool_):
-        return bool(x)
-    return x
-
-
 def metrics_line(name: str, m: dict[str, Any]) -> str:
     """The one printed line: the whole-body metrics against the input, falls and cost."""
     def mm(key: str, digits: int) -> str:
@@ -288,7 +272,7 @@ def track(motion: Path, out: Path, opts: TrackOptions = TrackOptions()) -> Track
     sim = simulate_and_score(reference, mask, variant, config, terrain, name, out / TRACK_SIM)
     res = sim.res
     files = {"sim": sim.sim_path}
-    metrics = _finite({
+    metrics = json_safe({
         **provenance(config, run.seed),
         "input": str(motion), "frames": reference.num_frames, "fps": FPS, "duration_s": reference.duration,
         "variant": variant, "controller": s.controller, "terrain": str(opts.terrain) if opts.terrain else "flat",

@@ -9,7 +9,7 @@ from __future__ import annotations
 import argparse
 from pathlib import Path
 
-from pacerplus.core.catalogue import SEGMENT, SIM, read_segment, read_sim_motion
+from pacerplus.core.catalogue import SIM, find_segment_dir, read_segment, read_sim_motion
 from pacerplus.core.errors import InputError
 from pacerplus.core.names import path_component
 from pacerplus.motion.export import FORMATS, ExportInfo, export_motion, output_paths
@@ -30,25 +30,8 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
     p.add_argument("--force", action="store_true", help="overwrite existing output files")
 
 
-def _segment_dir(run_dir: Path, segment: str | None) -> Path:
-    if not run_dir.is_dir():
-        raise InputError(f"{run_dir}: run folder not found")
-    found = sorted(p.parent.parent for p in run_dir.glob(f"*/{SEGMENT.stage}/{SEGMENT.name}"))
-    if not found:
-        raise InputError(f"{run_dir}: no segment in the run (no <segment>/{SEGMENT.stage}/{SEGMENT.name}; run the pipeline first)")
-    names = {d: read_segment(d)["segment"] for d in found}
-    if segment is None:
-        if len(found) > 1:
-            raise InputError(f"{run_dir}: {len(found)} segments ({', '.join(sorted(names.values()))}): pick one with --segment")
-        return found[0]
-    seg_dir = run_dir / path_component(segment, "segment")
-    if seg_dir not in names:
-        raise InputError(f"{run_dir}: no segment {segment!r} (segments: {', '.join(sorted(names.values()))})")
-    return seg_dir
-
-
 def run(args: argparse.Namespace) -> int:
-    seg_dir = _segment_dir(args.run_dir, args.segment)
+    seg_dir = find_segment_dir(args.run_dir, args.segment)
     seg = read_segment(seg_dir)
     known = list(seg["pedestrians"])
     wanted = list(dict.fromkeys(args.pedestrian)) if args.pedestrian else known
