@@ -83,3 +83,24 @@ def test_import_rendered_walk_within_the_goal(tmp_path):
     assert np.median([e for _, e in s.errors]) < 0.35
     check = _cli("inspect", str(tmp_path / "log"), "--check")
     assert check.returncode == 0 and "lidar     none" in check.stdout, check.stdout + check.stderr
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize("name, min_share", [("far_small", 0.9), ("half_out_of_frame", 0.5)])
+def test_small_far_person_and_person_cut_by_the_border_are_tracked(tmp_path, name, min_share):
+    """1 s at 1280x720: far_small's person is ~55 px tall at 40 m (found by the fine scan windows),
+    half_out_of_frame's is cut by the right border (found by windows overhanging it): one track each."""
+    from pacerplus.synth.presets import preset_scenarios
+    from pacerplus.video.importer import ImportOptions, import_video
+    from pacerplus.video.score import score_log
+    from pacerplus.video.synthetic import render_video, still_camera
+
+    sc = next(s for s in preset_scenarios("benchmark", 0) if s.name == name)
+    truth = render_video(still_camera(sc, 1280, 720, duration=1.0), tmp_path / "v.mp4")
+    cam = truth.camera
+    res = import_video(tmp_path / "v.mp4", tmp_path / "log",
+                       ImportOptions(fov=float(np.degrees(cam.hfov)), camera_height=cam.position[2],
+                                     pitch=float(np.degrees(cam.pitch))), say=lambda _: None)
+    s = score_log(tmp_path / "log", res.segment, truth)
+    assert res.tracks == 1 and s.switches == 0
+    assert s.visible == 30 and s.tracked >= min_share * s.visible, (s.tracked, s.visible)

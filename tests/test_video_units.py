@@ -88,3 +88,37 @@ def test_tracker_keeps_ids_through_a_gap_and_drops_short_tracks():
     left = next(t for t in tracks if t.boxes[0][0] > 500)
     assert len(right.boxes) == 90 and len(left.boxes) == 65  # the same id before and after the gap
     assert min(k for k in left.boxes if k >= 55) == 55
+
+
+def test_scan_windows_reach_past_the_border_and_down_to_small_people():
+    from pacerplus.video.detector import FINE_WINDOW, MIN_WINDOW, OVERHANG, ScanSchedule, scan_windows
+
+    wins = scan_windows(1280, 720)
+    sizes = sorted({s for _, _, s in wins})
+    assert sizes[0] == MIN_WINDOW and sizes[-1] == 720
+    for s in sizes[:-1]:  # below the short side: the outermost windows overhang every border
+        level = [(x, y) for x, y, size in wins if size == s]
+        pad = round(OVERHANG * s)
+        assert min(x for x, _ in level) == -pad and max(x for x, _ in level) == 1280 - s + pad
+        assert min(y for _, y in level) == -pad and max(y for _, y in level) == 720 - s + pad
+    # a person cut by the right border (centre 20 px inside it) lies in the inner half of some window
+    assert any(x + s / 4 <= 1260 <= x + 3 * s / 4 and s == MIN_WINDOW for x, _, s in wins)
+    sch = ScanSchedule(1280, 720, every=15, fine_every=30)
+    fine = [w for w in wins if w[2] < FINE_WINDOW]
+    assert sch.windows(0) == [w for w in wins if w[2] >= FINE_WINDOW] + fine  # first frame: all
+    got = [sch.windows(k) for k in range(1, 61)]
+    assert sorted(w for g in got[29:59] for w in g if w[2] < FINE_WINDOW) == sorted(fine)  # once per period
+    assert max(len(g) for g in got if len(g) < 20) <= -(-len(fine) // 30)  # spread evenly
+    assert [k for k, g in enumerate(got, 1) if wins[0] in g] == [15, 30, 45, 60]  # coarse every 15 frames
+
+
+def test_tracker_hysteresis_weak_detections_continue_but_never_start_a_track():
+    fps = 30.0
+    a = _walk(100.0, 4.0, range(0, 60))
+    b = _walk(800.0, 0.0, range(0, 60))
+    tr = Tracker(TrackerSettings(birth_score=0.5))
+    for k in range(60):
+        sa = 0.9 if k < 5 else 0.35  # sure at first, then weak
+        tr.update(k, k / fps, np.array([a[k], b[k]]), np.ones(2, bool), np.array([sa, 0.4]))
+    tracks = tr.tracks(fps)
+    assert len(tracks) == 1 and len(tracks[0].boxes) == 60  # b (always weak) never starts one

@@ -23,11 +23,14 @@ from pacerplus.core.paths import MODELS_DIR
 from pacerplus.video import anchors as anc
 
 DETECTOR_MODEL = MODELS_DIR / "blazepose_detector.onnx"
-MIN_SCORE = 0.5  # detections below are dropped
+MIN_SCORE = 0.3  # detections below are dropped (a track may continue on one down to this)
+BIRTH_SCORE = 0.5  # a new track needs a detection at least this sure (tracker hysteresis)
 NMS_IOU = 0.35  # person boxes overlapping more are one detection
 BODY_WIDTH_RATIO = 0.75  # person box width / body radius (box height = 2 radii)
-MIN_WINDOW = 240  # px of the detection image: the smallest scan window (people down to ~55 px)
-WINDOW_STEP = 0.55  # ratio between successive scan window sizes
+MIN_WINDOW = 180  # px of the detection image: the smallest scan window (people down to ~50 px)
+WINDOW_STEP = 0.5  # ratio between successive scan window sizes (a size finds people 1/3.5-1/1.5 of it)
+FINE_WINDOW = 240  # scan windows smaller than this are the fine level (`ScanSchedule`)
+OVERHANG = 0.25  # share of a window that may lie past the image's border (black): people cut by it
 EDGE_TOLERANCE = 0.15  # a detection may stick out of its window by this share of its radius
 
 
@@ -57,25 +60,30 @@ def circle_boxes(circles: np.ndarray) -> np.ndarray:
     return np.stack([x - half_w, y - r, x + half_w, y + r], axis=1)
 
 
-def scan_windows(width: int, height: int, min_window: int = MIN_WINDOW, step: float = WINDOW_STEP) -> list[tuple[int, int, int]]:
+def scan_windows(width: int, height: int, min_window: int = MIN_WINDOW, step: float = WINDOW_STEP,
+                 overhang: float = OVERHANG) -> list[tuple[int, int, int]]:
     """Square windows (x0, y0, size) covering a width x height image at every size from its short
-    side down to `min_window`, each size's windows half-overlapping."""
+    side down to `min_window`, each size's windows half-overlapping; below the short side the
+    outermost windows reach `overhang` of their size past the image's border, so a person cut by
+    the border sits inside a window rather than at its edge (the detector misses people there)."""
     out = []
     size = float(min(width, height))
     while True:
         s = int(round(size))
-        out += [(x, y, s) for y in _starts(height, s) for x in _starts(width, s)]
+        pad = 0 if s >= min(width, height) else int(round(overhang * s))
+        out += [(x, y, s) for y in _starts(height, s, pad) for x in _starts(width, s, pad)]
         if s <= min_window:
             break
         size = max(size * step, min_window)
     return out
 
 
-def _starts(length: int, size: int) -> list[int]:
-    if size >= length:
-        return [0]
-    n = int(np.ceil((length - size) / (size / 2))) + 1
-    return [int(round(v)) for v in np.linspace(0, length - size, n)]
+def _starts(length: int, size: int, pad: int = 0) -> list[int]:
+    lo, hi = -pad, length - size + pad
+    if hi <= lo:
+        return [int(round((length - size) / 2))]
+    n = int(np.ceil((hi - lo) / (size / 2))) + 1
+    return [int(round(v)) for v in np.linspace(lo, hi, n)]
 
 
 class PersonDetector:
@@ -135,6 +143,40 @@ class PersonDetector:
             return Detections.empty()
         return _nms(Detections(np.concatenate([d.boxes for d in found]), np.concatenate([d.scores for d in found]),
                                np.concatenate([d.circles for d in found])))
+
+
+class ScanSchedule:
+    """Which scan windows to run on each frame: the coarse levels (windows >= `FINE_WINDOW`) all at
+    once every `every` frames, the fine level's many small windows spread round-robin over
+    `fine_every` frames (each covered once per period: a few more windows per frame for small, far
+    people); the first frame gets every window."""
+
+    def __init__(self, width: int, height: int, every: int, fine_every: int) -> None:
+        wins = scan_windows(width, height)
+        self.coarse = [w for w in wins if w[2] >= FINE_WINDOW]
+        self.fine = [w for w in wins if w[2] < FINE_WINDOW]
+        self.every, self.fine_every = max(int(every), 1), max(int(fine_every), 1)
+        self._last: int | None = None
+        self._fine_next = 0
+        self._fine_start: int | None = None
+
+    def windows(self, frame: int) -> list[tuple[int, int, int]]:
+        """The scan windows for source frame `frame` (frames in increasing order)."""
+        out: list[tuple[int, int, int]] = []
+        if self._last is None or frame - self._last >= self.every:
+            out += self.coarse
+            self._last = frame
+        if self.fine:
+            if self._fine_start is None:  # the first frame: no one is tracked yet, all of it at once
+                self._fine_start, self._fine_next = frame, len(self.fine)
+                return out + self.fine
+            if frame - self._fine_start >= self.fine_every:
+                self._fine_start, self._fine_next = frame, 0
+            k = frame - self._fine_start + 1  # frames of this period so far, this one included
+            upto = min(len(self.fine), int(np.ceil(len(self.fine) * k / self.fine_every)))
+            out += self.fine[self._fine_next:upto]
+            self._fine_next = max(self._fine_next, upto)
+        return out
 
 
 def around(box: np.ndarray, scale: float = 3.0, min_size: int = anc.INPUT_SIZE // 2) -> tuple[int, int, int]:

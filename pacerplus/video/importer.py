@@ -28,14 +28,15 @@ from pacerplus.io.waymo import writer as ww
 from pacerplus.io.waymo.schema import TIMESTAMP, TYPE_PEDESTRIAN
 from pacerplus.video import camera as cm
 from pacerplus.video.boxes import NOMINAL_SIZE, track_boxes
-from pacerplus.video.detector import BoxRefiner, Detections, PersonDetector, around, scan_windows
+from pacerplus.video.detector import BoxRefiner, Detections, PersonDetector, ScanSchedule, around
 from pacerplus.video.source import LOG_HZ, open_source, tick_window, ticks
 from pacerplus.video.tracker import Tracker, TrackerSettings
 
 T0_MICROS = 1_700_000_000_000_000  # the log's first frame (fixed: a rerun writes the same log)
 CAMERA_NAME = 1  # Waymo FRONT
 DETECT_MAX_SIDE = 1280  # px: frames are downscaled to this long side for detection
-SCAN_EVERY_S = 0.5  # s between full-frame scans for new people
+SCAN_EVERY_S = 0.5  # s between full-frame scans for new people (coarse windows)
+FINE_SCAN_EVERY_S = 1.0  # s to cover the frame once with the fine windows (small, far people)
 JPEG_QUALITY = 92
 METADATA_DIR = "video_import"
 BOX_SOURCE = "estimated from video (monocular: box bottom back-projected onto flat ground), not measured"
@@ -98,13 +99,11 @@ def import_video(video: str | Path, out: str | Path, opts: ImportOptions = Impor
     tracker = Tracker(opts.tracker)
     scale = min(1.0, DETECT_MAX_SIDE / max(src.width, src.height))
     det_w, det_h = int(round(src.width * scale)), int(round(src.height * scale))
-    windows = scan_windows(det_w, det_h)
-    scan_every = max(int(round(SCAN_EVERY_S * src.fps)), 1)
+    schedule = ScanSchedule(det_w, det_h, int(round(SCAN_EVERY_S * src.fps)), int(round(FINE_SCAN_EVERY_S * src.fps)))
     total = max(int(np.ceil((min(end, src.frames / src.fps) - start) * LOG_HZ)), 1)
     tick_frame: list[int] = []
     frame_time: dict[int, float] = {}
     pose = np.eye(4)
-    last_scan = None
     with ww.SegmentWriter(out, segment) as w:
         for tick_ids, i, t, img in ticks(src, start, end):
             jpeg = _jpeg(img)
@@ -117,13 +116,10 @@ def import_video(video: str | Path, out: str | Path, opts: ImportOptions = Impor
                 continue
             frame_time[i] = t
             small = img if scale == 1.0 else cv2.resize(img, (det_w, det_h), interpolation=cv2.INTER_AREA)
-            wins = [around(b * scale) for b in tracker.predicted_boxes(t)]
-            if last_scan is None or i - last_scan >= scan_every:
-                wins += windows
-                last_scan = i
+            wins = [around(b * scale) for b in tracker.predicted_boxes(t)] + schedule.windows(i)
             found = detector.detect(small, wins) if wins else Detections.empty()
             refined = refiner.refine(img, found.scaled(1.0 / scale))
-            tracker.update(i, t, refined.boxes, refined.feet)
+            tracker.update(i, t, refined.boxes, refined.feet, found.scores)
             if progress is not None:
                 progress(len(tick_frame), total)
         tracks = tracker.tracks(src.fps)

@@ -1,7 +1,8 @@
 """Multi-person tracking in the image: a constant-velocity Kalman filter per person on (box centre x,
 box bottom y, box height) and Hungarian assignment (scipy.optimize.linear_sum_assignment).
 
-Rules (`TrackerSettings`): a track is born from an unmatched detection and confirmed after
+Rules (`TrackerSettings`): a track is born from an unmatched detection scoring at least
+`birth_score` (a live track is matched to weaker ones too: hysteresis) and confirmed after
 `confirm_hits` hits within its first `confirm_window` frames (else dropped); a confirmed track
 missed for up to `max_gap_s` keeps its id and is matched again with a gate that widens with the
 time missed (a person hidden by a car or another person comes back under the same id); after
@@ -17,11 +18,13 @@ import numpy as np
 from scipy.optimize import linear_sum_assignment
 
 from pacerplus.video.anchors import iou
+from pacerplus.video.detector import BIRTH_SCORE
 
 
 @dataclass(frozen=True)
 class TrackerSettings:
     confirm_hits: int = 3
+    birth_score: float = BIRTH_SCORE  # a detection starting a track must score this (matching: any)
     confirm_window: int = 5  # frames
     max_gap_s: float = 1.5  # a track missed longer ends
     min_track_s: float = 0.5  # hits needed for a track to be kept
@@ -57,7 +60,7 @@ def _measure(box: np.ndarray) -> np.ndarray:
 
 
 class Tracker:
-    """Feed `update(frame_index, time_s, boxes, feet)` per frame in time order; `tracks()` at the end."""
+    """Feed `update(frame_index, time_s, boxes, feet, scores)` per frame in time order; `tracks()` at the end."""
 
     def __init__(self, settings: TrackerSettings = TrackerSettings()) -> None:
         self.s = settings
@@ -82,8 +85,11 @@ class Tracker:
         G = np.vstack([np.eye(3) * dt * dt / 2, np.eye(3) * dt])
         return F @ t.x, F @ t.P @ F.T + G @ G.T * q
 
-    def update(self, frame: int, time_s: float, boxes: np.ndarray, feet: np.ndarray) -> None:
+    def update(self, frame: int, time_s: float, boxes: np.ndarray, feet: np.ndarray,
+               scores: np.ndarray | None = None) -> None:
+        """One frame's detections: boxes [N, 4], feet seen [N], detector scores [N] (None: all sure)."""
         boxes = np.asarray(boxes, float).reshape(-1, 4)
+        scores = np.ones(len(boxes)) if scores is None else np.asarray(scores, float).reshape(-1)
         preds = [self._predicted(t, time_s) for t in self.active]
         pred_boxes = []
         for t, (x, _) in zip(self.active, preds):
@@ -123,7 +129,7 @@ class Tracker:
             keep.append(t)
         self.active = keep
         for j in range(len(boxes)):
-            if j not in matched_d:
+            if j not in matched_d and scores[j] >= self.s.birth_score:
                 self._birth(boxes[j], frame, time_s, bool(feet[j]))
 
     def _birth(self, box: np.ndarray, frame: int, time_s: float, feet: bool) -> None:
