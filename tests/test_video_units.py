@@ -122,3 +122,25 @@ def test_tracker_hysteresis_weak_detections_continue_but_never_start_a_track():
         tr.update(k, k / fps, np.array([a[k], b[k]]), np.ones(2, bool), np.array([sa, 0.4]))
     tracks = tr.tracks(fps)
     assert len(tracks) == 1 and len(tracks[0].boxes) == 60  # b (always weak) never starts one
+
+
+def test_boxes_inside_a_nearer_person_are_dropped():
+    from pacerplus.video.detector import _inside_nearer
+
+    near = [250.0, 395.0, 395.0, 720.0]
+    legs = [290.0, 500.0, 340.0, 640.0]  # inside the near person's box: their legs
+    beside = [135.0, 380.0, 243.0, 537.0]  # a person beside them, farther away
+    assert _inside_nearer(np.array([near, legs, beside])).tolist() == [False, True, False]
+
+
+def test_tracker_refuses_a_jump_to_another_persons_legs():
+    fps = 30.0
+    tr = Tracker(TrackerSettings())
+    far = _walk(400.0, -4.0, range(0, 30), h=160.0)  # bottom at 460
+    for k in range(30):
+        tr.update(k, k / fps, far[k][None], np.ones(1, bool))
+    (t,) = tr.active
+    merged = far[29] + [-8.0, 0.0, 0.0, 50.0]  # its box pulled down onto a nearer person's legs: IoU 0.7
+    assert anc.iou(merged[None], t.predicted_box()[None])[0, 0] > 0.2
+    tr.update(30, 30 / fps, merged[None], np.ones(1, bool))
+    assert 30 not in t.boxes and len(tr.active) == 2  # not taken (a tentative track starts from it)

@@ -4,7 +4,9 @@ The detector sees a 224 x 224 letterboxed square; people smaller than about a fi
 square are missed, so a frame is searched in windows: `scan_windows` covers the (downscaled)
 frame with overlapping squares from its short side down to `min_window` px (half-overlapping,
 so every person small enough for a size lies wholly inside one window of it), and a tracked
-person is looked for each frame in one window around where they are predicted (`around`). Each
+person is looked for each frame in one window twice their height around where they are predicted
+(`around`: a wider one also holds the people near them, and the detector then reports only the
+most prominent person, losing one who walks past another). Each
 detection's whole-body circle (hips' midpoint and radius, pacerplus/video/anchors.py) becomes an
 upright box: 2 radii tall with `BODY_WIDTH_RATIO` radii wide, its bottom at the feet.
 Detections from all windows are merged by non-maximum suppression.
@@ -31,6 +33,9 @@ MIN_WINDOW = 180  # px of the detection image: the smallest scan window (people 
 WINDOW_STEP = 0.5  # ratio between successive scan window sizes (a size finds people 1/3.5-1/1.5 of it)
 FINE_WINDOW = 240  # scan windows smaller than this are the fine level (`ScanSchedule`)
 OVERHANG = 0.25  # share of a window that may lie past the image's border (black): people cut by it
+AROUND_SCALE = 2.0  # window around a tracked person / their height
+DUPLICATE_IOU = 0.6  # tight boxes overlapping more are the same person (the better detection kept)
+CONTAINED = 0.8  # a box with this share inside a nearer person's box is dropped (their legs)
 EDGE_TOLERANCE = 0.15  # a detection may stick out of its window by this share of its radius
 
 
@@ -179,11 +184,22 @@ class ScanSchedule:
         return out
 
 
-def around(box: np.ndarray, scale: float = 3.0, min_size: int = anc.INPUT_SIZE // 2) -> tuple[int, int, int]:
+def around(box: np.ndarray, scale: float = AROUND_SCALE, min_size: int = anc.INPUT_SIZE // 2) -> tuple[int, int, int]:
     """A square window centred on a person box, `scale` times its height."""
     x0, y0, x1, y1 = (float(v) for v in box)
     size = int(round(max(scale * (y1 - y0), min_size)))
     return int(round(0.5 * (x0 + x1) - size / 2)), int(round(0.5 * (y0 + y1) - size / 2)), size
+
+
+def worth_refining(d: Detections, tracked: list[np.ndarray]) -> Detections:
+    """The detections that may start a track (score >= BIRTH_SCORE) or continue one (overlapping a
+    tracked person's predicted box): weak ones elsewhere are not run through the landmark model."""
+    if not len(d):
+        return d
+    keep = d.scores >= BIRTH_SCORE
+    if tracked:
+        keep |= (anc.iou(d.boxes, np.array(tracked)) > 0.1).any(axis=1)
+    return Detections(d.boxes[keep], d.scores[keep], d.circles[keep])
 
 
 def _nms(d: Detections) -> Detections:
@@ -203,10 +219,12 @@ HEAD_TOP = 0.06  # the top of the head above the highest face landmark, share of
 
 @dataclass(frozen=True)
 class Refined:
-    """Tight person boxes [N, 4] from landmarks, and whether each one's feet were seen [N]."""
+    """Tight person boxes [N, 4] from landmarks, whether each one's feet were seen [N] and its
+    detection's score [N]."""
 
     boxes: np.ndarray
     feet: np.ndarray
+    scores: np.ndarray
 
 
 class BoxRefiner:
@@ -221,8 +239,10 @@ class BoxRefiner:
         self.estimator = KeypointEstimator(load_model(ModelSettings(), threads=threads), batch_size=1)
 
     def refine(self, image: np.ndarray, d: Detections) -> Refined:
+        """Tight boxes of the detections; two that tighten onto one person (a detection of someone
+        partly hidden behind another locks onto the nearer one) are one: the better scored kept."""
         if not len(d):
-            return Refined(np.zeros((0, 4)), np.zeros(0, bool))
+            return Refined(np.zeros((0, 4)), np.zeros(0, bool), np.zeros(0))
         kp = self.estimator.predict(image, d.boxes, 0.25)
         boxes, feet = d.boxes.copy(), np.zeros(len(d), bool)
         for i, (uv, conf) in enumerate(zip(kp.landmarks_uv, kp.landmarks_conf)):
@@ -237,4 +257,24 @@ class BoxRefiner:
             boxes[i] = (pts[:, 0].min() - 0.04 * h, y_top - HEAD_TOP * h, pts[:, 0].max() + 0.04 * h,
                         y_feet + SOLE * h)
             feet[i] = bool(foot_ok.sum() >= 2)
-        return Refined(boxes, feet)
+        keep = np.sort(anc.nms(boxes, d.scores, DUPLICATE_IOU))
+        keep = keep[~_inside_nearer(boxes[keep])]
+        return Refined(boxes[keep], feet[keep], d.scores[keep])
+
+
+def _inside_nearer(boxes: np.ndarray) -> np.ndarray:
+    """[N] bool: the box lies mostly (`CONTAINED`) inside a taller box reaching lower in the image
+    (a nearer person): a detection of that person's legs, or someone hidden behind them."""
+    n = len(boxes)
+    out = np.zeros(n, bool)
+    if n < 2:
+        return out
+    x0 = np.maximum(boxes[:, None, 0], boxes[None, :, 0])
+    y0 = np.maximum(boxes[:, None, 1], boxes[None, :, 1])
+    x1 = np.minimum(boxes[:, None, 2], boxes[None, :, 2])
+    y1 = np.minimum(boxes[:, None, 3], boxes[None, :, 3])
+    inter = np.clip(x1 - x0, 0, None) * np.clip(y1 - y0, 0, None)
+    area = np.maximum((boxes[:, 2] - boxes[:, 0]) * (boxes[:, 3] - boxes[:, 1]), 1e-9)
+    h = boxes[:, 3] - boxes[:, 1]
+    nearer = (h[None, :] > 1.2 * h[:, None]) & (boxes[None, :, 3] >= boxes[:, None, 3])
+    return ((inter / area[:, None] >= CONTAINED) & nearer).any(axis=1)

@@ -1,8 +1,9 @@
 """`import_video`: a plain video -> a Waymo v2 log (one segment) the pipeline runs on unchanged.
 
 One pass over the frames (streamed): each frame the log shows is JPEG-encoded and written at once
-(camera_image, vehicle_pose: a still vehicle at the origin); people are detected (a full window scan
-every `scan_every_s`, else one window around each tracked person), their boxes tightened by the
+(camera_image, vehicle_pose: a still vehicle at the origin); people are detected (a coarse window
+scan every `SCAN_EVERY_S`, the fine windows spread over `FINE_SCAN_EVERY_S`, and one window around
+each tracked person), their boxes tightened by the
 landmark model and tracked. Then the camera's height and pitch (given, or fitted to the people),
 and per track the camera_box, lidar_box (estimated on the ground plane) and association rows.
 No LiDAR is written: terrain falls back to flat ground. `LOG/video_import/<segment>.json` says
@@ -28,7 +29,7 @@ from pacerplus.io.waymo import writer as ww
 from pacerplus.io.waymo.schema import TIMESTAMP, TYPE_PEDESTRIAN
 from pacerplus.video import camera as cm
 from pacerplus.video.boxes import NOMINAL_SIZE, track_boxes
-from pacerplus.video.detector import BoxRefiner, Detections, PersonDetector, ScanSchedule, around
+from pacerplus.video.detector import BoxRefiner, Detections, PersonDetector, ScanSchedule, around, worth_refining
 from pacerplus.video.source import LOG_HZ, open_source, tick_window, ticks
 from pacerplus.video.tracker import Tracker, TrackerSettings
 
@@ -116,10 +117,11 @@ def import_video(video: str | Path, out: str | Path, opts: ImportOptions = Impor
                 continue
             frame_time[i] = t
             small = img if scale == 1.0 else cv2.resize(img, (det_w, det_h), interpolation=cv2.INTER_AREA)
-            wins = [around(b * scale) for b in tracker.predicted_boxes(t)] + schedule.windows(i)
+            predicted = tracker.predicted_boxes(t)
+            wins = [around(b * scale) for b in predicted] + schedule.windows(i)
             found = detector.detect(small, wins) if wins else Detections.empty()
-            refined = refiner.refine(img, found.scaled(1.0 / scale))
-            tracker.update(i, t, refined.boxes, refined.feet, found.scores)
+            refined = refiner.refine(img, worth_refining(found.scaled(1.0 / scale), predicted))
+            tracker.update(i, t, refined.boxes, refined.feet, refined.scores)
             if progress is not None:
                 progress(len(tick_frame), total)
         tracks = tracker.tracks(src.fps)

@@ -29,6 +29,9 @@ class TrackerSettings:
     max_gap_s: float = 1.5  # a track missed longer ends
     min_track_s: float = 0.5  # hits needed for a track to be kept
     min_iou: float = 0.2  # matching a track seen last frame
+    jump_sigma: float = 5.0  # a confirmed track takes no box whose bottom/height is this far off (Mahalanobis)
+    jump_check_s: float = 0.1  # ... when seen this recently (after a gap, the gap gate decides)
+    size_coast_s: float = 0.1  # s: the box height's velocity is extrapolated this long at most
     gap_gate: float = 0.6  # matching after a gap: centre distance / box height, plus 1 per s missed
     accel_noise: float = 0.5  # process noise: box heights per s^2
     meas_noise: float = 0.03  # measurement noise: box heights
@@ -81,6 +84,7 @@ class Tracker:
         dt = time_s - t.last_time
         F = np.eye(6)
         F[:3, 3:] = np.eye(3) * dt
+        F[2, 5] = min(dt, self.s.size_coast_s)  # a missed person's size is not extrapolated
         q = (self.s.accel_noise * max(t.x[2], 1.0)) ** 2
         G = np.vstack([np.eye(3) * dt * dt / 2, np.eye(3) * dt])
         return F @ t.x, F @ t.P @ F.T + G @ G.T * q
@@ -101,6 +105,8 @@ class Tracker:
             for i, t in enumerate(self.active):
                 missed = time_s - t.last_time
                 for j in range(len(boxes)):
+                    if t.confirmed and missed <= self.s.jump_check_s and self._jump(t, preds[i], boxes[j]):
+                        continue  # bottom or height off the prediction: another person's legs mixed in
                     if ov[i, j] >= self.s.min_iou:
                         cost[i, j] = 1.0 - ov[i, j]
                     elif t.confirmed:  # after a gap (or a fast move): by distance, gate widening with time
@@ -131,6 +137,16 @@ class Tracker:
         for j in range(len(boxes)):
             if j not in matched_d and scores[j] >= self.s.birth_score:
                 self._birth(boxes[j], frame, time_s, bool(feet[j]))
+
+    def _jump(self, t: Track, pred: tuple[np.ndarray, np.ndarray], box: np.ndarray) -> bool:
+        """Whether a box's bottom and height are further from the track's prediction than
+        `jump_sigma` standard deviations of the innovation (a person walking behind another gets the
+        nearer one's legs: their box bottom drops by a fifth of their height within a few frames)."""
+        x, P = pred
+        z = _measure(box)[1:]
+        S = P[1:3, 1:3] + np.eye(2) * (self.s.meas_noise * max(z[1], 1.0)) ** 2
+        d = z - x[1:3]
+        return float(d @ np.linalg.solve(S, d)) > self.s.jump_sigma ** 2
 
     def _birth(self, box: np.ndarray, frame: int, time_s: float, feet: bool) -> None:
         m = _measure(box)
