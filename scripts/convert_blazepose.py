@@ -6,7 +6,8 @@ onnxruntime); never in the project venv. For each variant it:
   2. converts a second time and checks the two ONNX files are byte-identical (reproducible),
   3. runs tflite (tf.lite.Interpreter) and ONNX (onnxruntime) on the same fixed-seed inputs and
      fails if any output differs by more than the tolerance,
-  4. writes pacerplus/models/blazepose_<variant>.onnx and a NOTICE with source, version, licence, sha256.
+  4. writes pacerplus/models/blazepose_<variant>.onnx and replaces its own block of NOTICE (source,
+     version, licence, sha256), leaving the other models' blocks as they are.
 """
 
 from __future__ import annotations
@@ -14,6 +15,7 @@ from __future__ import annotations
 import argparse
 import hashlib
 import os
+import re
 import shutil
 import subprocess
 import sys
@@ -34,6 +36,35 @@ TOLERANCE = {
     "Identity_4": (1e-3, 1e-3),
     "Identity_2": (0.05, 1e-2),
 }
+
+
+NOTICE_TITLE = "Models in this folder"
+VARIANT_ENTRY = re.compile(r"blazepose_[a-z]+\.onnx$")  # an entry line: "blazepose_full.onnx"
+
+
+def landmark_block_end(lines: list[str]) -> int:
+    """Index of the first line after this script's block of NOTICE: the title and the landmark
+    models' paragraph up to its first blank line, then entries ("blazepose_<variant>.onnx",
+    indented lines, a blank line); the next line of any other kind starts another model's block."""
+    i = 0
+    while i < len(lines) and lines[i].strip():  # the title
+        i += 1
+    i += 1
+    while i < len(lines) and lines[i].strip():  # the landmark paragraph
+        i += 1
+    i += 1
+    while i < len(lines) and (VARIANT_ENTRY.match(lines[i]) or lines[i].startswith("  ") or not lines[i].strip()):
+        i += 1
+    return min(i, len(lines))
+
+
+def write_notice(notice: Path, block: list[str]) -> None:
+    """Replace this script's block of NOTICE (at its top) by `block`, keeping every other line."""
+    lines = notice.read_text().splitlines() if notice.exists() else []
+    rest = lines[landmark_block_end(lines):] if lines[:1] == [NOTICE_TITLE] else lines
+    if block and block[-1] and rest:
+        block = block + [""]
+    notice.write_text("\n".join(block + rest) + "\n")
 
 
 def sha256(path: Path) -> str:
@@ -160,7 +191,7 @@ def main() -> None:
 
     args.out_dir.mkdir(parents=True, exist_ok=True)
     notice = [
-        "Models in this folder",
+        NOTICE_TITLE,
         "=====================",
         "",
         "blazepose_<variant>.onnx: MediaPipe BlazePose GHUM 3D pose landmark models, converted",
@@ -205,8 +236,8 @@ def main() -> None:
             "",
         ]
         print(f"{variant}: wrote {dst} sha256 {sha256(dst)}")
-    (args.out_dir / "NOTICE").write_text("\n".join(notice))
-    print(f"wrote {args.out_dir / 'NOTICE'}")
+    write_notice(args.out_dir / "NOTICE", notice)
+    print(f"updated {args.out_dir / 'NOTICE'}")
 
 
 if __name__ == "__main__":

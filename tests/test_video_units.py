@@ -144,3 +144,26 @@ def test_tracker_refuses_a_jump_to_another_persons_legs():
     assert anc.iou(merged[None], t.predicted_box()[None])[0, 0] > 0.2
     tr.update(30, 30 / fps, merged[None], np.ones(1, bool))
     assert 30 not in t.boxes and len(tr.active) == 2  # not taken (a tentative track starts from it)
+
+
+def test_convert_blazepose_replaces_only_its_own_notice_block(tmp_path):
+    import importlib.util
+    import shutil
+
+    from pacerplus.core.paths import MODELS_DIR
+
+    spec = importlib.util.spec_from_file_location("convert_blazepose", MODELS_DIR.parents[1] / "scripts" / "convert_blazepose.py")
+    mod = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(mod)
+    notice = tmp_path / "NOTICE"
+    shutil.copyfile(MODELS_DIR / "NOTICE", notice)
+    lines = notice.read_text().splitlines()
+    own = lines[:mod.landmark_block_end(lines)]
+    assert own[0] == mod.NOTICE_TITLE and any(line == "blazepose_full.onnx" for line in own)
+    assert not any("policy" in line or "detector" in line for line in own)
+    mod.write_notice(notice, own)  # the same block again: the file unchanged
+    assert notice.read_bytes() == (MODELS_DIR / "NOTICE").read_bytes()
+    mod.write_notice(notice, own[:-5] + ["blazepose_full.onnx", "  onnx sha256:   new", ""])
+    text = notice.read_text()
+    assert "  onnx sha256:   new" in text and text.count("blazepose_full.onnx\n") == 1
+    assert text.endswith((MODELS_DIR / "NOTICE").read_text().split("policy/policy.onnx", 1)[1])  # the rest kept
