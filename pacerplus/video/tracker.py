@@ -29,7 +29,7 @@ class TrackerSettings:
     max_gap_s: float = 1.5  # a track missed longer ends
     min_track_s: float = 0.5  # hits needed for a track to be kept
     min_iou: float = 0.2  # matching a track seen last frame
-    jump_sigma: float = 5.0  # a confirmed track takes no box whose bottom/height is this far off (Mahalanobis)
+    jump_sigma: float = 5.0  # a confirmed track takes no box whose bottom is this many sigma off
     jump_check_s: float = 0.1  # ... when seen this recently (after a gap, the gap gate decides)
     size_coast_s: float = 0.1  # s: the box height's velocity is extrapolated this long at most
     gap_gate: float = 0.6  # matching after a gap: centre distance / box height, plus 1 per s missed
@@ -139,14 +139,14 @@ class Tracker:
                 self._birth(boxes[j], frame, time_s, bool(feet[j]))
 
     def _jump(self, t: Track, pred: tuple[np.ndarray, np.ndarray], box: np.ndarray) -> bool:
-        """Whether a box's bottom and height are further from the track's prediction than
-        `jump_sigma` standard deviations of the innovation (a person walking behind another gets the
-        nearer one's legs: their box bottom drops by a fifth of their height within a few frames)."""
+        """Whether a box's bottom is further from the track's prediction than `jump_sigma` standard
+        deviations of the innovation (a person walking behind another gets the nearer one's legs:
+        their box bottom drops by a fifth of their height within a few frames; the top is not
+        checked, raised arms move it)."""
         x, P = pred
-        z = _measure(box)[1:]
-        S = P[1:3, 1:3] + np.eye(2) * (self.s.meas_noise * max(z[1], 1.0)) ** 2
-        d = z - x[1:3]
-        return float(d @ np.linalg.solve(S, d)) > self.s.jump_sigma ** 2
+        z = _measure(box)
+        var = P[1, 1] + (self.s.meas_noise * max(z[2], 1.0)) ** 2
+        return (z[1] - x[1]) ** 2 > self.s.jump_sigma ** 2 * var
 
     def _birth(self, box: np.ndarray, frame: int, time_s: float, feet: bool) -> None:
         m = _measure(box)
