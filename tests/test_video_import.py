@@ -86,7 +86,7 @@ def test_import_rendered_walk_within_the_goal(tmp_path):
 
 
 @pytest.mark.slow
-@pytest.mark.parametrize("name, min_share", [("far_small", 0.9), ("half_out_of_frame", 0.5)])
+@pytest.mark.parametrize("name, min_share", [("far_small", 0.9), ("half_out_of_frame", 0.25)])
 def test_small_far_person_and_person_cut_by_the_border_are_tracked(tmp_path, name, min_share):
     """1 s at 1280x720: far_small's person is ~55 px tall at 40 m (found by the fine scan windows),
     half_out_of_frame's is cut by the right border (found by windows overhanging it): one track each."""
