@@ -7,7 +7,7 @@ from __future__ import annotations
 
 from dataclasses import dataclass
 from pathlib import Path
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
 import numpy as np
 
@@ -19,6 +19,9 @@ from pacerplus.core.artefacts import provenance, write_json
 from pacerplus.core.config import load_config
 from pacerplus.core.names import path_component
 from pacerplus.motion.clip import MotionClip
+
+if TYPE_CHECKING:
+    from pacerplus.animate.logcam import LogCamera
 
 SUMMARY = "animate.json"  # the metrics summary of every pedestrian
 SPEC_COPY = "spec.yaml"  # the spec that was run (the --text one as parsed)
@@ -134,6 +137,26 @@ def original(scene: Scene, pl: Planned, k0: int) -> dict[str, Any] | None:
             "qpos": arrays["qpos"][:n]}
 
 
+def log_camera(spec: AnimateSpec, scene: Scene) -> "LogCamera | None":
+    """The log's camera the spec asks for (checked, nothing rendered), or None for the free camera."""
+    from pacerplus.core.errors import InputError
+
+    if spec.camera.log is None:
+        return None
+    where = f"{spec.file}: camera.log"
+    if scene.camera is None:
+        raise InputError(f"{where}: the {scene.name} scene has no log camera (use a run or preset scene)")
+    return scene.camera(spec.camera.log, where)
+
+
+def camera_summary(spec: AnimateSpec, cam: "LogCamera | None") -> dict[str, Any]:
+    """animate.json `camera`: which camera the scene video used and whether it drew over the log's images."""
+    if cam is None:
+        return {"kind": "free"}
+    return {"kind": "log", "name": cam.name, "log_image_size": [cam.width, cam.height],
+            "over_log_images": bool(spec.camera.image and cam.images is not None)}
+
+
 def report_md(peds: list[dict[str, Any]]) -> str:
     """The run's edited pedestrians, original and edited side by side (Markdown)."""
     def mm(cs: list[dict[str, Any]]) -> str:
@@ -167,6 +190,7 @@ def animate(spec_in: Path | AnimateSpec, out: Path | None, opts: AnimateOptions 
     simulate_preflight(config)
     scene = load_scene(spec)
     planned = plan(spec, scene)
+    log_cam = log_camera(spec, scene)
     out = output_dir(spec, scene, out, opts.force)
     run = from_section(RunSettings, config["run"], "run")
 
@@ -174,6 +198,7 @@ def animate(spec_in: Path | AnimateSpec, out: Path | None, opts: AnimateOptions 
     files: list[Path] = []
     peds: list[dict[str, Any]] = []
     qpos: list[np.ndarray] = []
+    starts: list[float] = []  # s: each pedestrian's first frame on the scene's time base
     for pl in planned:
         folder = out / path_component(pl.ped.id, "pedestrian id")
         folder.mkdir(exist_ok=True)
@@ -187,6 +212,7 @@ def animate(spec_in: Path | AnimateSpec, out: Path | None, opts: AnimateOptions 
         for fmt in EXPORT_FORMATS:
             files += export_motion(clip, fmt, folder, info)
         qpos.append(sim.arrays["qpos"])
+        starts.append(pl.reference.t0 + (scene.t0 if pl.ped.source is None else 0.0))
         peds.append({
             "id": pl.ped.id, "from": pl.ped.source, "folder": folder.name, "frames": pl.reference.num_frames,
             "duration_s": pl.reference.duration, "variant": pl.variant, "start_frame": sim.start_frame,
@@ -214,11 +240,18 @@ def animate(spec_in: Path | AnimateSpec, out: Path | None, opts: AnimateOptions 
         from pacerplus.stages.report.settings import ReportSettings
 
         r = from_section(ReportSettings, config["report"], "report")
-        frames = scene_frames(qpos, scene.terrain, scene.props, spec.camera, int(round(r.max_video_seconds * 30)))
+        n = int(round(r.max_video_seconds * 30))
+        if log_cam is None:
+            frames = scene_frames(qpos, scene.terrain, scene.props, spec.camera, n)
+        else:
+            from pacerplus.animate.video import log_camera_frames
+
+            frames = log_camera_frames(qpos, starts, scene.terrain, scene.props, log_cam, spec.camera.width,
+                                       spec.camera.image, n)
         files.append(encode_mp4(out / VIDEO, frames, 30.0))
     summary = json_safe({
         **provenance(config, run.seed), "spec": str(spec.file), "scene": {"kind": spec.scene_kind, "name": scene.name},
-        "controller": s.controller, "pedestrians": peds,
+        "controller": s.controller, "camera": camera_summary(spec, log_cam), "pedestrians": peds,
     })
     files.append(write_json(out / SUMMARY, summary))
     import yaml

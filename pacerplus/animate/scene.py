@@ -8,6 +8,7 @@ from __future__ import annotations
 from collections.abc import Callable
 from dataclasses import dataclass, field
 from pathlib import Path
+from typing import TYPE_CHECKING
 
 import numpy as np
 
@@ -17,10 +18,14 @@ from pacerplus.core.errors import InputError
 from pacerplus.core.heightgrid import HeightGrid
 from pacerplus.motion.clip import MotionClip
 
+if TYPE_CHECKING:
+    from pacerplus.animate.logcam import LogCamera
+
 PRESET_GRID_CELL = 0.05  # m: a preset's analytic terrain sampled for the simulation (the curbs stay sharp)
 FRAME = 1.0 / 30.0
 
 BaseFn = Callable[[], tuple[MotionClip, "np.ndarray | None"]]  # (clip, mask or None: all tracked)
+CameraFn = Callable[[str, str], "LogCamera"]  # (camera name, where) -> the log's camera, or one InputError line
 
 
 @dataclass
@@ -31,6 +36,8 @@ class Scene:
     bases: dict[str, BaseFn] = field(default_factory=dict)  # pedestrian id -> its base motion and mask
     segment_dir: Path | None = None  # a run's segment folder
     variant: str = "masked"  # a run's simulation shown as the original
+    camera: CameraFn | None = None  # the log's cameras (a run's or a preset's; None: flat ground has none)
+    t0: float = 0.0  # s: the scene's first time (a run's first log frame); new pedestrians start here in the video
 
 
 def _preset_scene(d: dict) -> Scene:
@@ -51,8 +58,10 @@ def _preset_scene(d: dict) -> Scene:
     def base(p) -> BaseFn:
         return lambda: (pedestrian_clip(p, sc.duration, 0.0, ground), None)
 
+    from pacerplus.animate.logcam import preset_camera
+
     return Scene(segment_name(name, sc, seed), height_grid(sc.terrain, sc.grid_extent, PRESET_GRID_CELL), sc.props,
-                 {p.ped_id: base(p) for p in sc.pedestrians})
+                 {p.ped_id: base(p) for p in sc.pedestrians}, camera=lambda cam, where: preset_camera(sc, cam, where))
 
 
 def _run_scene(d: dict, spec_dir: Path) -> Scene:
@@ -72,8 +81,15 @@ def _run_scene(d: dict, spec_dir: Path) -> Scene:
 
     from pacerplus.core.catalogue import HEIGHTGRID
 
+    from pacerplus.animate.logcam import run_camera
+    from pacerplus.core.artefacts import read_parquet
+    from pacerplus.core.catalogue import FRAMES
+
     terrain = read_heightgrid(seg_dir) if HEIGHTGRID.path(seg_dir).is_file() else None
-    return Scene(seg["segment"], terrain, (), {p: base(p) for p in seg["pedestrians"]}, seg_dir, d.get("variant", "masked"))
+    log_dir = None if d.get("log") is None else (Path(d["log"]) if Path(d["log"]).is_absolute() else spec_dir / d["log"])
+    t0 = float(min(read_parquet(FRAMES.path(seg_dir), columns=["t"]).column("t").to_pylist())) if FRAMES.path(seg_dir).is_file() else 0.0
+    return Scene(seg["segment"], terrain, (), {p: base(p) for p in seg["pedestrians"]}, seg_dir, d.get("variant", "masked"),
+                 lambda cam, where: run_camera(seg_dir, log_dir, seg["segment"], cam, where), t0)
 
 
 def load_scene(spec: AnimateSpec) -> Scene:

@@ -23,7 +23,8 @@ DEFAULT_FILE_PARTS = "upper"  # a motion file's parts when the item names none
 
 @dataclass(frozen=True)
 class Camera:
-    """The scene video's free camera: it looks at `lookat` (default: the pedestrians' centroid, followed)."""
+    """The scene video's camera: the free one looks at `lookat` (default: the pedestrians' centroid, followed);
+    with `log`, the log's camera of that name (a run's or a preset's) over the log's image when it has one."""
 
     azimuth: float = 90.0  # deg: 90 looks along +y (a walk along x seen from its right side)
     elevation: float = -15.0  # deg
@@ -31,6 +32,12 @@ class Camera:
     lookat: tuple[float, float, float] | None = None
     width: int = 480
     height: int = 320
+    log: str | None = None  # a camera name of the log (FRONT, ...): its calibration and the vehicle's poses
+    image: bool = True  # with `log`: the bodies drawn over the log's camera image (where the scene has it)
+
+    @property
+    def kind(self) -> str:
+        return "free" if self.log is None else f"log:{self.log}"
 
 
 @dataclass(frozen=True)
@@ -156,6 +163,35 @@ def parse_pedestrian(d: dict[str, Any], i: int, base: Path, where: str) -> Pedes
                       duration=float(d["duration"]) if "duration" in d else None, content=content)
 
 
+FREE_CAMERA_KEYS = ("azimuth", "elevation", "distance", "lookat", "height")  # not with `log` (its own pose and aspect)
+
+
+def parse_camera(cam: dict[str, Any], where: str) -> Camera:
+    if cam.get("log") is not None:
+        extra = [k for k in FREE_CAMERA_KEYS if k in cam]
+        if extra:
+            raise InputError(f"{where}: camera: {', '.join(extra)}: only for the free camera, not with 'log' "
+                             "(the log's camera has its own pose and image aspect)")
+    elif "image" in cam:
+        raise InputError(f"{where}: camera: 'image' needs 'log' (a camera of the log)")
+    return Camera(**{k: (tuple(v) if k == "lookat" else v) for k, v in cam.items()})
+
+
+def with_camera(spec: AnimateSpec, option: str) -> AnimateSpec:
+    """`spec` with the CLI's --camera: 'free' (the spec's free-camera keys kept) or 'log:NAME'."""
+    from dataclasses import replace
+
+    cam = {k: v for k, v in (spec.data.get("camera") or {}).items() if k not in ("log", "image")}
+    if option.startswith("log:") and option[4:]:
+        cam = {k: v for k, v in cam.items() if k not in FREE_CAMERA_KEYS} | {"log": option[4:]}
+    elif option != "free":
+        from pacerplus.core.errors import UsageError
+
+        raise UsageError(f"--camera {option!r}: expected free or log:NAME (e.g. log:FRONT)")
+    data = {**spec.data, "camera": cam}
+    return replace(spec, camera=parse_camera(cam, str(spec.file)), data=data)
+
+
 def load_spec(path: Path) -> AnimateSpec:
     """The spec file, checked by its schema and then item by item; every problem one InputError line."""
     path = Path(path)
@@ -176,6 +212,5 @@ def parse_spec(data: dict[str, Any], path: Path) -> AnimateSpec:
     dup = sorted({x for x in ids if ids.count(x) > 1})
     if dup:
         raise InputError(f"{path}: pedestrian id(s) {', '.join(map(repr, dup))} given twice (name them with 'id')")
-    cam = data.get("camera") or {}
-    camera = Camera(**{k: (tuple(v) if k == "lookat" else v) for k, v in cam.items()})
+    camera = parse_camera(data.get("camera") or {}, str(path))
     return AnimateSpec(path, dict(data["scene"]), peds, float(data["duration"]) if "duration" in data else None, camera, data)

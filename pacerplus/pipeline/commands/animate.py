@@ -25,6 +25,9 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
     p.add_argument("--controller", default=None, choices=sorted(CONTROLLERS),
                    help="simulate.controller (default: the config's, speed)")
     p.add_argument("--config", type=Path, default=None, help="user config merged over the defaults (simulate, run, report sections)")
+    p.add_argument("--camera", default=None, metavar="free|log:NAME",
+                   help="the scene MP4's camera instead of the spec's: free, or log:NAME (e.g. log:FRONT) for the log's "
+                        "camera of a run or preset scene, over the log's image where the scene has it")
     p.add_argument("--no-video", action="store_true", help="skip the scene MP4")
     p.add_argument("--force", action="store_true", help="write into a non-empty output folder")
 
@@ -44,6 +47,10 @@ def run(args: argparse.Namespace) -> int:
         from pacerplus.animate.text import scene_option, text_to_spec
 
         spec = parse_spec(text_to_spec(args.text, scene_option(args.scene)), Path.cwd() / "--text")
+    if args.camera is not None:
+        from pacerplus.animate.spec import load_spec, with_camera
+
+        spec = with_camera(spec if not isinstance(spec, Path) else load_spec(spec), args.camera)
     opts = AnimateOptions(controller=args.controller, config=args.config, force=args.force, video=not args.no_video)
     result = animate(spec, args.out, opts)
     for line in result.lines:
