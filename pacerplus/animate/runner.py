@@ -16,6 +16,12 @@ from pacerplus.animate.scene import Scene, base_motion, load_scene
 from pacerplus.animate.spec import AnimateSpec, Content, Pedestrian, load_spec
 from pacerplus.body.skeleton import SKELETON
 from pacerplus.core.artefacts import provenance, write_json
+# the files a run's edit shares with the report stage (which shows them): the catalogue's names
+from pacerplus.core.catalogue import ANIMATE_COMPARE_VIDEO as COMPARE_VIDEO  # per edited run pedestrian: original | edited
+from pacerplus.core.catalogue import ANIMATE_FOLDER as RUN_FOLDER  # RUN/<segment>/animate/<spec stem>/: a run's edits
+from pacerplus.core.catalogue import ANIMATE_REPORT as REPORT  # a run's pedestrians: original and edited side by side
+from pacerplus.core.catalogue import ANIMATE_SPEC as SPEC_COPY  # the spec that was run (the --text one as parsed)
+from pacerplus.core.catalogue import ANIMATE_SUMMARY as SUMMARY  # the metrics summary of every pedestrian
 from pacerplus.core.config import load_config
 from pacerplus.core.names import path_component
 from pacerplus.motion.clip import MotionClip
@@ -23,11 +29,6 @@ from pacerplus.motion.clip import MotionClip
 if TYPE_CHECKING:
     from pacerplus.animate.logcam import LogCamera
 
-SUMMARY = "animate.json"  # the metrics summary of every pedestrian
-SPEC_COPY = "spec.yaml"  # the spec that was run (the --text one as parsed)
-REPORT = "report.md"  # a run's pedestrians: original and edited side by side
-COMPARE_VIDEO = "original_vs_edited.mp4"  # per edited run pedestrian: the run's simulation | the edited one
-RUN_FOLDER = "animate"  # RUN/<segment>/animate/<spec stem>/: a run's edits, beside its stages' folders
 VIDEO = "scene.mp4"  # every pedestrian in the scene
 REFERENCE = "reference.npz"  # per pedestrian: the spliced reference (MotionClip)
 SIM = "sim.npz"  # per pedestrian: the simulation (SIM's layout)

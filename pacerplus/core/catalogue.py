@@ -114,6 +114,8 @@ REPORT_CONFIDENCE_PNG = Artefact("report", "assets/{folder}_confidence.png", Fal
 REPORT_ERRORS_PNG = Artefact("report", "assets/{folder}_errors.png", False, None, "a pedestrian's errors over time")
 REPORT_VIDEO = Artefact("report", "assets/{folder}_side_by_side.mp4", False, None,
                         "camera crop | reference | simulation, side by side")
+REPORT_EDIT_VIDEO = Artefact("report", "assets/edits/{edit}/{folder}_original_vs_edited.mp4", False, None,
+                             "an animate edit's original | edited video of a pedestrian, copied beside the page")
 
 ARTEFACTS: tuple[Artefact, ...] = tuple(v for v in list(globals().values()) if isinstance(v, Artefact))
 
@@ -258,6 +260,14 @@ def job_file(kind: str, stage: str, per_pedestrian: bool) -> str:
 # `pacerplus keypoints IMAGE --out DIR` (one picture, not a run): the files it writes in DIR.
 IMAGE_KEYPOINTS = "keypoints.json"  # joints and landmarks in pixels (artefacts/keypoints_image.schema.json)
 IMAGE_OVERLAY = "overlay.png"  # the skeleton drawn on the picture
+
+# `pacerplus animate SPEC` on a run (pacerplus.animate, docs/animate.md): its edits go to
+# RUN/<segment>/<ANIMATE_FOLDER>/<spec name>/, beside the stages' folders; the report stage shows them.
+ANIMATE_FOLDER = "animate"
+ANIMATE_SUMMARY = "animate.json"  # every pedestrian's metrics; an edited run pedestrian's also under `original`
+ANIMATE_SPEC = "spec.yaml"  # the spec that was run
+ANIMATE_REPORT = "report.md"  # the edited run pedestrians, original / edited (Markdown)
+ANIMATE_COMPARE_VIDEO = "original_vs_edited.mp4"  # in <pedestrian folder>/: the run's simulation | the edited one
 
 # `pacerplus track MOTION --out DIR` (one motion file, not a run): the files it writes in DIR.
 TRACK_SIM = "sim.npz"  # the simulated motion, SIM's layout and schema (read_sim_motion reads it)

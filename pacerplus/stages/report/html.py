@@ -46,6 +46,33 @@ class PedestrianSection:
     tables: list[dict[str, Any]] = field(default_factory=list)  # per-pedestrian breakdown (table_html's format)
 
 
+@dataclass
+class EditSection:
+    """One edited pedestrian of a `pacerplus animate` edit: original | edited metrics and video."""
+
+    anchor: str  # the section's id
+    title: str
+    table: dict[str, Any]  # table_html's format
+    video: str | None  # path relative to index.html
+    notes: list[str] = field(default_factory=list)
+
+
+def edits_html(edits: list[EditSection], notes: list[str]) -> list[str]:
+    parts = ['<h2 id="edits">Edits (pacerplus animate)</h2>',
+             '<p class="meta">Pedestrians of this run edited with <code>pacerplus animate</code> (RUN/&lt;segment&gt;/animate/): '
+             "the run's simulation (original) and the edited one, side by side.</p>"]
+    parts += [f'<p class="meta">{escape(n)}</p>' for n in notes]
+    for e in edits:
+        parts.append(f'<section id="{escape(e.anchor)}"><h3>{escape(e.title)}</h3>')
+        parts += [f'<p class="meta">{escape(n)}</p>' for n in e.notes]
+        parts.append(table_html(e.table))
+        if e.video:
+            parts.append(f'<video controls loop muted preload="metadata" width="720" src="{escape(e.video)}"></video>'
+                         '<p class="meta">original (the run\'s simulation) | edited</p>')
+        parts.append("</section>")
+    return parts
+
+
 def page(
     title: str,
     meta_line: str,
@@ -54,6 +81,8 @@ def page(
     peds: list[PedestrianSection],
     downloads: list[str] | None = None,
     notes: list[str] | None = None,
+    edits: list[EditSection] | None = None,
+    edit_notes: list[str] | None = None,
 ) -> str:
     parts = [
         "<!DOCTYPE html>",
@@ -90,5 +119,7 @@ def page(
             parts.append('<div class="thumbs">' + "".join(
                 f'<img alt="keypoint overlay" src="{data_uri(p)}">' for p in sec.thumbnails) + "</div>")
         parts.append("</section>")
+    if edits or edit_notes:
+        parts += edits_html(edits or [], edit_notes or [])
     parts.append("</body></html>")
     return "\n".join(parts) + "\n"

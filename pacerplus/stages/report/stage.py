@@ -59,7 +59,8 @@ from pacerplus.core.stage import StageContext
 from pacerplus.io.waymo.images import format_counts, problem_counts
 from pacerplus.motion.clip import MotionClip
 from pacerplus.stages.report import plots
-from pacerplus.stages.report.html import PedestrianSection, page
+from pacerplus.stages.report.edits import EditedPedestrian, edit_table, read_edits
+from pacerplus.stages.report.html import EditSection, PedestrianSection, page
 from pacerplus.stages.report.render import (
     BodyRenderer,
     VideoConfig,
@@ -133,6 +134,8 @@ class ReportInputs:
     table_files: list[bytes]  # evaluate's table.md / .csv / .tex, in TABLES order
     terrain: HeightGrid | None
     pedestrians: list[PedestrianInputs] = field(default_factory=list)
+    edits: list[EditedPedestrian] = field(default_factory=list)  # `pacerplus animate` edits of this run's pedestrians
+    edit_notes: list[str] = field(default_factory=list)  # edits that could not be read
 
 
 def frame_index(t_track: np.ndarray, t_query: np.ndarray) -> np.ndarray:
@@ -245,6 +248,7 @@ def read_inputs(ctx: StageContext, s: ReportSettings) -> ReportInputs:
         if s.video and "masked" in sims and len(curves["t"]):
             p.video = _read_video(ctx, ped, video_config(s), curves["t"], ref, sims["masked"])
         inputs.pedestrians.append(p)
+    inputs.edits, inputs.edit_notes = read_edits(seg_dir)
     inputs.table_files = [ctx.path(src).read_bytes() for src, _ in TABLES]  # read after the rest, as before
     return inputs
 
@@ -353,7 +357,20 @@ def build_report(inputs: ReportInputs, s: ReportSettings, prov: dict[str, Any]) 
                     written.append(sec.video)
             else:
                 sec.notes.append(f"No video: no {SIM.stage}/<ped>/{SIM.name.format(variant='masked')}.")
+        sec.notes += [f"Edited with pacerplus animate: {e.edit} (as {e.entry['id']}); see Edits below."
+                      for e in inputs.edits if e.pedestrian == ped]
         sections.append(sec)
+    edits = []
+    for e in inputs.edits:
+        sec_e = EditSection(f"edit-{e.edit}-{e.entry['folder']}", f"Pedestrian {e.pedestrian}, edited as {e.entry['id']} "
+                            f"(edit {e.edit})", edit_table(e), None)
+        if e.video is not None:
+            files[e.asset] = e.video
+            sec_e.video = e.asset
+            written.append(e.asset)
+        else:
+            sec_e.notes.append("No video: the edit was made without one (--no-video).")
+        edits.append(sec_e)
     terrain_png = None
     if inputs.terrain is not None:
         terrain_png = files[rel(REPORT_TERRAIN_PNG)] = figure_png(plots.terrain_map(inputs.terrain, trajectories))
@@ -366,7 +383,7 @@ def build_report(inputs: ReportInputs, s: ReportSettings, prov: dict[str, Any]) 
         downloads.append(rel(dst))
     tables = inputs.tables
     files[rel(REPORT)] = page(tables["title"], meta_line, tables["tables"], terrain_png, sections, downloads,
-                              tables.get("notes")).encode()
+                              tables.get("notes"), edits, inputs.edit_notes).encode()
     return ReportResult(files, videos, sorted(written), downloads)
 
 
