@@ -164,9 +164,10 @@ class LogCameraRenderer:
         return img[y0:y0 + self.h, x0:x0 + self.w]
 
     def render(self, qpos: list[np.ndarray | None], world_from_vehicle: np.ndarray,
-               image: np.ndarray | None = None) -> tuple[np.ndarray, np.ndarray]:
+               image: np.ndarray | None = None, mask: bool = True) -> tuple[np.ndarray, np.ndarray | None]:
         """([h, w, 3] uint8 frame, [h, w] bool body pixels): pedestrian i at qpos[i] (None: not drawn),
-        the camera where the vehicle is at `world_from_vehicle`; `image` ([h, w, 3] RGB): drawn under the bodies."""
+        the camera where the vehicle is at `world_from_vehicle`; `image` ([h, w, 3] RGB): drawn under the bodies.
+        Without an image and `mask` false the body pixels are not found (one render pass, not two): None."""
         from pacerplus.body.humanoid import QPOS_SIZE
 
         for ix, q in zip(self.index, qpos):
@@ -180,6 +181,8 @@ class LogCameraRenderer:
         mujoco.mj_camlight(self.model, self.data)
         self.renderer.update_scene(self.data, camera=self.cam_id)
         rgb = self._fit(self.renderer.render().copy())
+        if image is None and not mask:
+            return np.ascontiguousarray(rgb), None
         self.renderer.enable_segmentation_rendering()
         try:
             seg = self._fit(self.renderer.render().copy())

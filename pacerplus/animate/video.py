@@ -100,7 +100,7 @@ def log_camera_frames(qpos: list[np.ndarray], starts: list[float], terrain: Heig
             for q, s in zip(qpos, starts):
                 k = int(round((t - s) * 30.0))
                 frame.append(q[k] if 0 <= k < len(q) else None)
-            yield r.render(frame, pose, image)[0]
+            yield r.render(frame, pose, image, mask=False)[0]
     finally:
         r.close()
 
