@@ -5,7 +5,9 @@ import sys
 
 import pytest
 
-from pacerplus.pipeline.cli import COMMAND_MODULES, build_parser, main
+from pacerplus.pipeline.cli import COMMAND_MODULES, _load_commands, build_parser, main
+
+COMMAND_NAMES = [m.NAME for m in _load_commands()]  # a module's NAME may differ from its file (import_video: import-video)
 
 
 def _subcommands() -> list[str]:
@@ -15,10 +17,10 @@ def _subcommands() -> list[str]:
 
 
 def test_every_listed_command_module_is_present() -> None:
-    assert sorted(COMMAND_MODULES) == _subcommands()
+    assert len(COMMAND_NAMES) == len(COMMAND_MODULES) and sorted(COMMAND_NAMES) == _subcommands()
 
 
-@pytest.mark.parametrize("name", sorted(COMMAND_MODULES))
+@pytest.mark.parametrize("name", sorted(COMMAND_NAMES))
 def test_each_subcommand_has_help(name: str, capsys: pytest.CaptureFixture[str]) -> None:
     with pytest.raises(SystemExit) as exc:
         main([name, "--help"])
@@ -30,7 +32,7 @@ def test_top_level_help_lists_subcommands() -> None:
     out = subprocess.run(
         [sys.executable, "-m", "pacerplus", "--help"], capture_output=True, text=True, check=True
     ).stdout
-    for name in COMMAND_MODULES:
+    for name in COMMAND_NAMES:
         assert name in out
 
 
