@@ -13,10 +13,9 @@ import mujoco
 import numpy as np
 
 from pacerplus.core.heightgrid import HeightGrid
-from pacerplus.core.rotations import from_euler
+from pacerplus.core.rotations import from_euler, to_euler
 from pacerplus.body.skeleton import FOOT_JOINT_NAMES, SKELETON
 from pacerplus.body.feet import foot_boxes
-from pacerplus.body.humanoid import local_quat_to_hinges
 from pacerplus.stages.simulate.settings import ContactSettings
 
 N_HINGES = 69
@@ -148,10 +147,16 @@ def check_no_external_actuation(model: mujoco.MjModel) -> None:
 
 
 def hinge_angles(local_quat: np.ndarray) -> np.ndarray:
-    """[..., 69] hinge angles (x, y, z per joint 1..23, intrinsic) from local rotations [..., 24, 4]:
-    the body's `local_quat_to_hinges`, so of the two Euler solutions the one inside the joint limits
-    (a knee bent past 90 degrees stays a knee bend, not x = z = 180 degrees), continuous over frames."""
-    return local_quat_to_hinges(local_quat)
+    """[..., 69] hinge angles (x, y, z per joint 1..23, intrinsic) from local rotations [..., 24, 4].
+
+    The plain XYZ Euler solution (y within +-90 degrees), frame by frame: a knee bent past 90 degrees
+    comes out as x = z = 180 degrees (a known fault). The limit-aware branch of the body's
+    `local_quat_to_hinges` fixed that but made the demo worse (masked MPJPE 164 -> 206 mm, 0 -> 41 fall
+    frames: on perceived references it picks other branches for hips, ankles and wrists too, and flips
+    between them from frame to frame), so it was withdrawn (docs/stages/simulate.md).
+    """
+    lq = np.asarray(local_quat, float)[..., 1:, :]
+    return to_euler("XYZ", lq).reshape(lq.shape[:-2] + (N_HINGES,))
 
 
 def local_quat_from_hinges(root_quat: np.ndarray, hinges: np.ndarray) -> np.ndarray:
