@@ -167,3 +167,27 @@ def test_convert_blazepose_replaces_only_its_own_notice_block(tmp_path):
     text = notice.read_text()
     assert "  onnx sha256:   new" in text and text.count("blazepose_full.onnx\n") == 1
     assert text.endswith((MODELS_DIR / "NOTICE").read_text().split("policy/policy.onnx", 1)[1])  # the rest kept
+
+
+def test_ground_point_from_the_head_when_the_box_bottom_is_cut():
+    from pacerplus.video.boxes import NOMINAL_SIZE, ground_xy
+    from pacerplus.video.detector import HEAD_TOP, SOLE
+
+    cam = Camera(1377.0, 1377.0, 640.0, 360.0, 1280, 720, 2.1, np.radians(1.7))
+    centre = np.array([14.0, -2.0])
+    head = cam.project(np.array([[*centre, NOMINAL_SIZE[2]]]))[0]
+    near = centre * (1 - NOMINAL_SIZE[0] / 2 / np.linalg.norm(centre))  # the nearest foot
+    foot = cam.project(np.array([[*near, 0.0]]))[0]
+    car_edge = cam.project(np.array([[*centre, 1.0]]))[0]  # legs hidden below 1 m
+    face = head[1] + HEAD_TOP * (foot[1] - head[1]) / (1 + HEAD_TOP + SOLE)  # as BoxRefiner builds boxes
+    whole = np.array([head[0] - 20, head[1], head[0] + 20, foot[1]])
+    h_cut = car_edge[1] - face  # the landmark model's feet on the car's edge
+    cut = np.array([head[0] - 20, face - HEAD_TOP * h_cut, head[0] + 20, car_edge[1] + SOLE * h_cut])
+    xy, placed, by_head = ground_xy(np.stack([whole, cut]), cam)
+    assert placed.all() and by_head.tolist() == [False, True]
+    assert np.linalg.norm(xy[0] - centre) < 0.05  # the whole person: from the feet
+    assert np.linalg.norm(xy[1] - centre) < 0.5  # the cut one: from the head, not ~9 m too far
+    feet_only, _ = cam.ground_points(np.array([cut[0] + 20]), np.array([cut[3]]))
+    assert np.linalg.norm(feet_only[0, :2] - centre) > 5.0
+    level = Camera(1377.0, 1377.0, 640.0, 360.0, 1280, 720, 1.75, 0.0)  # camera at head height
+    assert not level.head_ground_points(np.array([640.0]), np.array([370.0]), 1.70)[1].any()

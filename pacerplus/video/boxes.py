@@ -1,9 +1,11 @@
 """A track's boxes on the log's 30 Hz ticks: 2D boxes (gaps bridged) and 3D boxes on the ground plane.
 
 3D position: the bottom centre of the 2D box (the feet) back-projected onto flat ground, pushed
-back along the view by half a nominal body depth (the box bottom is the nearest foot), interpolated
-over frames where the feet were not seen, resampled to the ticks and smoothed (Savitzky-Golay over
-`SMOOTH_S`). Size: a nominal body (`NOMINAL_SIZE`). Heading: the direction of motion where the
+back along the view by half a nominal body depth (the box bottom is the nearest foot); where that
+point lies much farther than the one from the head (the box top's ray meeting the plane at the
+nominal height: legs hidden by a car, the bottom is its edge) the head's is used. Interpolated
+over frames where neither the feet nor the head placed one, resampled to the ticks and smoothed
+(Savitzky-Golay over `SMOOTH_S`). Size: a nominal body (`NOMINAL_SIZE`). Heading: the direction of motion where the
 person moves faster than `MIN_SPEED`, held from the nearest such tick elsewhere (facing the camera
 when they never move). All estimated from the video, not measured.
 """
@@ -13,14 +15,18 @@ from __future__ import annotations
 from dataclasses import dataclass
 
 import numpy as np
+from scipy.ndimage import median_filter
 from scipy.signal import savgol_filter
 
 from pacerplus.video.camera import Camera
+from pacerplus.video.detector import HEAD_TOP, SOLE
 from pacerplus.video.tracker import Track
 
 NOMINAL_SIZE = (0.6, 0.6, 1.70)  # length (along the heading), width, height (m)
 SMOOTH_S = 0.7  # s: smoothing window of the ground trajectory
 MIN_SPEED = 0.3  # m/s: slower than this, the heading is held
+FEET_FAR_RATIO = 1.65  # feet point this many times as far as the head point: placed from the head
+RATIO_FRAMES = 7  # ... that ratio's running median over this many detections of a track
 
 
 @dataclass(frozen=True)
@@ -52,14 +58,11 @@ def track_boxes(track: Track, tick_frame: np.ndarray, tick_time: np.ndarray, fra
     bridged = ~np.isin(tick_frame[span], frames)
     # 3D: feet on the ground, then to the ticks' times, smoothed
     use = feet if feet.sum() >= 2 else np.ones(len(frames), bool)
-    u = 0.5 * (boxes[use, 0] + boxes[use, 2])
-    ground, ok = cam.ground_points(u, boxes[use, 3])
-    ground = ground[ok]
-    t_ground = times[use][ok]
-    if len(ground) == 0:  # feet above the horizon throughout: nothing on the ground to place
-        ground, t_ground = np.array([[np.nan, np.nan, 0.0]]), times[:1]
-    horiz = ground[:, :2] / np.maximum(np.linalg.norm(ground[:, :2], axis=1, keepdims=True), 1e-6)
-    xy = ground[:, :2] + horiz * size[0] / 2
+    xy_all, placed, by_head = ground_xy(boxes, cam, size, RATIO_FRAMES)
+    ok = placed & (use | by_head)  # a point from the head needs no feet
+    xy, t_ground = xy_all[ok], times[ok]
+    if len(xy) == 0:  # feet above the horizon throughout: nothing on the ground to place
+        xy, t_ground = np.array([[np.nan, np.nan]]), times[:1]
     pos = np.stack([np.interp(tt, t_ground, xy[:, 0]), np.interp(tt, t_ground, xy[:, 1])], axis=1)
     window = _odd(SMOOTH_S * _rate(tt))
     if len(pos) > window:
@@ -77,6 +80,45 @@ def track_boxes(track: Track, tick_frame: np.ndarray, tick_time: np.ndarray, fra
     centre = np.column_stack([pos, np.full(len(pos), size[2] / 2)])
     velocity = np.column_stack([vel, np.zeros(len(vel))])
     return TrackBoxes(span, box2d, bridged, centre, heading, velocity)
+
+
+def ground_xy(boxes: np.ndarray, cam: Camera, size: tuple[float, float, float] = NOMINAL_SIZE,
+              window: int = 1) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """Body centres [N, 2] on the ground from person boxes [N, 4], which boxes place one [N] and
+    which of those from the head [N].
+    From the feet: the box bottom's centre back-projected, pushed back half a body depth. From the
+    head instead where the feet point lies more than `FEET_FAR_RATIO` times as far as the head point
+    (the top's ray meeting the plane z = size[2]; the ratio's running median over `window` boxes, in
+    time order): the box bottom is then an occluder's edge."""
+    boxes = np.asarray(boxes, float).reshape(-1, 4)
+    u = 0.5 * (boxes[:, 0] + boxes[:, 2])
+    feet, ok_feet = cam.ground_points(u, boxes[:, 3])
+    head, ok_head = cam.head_ground_points(u, boxes[:, 1], size[2])
+    dist = np.linalg.norm(feet[:, :2], axis=1)
+    horiz = feet[:, :2] / np.maximum(dist, 1e-6)[:, None]
+    xy = feet[:, :2] + horiz * size[0] / 2
+    d_head = np.linalg.norm(np.nan_to_num(head[:, :2]), axis=1)
+    ratio = np.where(ok_head, np.nan_to_num(dist, nan=np.inf) / np.maximum(d_head, 1e-6), 0.0)
+    if window > 1:
+        ratio = median_filter(ratio, size=window, mode="nearest")
+    from_head = ok_head & (~ok_feet | (ratio > FEET_FAR_RATIO))
+    if from_head.any():
+        xy[from_head] = _head_xy(cam, u[from_head], boxes[from_head], size[2])
+    return xy, ok_feet | from_head, from_head
+
+
+def _head_xy(cam: Camera, u: np.ndarray, boxes: np.ndarray, person: float, rounds: int = 3) -> np.ndarray:
+    """Head points [N, 2] of cut boxes [N, 4]: BoxRefiner puts the box top a share of the box's (cut)
+    height above the highest face landmark; it is re-placed at that share of the whole person's
+    pixel height at the distance found (fy * person / distance), a few rounds."""
+    margin = HEAD_TOP / (1.0 + HEAD_TOP + SOLE)  # of the box height
+    face = boxes[:, 1] + margin * (boxes[:, 3] - boxes[:, 1])
+    top = boxes[:, 1]
+    for _ in range(rounds):
+        head, ok = cam.head_ground_points(u, top, person)
+        dist = np.linalg.norm(head[:, :2], axis=1)
+        top = np.where(ok, np.minimum(top, face - margin * cam.fy * person / np.where(ok, dist, 1.0)), top)
+    return cam.head_ground_points(u, top, person)[0][:, :2]
 
 
 def _rate(t: np.ndarray) -> float:

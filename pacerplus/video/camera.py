@@ -19,6 +19,7 @@ FOV_RANGE = (20.0, 150.0)  # degrees, horizontal
 DEFAULT_FOV = 60.0  # degrees, horizontal: a typical phone / dash camera
 DEFAULT_HEIGHT = 1.5  # m: used when too few people are seen to estimate it
 PERSON_HEIGHT = 1.70  # m: the mean standing height people are assumed to have
+MIN_HEAD_DROP = 0.2  # m: a camera nearer head height than this places no one from the head
 
 
 @dataclass(frozen=True)
@@ -62,6 +63,18 @@ class Camera:
         p = d * s[:, None]
         p[:, 2] += self.mount_height
         return p, down
+
+    def head_ground_points(self, u: np.ndarray, v: np.ndarray, person: float) -> tuple[np.ndarray, np.ndarray]:
+        """Ground points [N, 3] under heads `person` m tall seen at pixels (u, v): the ray meets the
+        plane z = person, then drops to z = 0; and which rays meet it in front [N] (none when the
+        camera is within `MIN_HEAD_DROP` of head height: the plane is then nearly edge-on)."""
+        d = self.rays(np.atleast_1d(u), np.atleast_1d(v))
+        drop = person - self.mount_height
+        s = np.where(np.abs(d[:, 2]) > 1e-6, drop / np.where(np.abs(d[:, 2]) > 1e-6, d[:, 2], 1.0), -1.0)
+        ok = (s > 0) & (abs(drop) >= MIN_HEAD_DROP)
+        p = d * np.where(ok, s, np.nan)[:, None]
+        p[:, 2] = 0.0
+        return p, ok
 
     def project(self, points: np.ndarray) -> np.ndarray:
         """[N, 2] pixels of vehicle-frame points [N, 3]."""

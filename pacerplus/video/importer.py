@@ -40,7 +40,7 @@ SCAN_EVERY_S = 0.5  # s between full-frame scans for new people (coarse windows)
 FINE_SCAN_EVERY_S = 1.0  # s to cover the frame once with the fine windows (small, far people)
 JPEG_QUALITY = 92
 METADATA_DIR = "video_import"
-BOX_SOURCE = "estimated from video (monocular: box bottom back-projected onto flat ground), not measured"
+BOX_SOURCE = ("estimated from video (monocular: box bottom back-projected onto flat ground, or the box top at the person height where the bottom is hidden), not measured")
 
 
 @dataclass(frozen=True)
