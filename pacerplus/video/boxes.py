@@ -5,9 +5,9 @@ back along the view by half a nominal body depth (the box bottom is the nearest 
 point lies much farther than the one from the head (the box top's ray meeting the plane at the
 nominal height: legs hidden by a car, the bottom is its edge) the head's is used. Interpolated
 over frames where neither the feet nor the head placed one, resampled to the ticks and smoothed
-(Savitzky-Golay over `SMOOTH_S`). Size: a nominal body (`NOMINAL_SIZE`). Heading: the direction of motion where the
-person moves faster than `MIN_SPEED`, held from the nearest such tick elsewhere (facing the camera
-when they never move). All estimated from the video, not measured.
+(Savitzky-Golay over `SMOOTH_S`). Size: a nominal body (`NOMINAL_SIZE`). Heading: the direction of
+motion where the person moves faster than `MIN_SPEED`, held from the nearest such tick elsewhere
+(facing the camera when they never move). All estimated from the video, not measured.
 """
 
 from __future__ import annotations
