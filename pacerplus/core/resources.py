@@ -4,9 +4,17 @@ from __future__ import annotations
 
 import logging
 import os
+from collections.abc import MutableMapping
 from typing import Any
 
 log = logging.getLogger(__name__)
+
+
+def headless_gl(env: MutableMapping[str, str] = os.environ) -> None:
+    """Headless rendering unless the caller chose otherwise: MUJOCO_GL osmesa, PyOpenGL on the same
+    platform. Must run before mujoco is first imported (it reads MUJOCO_GL then)."""
+    env.setdefault("MUJOCO_GL", "osmesa")
+    env.setdefault("PYOPENGL_PLATFORM", env["MUJOCO_GL"])
 
 
 def machine_cores() -> int:

@@ -33,6 +33,7 @@ from pacerplus.pipeline.run_process import WRITE_ERRNOS, Interrupted, ProcessTre
 from pacerplus.pipeline.registry import STAGES, preflight
 from pacerplus.core.names import path_component
 from pacerplus.io.waymo.reader import scan_segments
+from pacerplus.core.resources import headless_gl
 
 AGGREGATE_STAGES = ("evaluate", "report")  # per-segment stages over all pedestrians
 
@@ -446,8 +447,7 @@ def _stream(cmd: list[str], follower: EventFollower, progress: Progress, raw_log
     its events (`events`, the logger plug-in's file) followed here; SIGTERM / SIGINT end the whole
     group and raise Interrupted."""
     env = dict(os.environ, PYTHONUNBUFFERED="1")
-    env.setdefault("MUJOCO_GL", "osmesa")  # stages render headless (report videos)
-    env.setdefault("PYOPENGL_PLATFORM", env["MUJOCO_GL"])
+    headless_gl(env)  # stages render headless (report videos)
     # Snakemake finds logger plug-ins as top-level packages on sys.path: that folder alone goes on it
     env["PYTHONPATH"] = os.pathsep.join([str(logger_plugin_path()), *filter(None, [env.get("PYTHONPATH")])])
     raw_log.parent.mkdir(parents=True, exist_ok=True)

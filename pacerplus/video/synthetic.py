@@ -10,17 +10,16 @@ enough of it shows.
 
 from __future__ import annotations
 
-import os
 from dataclasses import dataclass, replace
 from pathlib import Path
 
 import cv2
 import numpy as np
 
+from pacerplus.core.resources import headless_gl
 from pacerplus.synth.spec import CameraSpec, EgoSpec, Scenario
 
-os.environ.setdefault("MUJOCO_GL", "osmesa")  # headless; read when mujoco is first imported
-os.environ.setdefault("PYOPENGL_PLATFORM", os.environ["MUJOCO_GL"])
+headless_gl()
 
 MIN_VISIBLE_PIXELS = 150  # a pedestrian with fewer pixels in view counts as not visible
 

@@ -4,8 +4,9 @@ chosen body parts, simulated on the scene's terrain (pacerplus.animate; docs/ani
 from __future__ import annotations
 
 import argparse
-import os
 from pathlib import Path
+
+from pacerplus.core.resources import headless_gl
 
 NAME = "animate"
 HELP = "put gestures or motion files on chosen body parts of run / new pedestrians and simulate them: sim.npz, exports, MP4"
@@ -33,9 +34,7 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
 
 
 def run(args: argparse.Namespace) -> int:
-    os.environ.setdefault("MUJOCO_GL", "osmesa")  # headless by default; read when mujoco is first imported
-    if os.environ["MUJOCO_GL"] == "osmesa":
-        os.environ.setdefault("PYOPENGL_PLATFORM", "osmesa")
+    headless_gl()
     from pacerplus.animate.runner import AnimateOptions, animate
     from pacerplus.core.errors import UsageError
 

@@ -3,9 +3,10 @@
 from __future__ import annotations
 
 import argparse
-import os
 import sys
 from pathlib import Path
+
+from pacerplus.core.resources import headless_gl
 
 NAME = "synth"
 HELP = "generate synthetic driving logs (Waymo v2 layout) with full-body pedestrian ground truth"
@@ -21,8 +22,7 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
 
 
 def run(args: argparse.Namespace) -> int:
-    os.environ.setdefault("MUJOCO_GL", "osmesa")
-    os.environ.setdefault("PYOPENGL_PLATFORM", os.environ["MUJOCO_GL"])
+    headless_gl()
     from pacerplus.synth.generate import generate_preset
 
     only = args.only.split(",") if args.only else None

@@ -4,8 +4,9 @@ against the input (pacerplus.pipeline.track; docs/track.md)."""
 from __future__ import annotations
 
 import argparse
-import os
 from pathlib import Path
+
+from pacerplus.core.resources import headless_gl
 
 NAME = "track"
 HELP = "simulate a motion file (BVH, AMASS .npz, DeepMimic, clip .npz) on the humanoid: sim.npz, metrics, MP4, BVH"
@@ -31,9 +32,7 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
 
 
 def run(args: argparse.Namespace) -> int:
-    os.environ.setdefault("MUJOCO_GL", "osmesa")  # headless by default; read when mujoco is first imported
-    if os.environ["MUJOCO_GL"] == "osmesa":
-        os.environ.setdefault("PYOPENGL_PLATFORM", "osmesa")
+    headless_gl()
     from pacerplus.pipeline.track import TrackOptions, track
 
     terrain = None if args.terrain == "flat" else Path(args.terrain)
