@@ -272,5 +272,6 @@ ANIMATE_COMPARE_VIDEO = "original_vs_edited.mp4"  # in <pedestrian folder>/: the
 # `pacerplus track MOTION --out DIR` (one motion file, not a run): the files it writes in DIR.
 TRACK_SIM = "sim.npz"  # the simulated motion, SIM's layout and schema (read_sim_motion reads it)
 TRACK_METRICS = "metrics.json"  # the metrics against the input, the retargeting and the settings used
+TRACK_METRICS_SCHEMA = "artefacts/track_metrics.schema.json"
 TRACK_VIDEO = "side_by_side.mp4"  # input | simulation
 TRACK_BVH = "sim.bvh"  # the simulated motion as BVH (our skeleton, metres, z up)

@@ -26,7 +26,7 @@ from pacerplus.body.feet import foot_points_and_ground
 from pacerplus.body.humanoid import qpos_from_frame
 from pacerplus.body.skeleton import SKELETON, body_parts
 from pacerplus.core.artefacts import json_safe, provenance, write_json
-from pacerplus.core.catalogue import TRACK_BVH, TRACK_METRICS, TRACK_SIM, TRACK_VIDEO, read_sim_motion
+from pacerplus.core.catalogue import TRACK_BVH, TRACK_METRICS, TRACK_METRICS_SCHEMA, TRACK_SIM, TRACK_VIDEO, read_sim_motion
 from pacerplus.core.config import load_config
 from pacerplus.core.errors import InputError, UsageError
 from pacerplus.core.heightgrid import HeightGrid
@@ -283,7 +283,7 @@ def track(motion: Path, out: Path, opts: TrackOptions = TrackOptions()) -> Track
         "reference": "the input, retargeted, scaled and grounded (evaluate's ground_truth reference)",
         **sim.by_set,
     })
-    files["metrics"] = write_json(out / TRACK_METRICS, metrics)
+    files["metrics"] = write_json(out / TRACK_METRICS, metrics, schema=TRACK_METRICS_SCHEMA)
     files["bvh"] = write_bvh(read_sim_motion(files["sim"]), out / TRACK_BVH)
     if opts.video:
         from pacerplus.motion.render import encode_mp4
