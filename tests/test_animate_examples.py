@@ -116,3 +116,19 @@ def test_virtual_pedestrian_crosses_behind_the_car_down_the_curb(runs: dict[str,
     head = SKELETON.indices(["Neck", "Head"])
     assert arrays["mask"][np.ix_(_full_window(summary), head)].all()
     assert m["content"][0]["tracking_error_mm"] is not None and m["content"][0]["tracking_error_mm"] < 150
+
+
+def test_summary_schema_rejects_what_readers_would_trip_on(runs: dict[str, Path]) -> None:
+    """animate.json is validated when written (so every run above passed); the schema is strict enough to
+    catch a summary that lost a pedestrian field or carries a wrong camera kind."""
+    from pacerplus.animate.runner import SUMMARY_SCHEMA
+    from pacerplus.core.errors import ConfigError
+
+    summary = json.loads((runs["wave_at_car"] / SUMMARY).read_text())
+    validate(summary, SUMMARY_SCHEMA, "animate.json")
+    broken = json.loads(json.dumps(summary))
+    del broken["pedestrians"][0]["trajectory_error_m"]
+    wrong_camera = {**summary, "camera": {"kind": "drone"}}
+    for bad in (broken, wrong_camera):
+        with pytest.raises(ConfigError, match="trajectory_error_m|drone"):
+            validate(bad, SUMMARY_SCHEMA, "animate.json")

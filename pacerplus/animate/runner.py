@@ -29,6 +29,7 @@ from pacerplus.motion.clip import MotionClip
 if TYPE_CHECKING:
     from pacerplus.animate.logcam import LogCamera
 
+SUMMARY_SCHEMA = "artefacts/animate_summary.schema.json"  # SUMMARY's schema (data_schemas/)
 VIDEO = "scene.mp4"  # every pedestrian in the scene
 REFERENCE = "reference.npz"  # per pedestrian: the spliced reference (MotionClip)
 SIM = "sim.npz"  # per pedestrian: the simulation (SIM's layout)
@@ -254,7 +255,7 @@ def animate(spec_in: Path | AnimateSpec, out: Path | None, opts: AnimateOptions 
         **provenance(config, run.seed), "spec": str(spec.file), "scene": {"kind": spec.scene_kind, "name": scene.name},
         "controller": s.controller, "camera": camera_summary(spec, log_cam), "pedestrians": peds,
     })
-    files.append(write_json(out / SUMMARY, summary))
+    files.append(write_json(out / SUMMARY, summary, schema=SUMMARY_SCHEMA))
     import yaml
 
     from pacerplus.core.artefacts import write_bytes
