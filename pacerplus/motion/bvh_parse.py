@@ -168,14 +168,7 @@ def _parse_hierarchy(tokens: list[tuple[str, int]], source: str) -> tuple[list[B
         up = tok.upper()
         at = f"{source}:{line}"
         if up == "MOTION":
-            if expect_brace is not None:
-                raise InputError(f"{at}: missing '{{' after {expect_brace[0]} (line {expect_brace[3]})")
-            if stack:
-                idx, owner, opened = stack[-1]
-                what = f"JOINT {joints[idx].name}" if idx >= 0 else f"the End Site of {joints[owner].name}"
-                raise InputError(f"{at}: missing '}}': {what} opened at line {opened} is not closed before MOTION")
-            if not joints:
-                raise InputError(f"{at}: no ROOT joint in HIERARCHY")
+            _check_hierarchy_closed(joints, stack, expect_brace, at, "is not closed before MOTION")
             return joints, line
         if expect_brace is not None:
             if tok != "{":
@@ -271,16 +264,22 @@ def _parse_hierarchy(tokens: list[tuple[str, int]], source: str) -> tuple[list[B
             k = j
             continue
         raise InputError(f"{at}: unknown keyword {tok[:40]!r} in HIERARCHY (expected {_KEYWORDS})")
-    last = tokens[-1][1]
+    at = f"{source}:{tokens[-1][1]}"
+    _check_hierarchy_closed(joints, stack, expect_brace, at, "is never closed")
+    raise InputError(f"{at}: no MOTION section after the HIERARCHY")
+
+
+def _check_hierarchy_closed(joints: list[BvhJoint], stack: list[tuple[int, int, int]],
+                            expect_brace: tuple[str, int, int, int] | None, at: str, unclosed: str) -> None:
+    """Where the HIERARCHY ends (at MOTION or the file's end): no '{' pending, every block closed, a ROOT."""
     if expect_brace is not None:
-        raise InputError(f"{source}:{last}: missing '{{' after {expect_brace[0]} (line {expect_brace[3]})")
+        raise InputError(f"{at}: missing '{{' after {expect_brace[0]} (line {expect_brace[3]})")
     if stack:
         idx, owner, opened = stack[-1]
         what = f"JOINT {joints[idx].name}" if idx >= 0 else f"the End Site of {joints[owner].name}"
-        raise InputError(f"{source}:{last}: missing '}}': {what} opened at line {opened} is never closed")
+        raise InputError(f"{at}: missing '}}': {what} opened at line {opened} {unclosed}")
     if not joints:
-        raise InputError(f"{source}:{last}: no ROOT joint in HIERARCHY")
-    raise InputError(f"{source}:{last}: no MOTION section after the HIERARCHY")
+        raise InputError(f"{at}: no ROOT joint in HIERARCHY")
 
 
 _FRAMES = re.compile(r"^\s*frames\s*:?\s*(\S*)\s*$", re.IGNORECASE)
