@@ -53,23 +53,7 @@ ARMS = {"L": _chain("L", "arm"), "R": _chain("R", "arm")}
 
 def flexion_for_distance(chain: TwoBoneChain, distance: float) -> float:
     """Mid-joint flexion angle (rad, signed about the hinge) giving |first -> end| = distance (clamped to reach)."""
-    a, b = chain.upper, chain.lower
-    n = np.asarray(chain.hinge_axis, float)
-    b_par = n * (b @ n)
-    b_perp = b - b_par
-    A = a @ b_perp
-    B = a @ np.cross(n, b_perp)
-    C = 0.5 * (distance**2 - a @ a - b @ b) - a @ b_par
-    R = np.hypot(A, B)
-    c = np.clip(C / R, -1.0, 1.0)
-    delta = np.arctan2(B, A)
-    candidates = np.array([delta + np.arccos(c), delta - np.arccos(c)])
-    candidates = (candidates + np.pi) % (2 * np.pi) - np.pi
-    flex = candidates * chain.flex_sign
-    ok = flex >= -1e-9
-    if not ok.any():  # beyond the reach of the unbent limb: stay straight (no hyperextension)
-        return 0.0
-    return float(candidates[ok][np.argmin(flex[ok])])
+    return float(flexion_for_distances(chain, np.array([distance]))[0])
 
 
 def solve_two_bone(
@@ -114,7 +98,8 @@ def solve_two_bone(
 
 
 def flexion_for_distances(chain: TwoBoneChain, distance: np.ndarray) -> np.ndarray:
-    """`flexion_for_distance` for an array of distances."""
+    """Mid-joint flexion angles (rad, signed about the hinge) giving |first -> end| = each distance: of the two
+    solutions the least flexed one that does not hyperextend; 0 (straight) beyond the unbent limb's reach."""
     a, b = chain.upper, chain.lower
     n = np.asarray(chain.hinge_axis, float)
     b_par = n * (b @ n)
