@@ -18,7 +18,7 @@ from pacerplus.pipeline.registry import run_stage
 from pacerplus.io.waymo.testing import write_test_log
 
 SEGMENT = "test_segment_0000"
-FILES = ("heightgrid.npz", "height.png", "terrain.ply", "terrain.json")
+FILES = ("heightgrid.npz", "height.png", "terrain.ply", "terrain.json", "pedestrian_points.npz")
 
 
 def _ctx(name: str, log: Path, run: Path, overrides: dict | None = None) -> StageContext:

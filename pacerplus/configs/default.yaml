@@ -50,6 +50,8 @@ terrain:
   mesh_stride: 1             # terrain.ply uses every n-th grid vertex (1 = full resolution) ...
   mesh_max_vertices: 1000000 # ... or a coarser stride, so that the mesh has at most this many vertices
   png_max_side: 2048         # height.png is downscaled to at most this many pixels per side
+  pedestrian_points_margin: 0.1     # pedestrian_points.npz: LiDAR returns inside each pedestrian's 3D box grown by this (m)
+  pedestrian_points_clearance: 0.05 # ... and at least this high (m) above the box bottom (the ground under the feet is left out)
   max_grid_cells: 40000000   # refuse a grid of more cells than this (40e6 = 320 MB per float64 layer)
 
 keypoints:

@@ -74,6 +74,8 @@ TERRAIN_JSON = Artefact("terrain", "terrain.json", False, "artefacts/terrain.sch
                         "how the terrain was built: source, grid, settings, point and ground counts")
 TERRAIN_PLY = Artefact("terrain", "terrain.ply", False, None, "the height grid as a triangle mesh")
 HEIGHT_PNG = Artefact("terrain", "height.png", False, None, "the height grid as a colour image")
+PEDESTRIAN_POINTS = Artefact("terrain", "pedestrian_points.npz", False, "artefacts/pedestrian_points.schema.json",
+                             "the LiDAR returns inside each pedestrian's 3D box, per frame (world frame)")
 # keypoints
 KEYPOINTS = Artefact("keypoints", "keypoints.npz", True, "artefacts/keypoints.schema.json",
                      "per-frame 2D keypoints and confidences")
@@ -156,6 +158,30 @@ def read_reference_conf(segment_dir: Path, pedestrian: str) -> "np.ndarray | Non
 
     arrays, _ = read_npz(REFERENCE.path(segment_dir, pedestrian))
     return np.asarray(arrays["conf"], dtype=float) if "conf" in arrays else None
+
+
+@dataclass(frozen=True)
+class PedestrianPointSet:
+    """One pedestrian's LiDAR returns from terrain's pedestrian_points.npz."""
+
+    frame_index: "np.ndarray"  # [N] int: the log frame of each return
+    timestamp_micros: "np.ndarray"  # [N] int
+    xyz: "np.ndarray"  # [N, 3] world frame minus the origin shift (m)
+
+
+def read_pedestrian_points(segment_dir: Path, pedestrian: str) -> PedestrianPointSet | None:
+    """The returns on `pedestrian` (None where terrain wrote no pedestrian_points.npz; empty arrays
+    where it has none for this pedestrian)."""
+    import numpy as np
+
+    path = PEDESTRIAN_POINTS.path(segment_dir)
+    if not path.exists():
+        return None
+    arrays, meta = read_npz(path)
+    ids = list(meta.get("pedestrians", []))
+    keep = arrays["pedestrian"] == (ids.index(pedestrian) if pedestrian in ids else -1)
+    return PedestrianPointSet(arrays["frame_index"][keep].astype(np.int64), arrays["timestamp_micros"][keep],
+                              arrays["xyz"][keep].astype(np.float64))
 
 
 def read_heightgrid(segment_dir: Path) -> "HeightGrid":

@@ -37,6 +37,7 @@ class LidarSweep:
     points: np.ndarray  # [N, 3] world (origin-shifted)
     sensor_xyz: np.ndarray  # [3] world position of the vehicle at that frame
     boxes: Boxes
+    timestamp_micros: int = -1  # the frame's timestamp (-1 = unknown)
 
 
 def to_world(points_vehicle: np.ndarray, world_from_vehicle: np.ndarray, origin_shift: np.ndarray) -> np.ndarray:

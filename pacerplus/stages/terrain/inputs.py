@@ -131,4 +131,5 @@ def iter_sweeps(log_dir: Path, segment: str, origin_shift: np.ndarray) -> Iterat
             points=pts - origin_shift,
             sensor_xyz=pose[:3, 3] - origin_shift,
             boxes=boxes.get(ts, Boxes.empty()),
+            timestamp_micros=int(ts),
         )

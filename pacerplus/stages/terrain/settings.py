@@ -39,4 +39,6 @@ class TerrainSettings:
     mesh_stride: int = 1  # terrain.ply uses every n-th grid vertex ...
     mesh_max_vertices: int = 1_000_000  # ... or a coarser stride, for at most this many vertices
     png_max_side: int = 2048  # height.png is downscaled to at most this many pixels per side
+    pedestrian_points_margin: float = 0.1  # pedestrian_points.npz: returns inside each pedestrian's box grown by this (m)
+    pedestrian_points_clearance: float = 0.05  # ... and at least this high (m) above the box bottom (not the ground)
     max_grid_cells: int = 40_000_000  # refuse a grid of more cells than this (40e6 = 320 MB per layer)

@@ -12,7 +12,8 @@ from typing import Any
 import numpy as np
 
 from pacerplus.core.artefacts import provenance, read_parquet, write_json
-from pacerplus.core.catalogue import EGO_POSES, HEIGHT_PNG, HEIGHTGRID, SEGMENT, TERRAIN_JSON, TERRAIN_PLY, TRACKS, read_segment
+from pacerplus.core.catalogue import (EGO_POSES, HEIGHT_PNG, HEIGHTGRID, PEDESTRIAN_POINTS, SEGMENT, TERRAIN_JSON,
+                                      TERRAIN_PLY, TRACKS, read_segment)
 from pacerplus.core.config import validate
 from pacerplus.core.errors import InputError
 from pacerplus.core.heightgrid import HeightGrid
@@ -23,6 +24,7 @@ from pacerplus.stages.terrain.build import corridor_samples, terrain_from_points
 from pacerplus.stages.terrain.extent import check_grid_extent
 from pacerplus.stages.terrain.export import mesh_stride, write_height_png, write_mesh_ply
 from pacerplus.stages.terrain.fallback import feet_height, flat_terrain
+from pacerplus.stages.terrain import pedpoints
 from pacerplus.stages.terrain.inputs import PedestrianTracks, has_lidar, iter_sweeps, lidar_path, read_tracks
 from pacerplus.stages.terrain.settings import TerrainSettings
 
@@ -30,13 +32,16 @@ LOG = logging.getLogger(__name__)
 METHOD = ("open3d voxel + statistical outliers + normal tilt, morphological lower envelope, per-cell median, "
           "step-aware hole filling, pedestrian foot-height prior (docs/stages/terrain.md)")
 WORLD_FRAME = "Waymo world frame of the segment minus origin_shift (ingest/segment.json), z up, metres"
-FILES = (HEIGHTGRID, HEIGHT_PNG, TERRAIN_PLY, TERRAIN_JSON)  # as terrain.json lists them
+FILES = (HEIGHTGRID, HEIGHT_PNG, TERRAIN_PLY, TERRAIN_JSON, PEDESTRIAN_POINTS)  # as terrain.json lists them
 
 
-def _lidar_terrain(ctx: StageContext, tracks: PedestrianTracks, s: TerrainSettings) -> tuple[HeightGrid, dict[str, Any]]:
+def _lidar_terrain(ctx: StageContext, tracks: PedestrianTracks, s: TerrainSettings,
+                   on_body: pedpoints.PedestrianPoints | None = None) -> tuple[HeightGrid, dict[str, Any]]:
     paths = tracks.feet_paths()
     samples = corridor_samples(paths, s)
     sweeps = iter_sweeps(ctx.log_dir, ctx.segment, tracks.origin_shift)
+    if on_body is not None:
+        sweeps = on_body.watch(sweeps)
     points, acc = accumulate(sweeps, samples, s.corridor_radius, s.box_margin, s.max_range)
     if acc.frames == 0:
         raise InputError(f"{lidar_path(ctx.log_dir, ctx.segment)}: no LiDAR frame decoded for segment {ctx.segment}")
@@ -73,8 +78,10 @@ def _no_pedestrians(ctx: StageContext, s: TerrainSettings) -> tuple[PedestrianTr
                           "observed_fraction": 0.0}
 
 
-def build(ctx: StageContext, s: TerrainSettings) -> tuple[PedestrianTracks, HeightGrid, dict[str, Any]]:
-    """Read the pedestrians' paths (and the LiDAR sweeps) and build the grid and its summary."""
+def build(ctx: StageContext, s: TerrainSettings, on_body: pedpoints.PedestrianPoints | None = None
+          ) -> tuple[PedestrianTracks, HeightGrid, dict[str, Any]]:
+    """Read the pedestrians' paths (and the LiDAR sweeps) and build the grid and its summary;
+    `on_body` (when given) collects the returns on the pedestrians from the same sweeps."""
     empty = _no_pedestrians(ctx, s)
     if empty is not None:
         return empty
@@ -82,15 +89,33 @@ def build(ctx: StageContext, s: TerrainSettings) -> tuple[PedestrianTracks, Heig
     lidar = has_lidar(ctx.log_dir, ctx.segment)
     pad = s.corridor_radius + s.grid_margin if lidar else s.fallback_size
     check_grid_extent(tracks.paths, pad, s.cell_size, s.max_grid_cells, tracks.source)
-    grid, summary = (_lidar_terrain if lidar else _fallback_terrain)(ctx, tracks, s)
+    if lidar:
+        grid, summary = _lidar_terrain(ctx, tracks, s, on_body)
+    else:
+        grid, summary = _fallback_terrain(ctx, tracks, s)
     return tracks, grid, summary
 
 
+def _pedestrian_ids(ctx: StageContext) -> list[str]:
+    """The segment's pedestrians (those of run.pedestrians when it names some), sorted."""
+    ids = [str(p) for p in read_segment(ctx.segment_dir).get("pedestrians", [])]
+    only = set(ctx.settings(RunSettings, "run").pedestrians)
+    return sorted(p for p in ids if not only or p in only)
+
+
 def run(ctx: StageContext) -> None:
-    """Build the segment's terrain from its LiDAR (or the flat fallback) and write the four artefacts."""
+    """Build the segment's terrain from its LiDAR (or the flat fallback) and write the five artefacts."""
     started = time.perf_counter()
     s = ctx.settings(TerrainSettings)
-    tracks, grid, summary = build(ctx, s)
+    ids = _pedestrian_ids(ctx)
+    on_body = (pedpoints.collector(ctx, ids, s.pedestrian_points_margin, s.pedestrian_points_clearance)
+               if ids and has_lidar(ctx.log_dir, ctx.segment) else None)
+    tracks, grid, summary = build(ctx, s, on_body)
+    if on_body is not None and on_body.sweeps == 0:
+        on_body = None
+    summary = {**summary, "pedestrian_points": pedpoints.write(
+        ctx, on_body, ids, tracks.origin_shift.tolist(), provenance(ctx.config), WORLD_FRAME,
+        s.pedestrian_points_margin, s.pedestrian_points_clearance)}
     write(ctx, s, tracks, grid, summary)
     LOG.info("terrain %s: %s grid %s in %.1f s", ctx.segment, summary["source"], grid.shape, time.perf_counter() - started)
 
