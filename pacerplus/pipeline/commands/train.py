@@ -4,8 +4,10 @@
     pacerplus train fit --config FILE --data DIR --out MODEL_DIR [--cache DIR]
     pacerplus train export --model MODEL_DIR --out FILE.onnx
     pacerplus train dagger --config FILE --out DIR [--rounds N]
+    pacerplus train lifter [--config FILE] --out DIR
 
-Sub-commands of issue 24; docs/stages/policy.md describes each.
+Sub-commands of issue 24; docs/stages/policy.md describes each. `lifter` (issue 28): the 2D -> 3D
+pose lifter, docs/lifter.md.
 """
 
 from __future__ import annotations
@@ -18,7 +20,7 @@ from pathlib import Path
 from pacerplus.core.errors import UsageError
 
 NAME = "train"
-HELP = "train the tracking policy: collect the teacher dataset, fit the network, export it to ONNX, DAgger rounds"
+HELP = "train the tracking policy (collect the teacher dataset, fit, export to ONNX, DAgger rounds) or the 2D -> 3D pose lifter"
 
 
 def add_arguments(p: argparse.ArgumentParser) -> None:
@@ -54,6 +56,14 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
     d.add_argument("--out", type=Path, required=True, help="run folder (DIR/round_RR/{shards,model,policy.onnx,eval.json})")
     d.add_argument("--rounds", type=int, default=None, help="DAgger rounds after round 0 (default: the config's dagger.rounds)")
     d.set_defaults(_train=run_dagger)
+    lf = sub.add_parser("lifter", help="train the 2D -> 3D pose lifter on the motion library through random cameras; export ONNX",
+                        description="Train the temporal lifter (a window of normalised 2D keypoints with confidences -> the "
+                                    "centre frame's root-relative joints and rotations) on projections of the motion library "
+                                    "through random cameras with keypoint noise and occlusion; evaluate on held-out motions; "
+                                    "export DIR/lifter.onnx. Checkpoints under DIR: a rerun resumes. docs/lifter.md.")
+    lf.add_argument("--config", type=Path, default=None, help="lifter config merged over the shipped train/lifter (`pacerplus config show train/lifter`)")
+    lf.add_argument("--out", type=Path, required=True, help="run folder (checkpoint.pt, model.pt, curves, eval.json, lifter.onnx, summary.json)")
+    lf.set_defaults(_train=run_lifter)
 
 
 def run(args: argparse.Namespace) -> int:
@@ -138,6 +148,36 @@ def run_dagger(args: argparse.Namespace) -> int:
     for row in rep.rows:
         print(row_line(row))
     print(f"curves: {rep.csv}, {rep.png}; last model: {rep.model}")
+    return 0
+
+
+def run_lifter(args: argparse.Namespace) -> int:
+    from pacerplus.lifter.config import load_lifter_config
+    from pacerplus.lifter.train import train
+
+    cfg = load_lifter_config(args.config)
+    t0 = time.time()
+    first: list[tuple[float, int]] = []
+
+    def log(msg: str) -> None:
+        print(f"[{_hms(time.time() - t0)}] {msg}", file=sys.stderr, flush=True)
+
+    def on_step(step: int, total: int) -> None:
+        if not first:
+            first.append((time.time(), step))
+            return
+        t1, s1 = first[0]
+        if step % max(cfg.train.eval_every // 4, 1) == 0 and step > s1:
+            eta = (time.time() - t1) / (step - s1) * (total - step)
+            log(f"step {step}/{total} ({100.0 * step / total:.0f} %), ETA {_hms(eta)}")
+
+    res = train(cfg, args.out, log=log, on_step=on_step)
+    s = res.summary
+    fin = s["final"]
+    print(f"lifter: {s['steps']} steps ({res.steps_run} this run), {s['train_cpu_s']:.0f} CPU s; held out MPJPE "
+          f"{fin['mpjpe_mm']:.1f} mm (occluded {fin['mpjpe_occluded_mm']:.1f}; mean pose {fin['mean_pose_mm']:.1f}), "
+          f"rotations {fin['rot_deg']:.1f} deg; {s['onnx']['path']} ({s['onnx']['bytes'] / 1e6:.2f} MB, onnxruntime vs torch "
+          f"{s['onnx']['max_abs_diff']:.1e})")
     return 0
 
 
