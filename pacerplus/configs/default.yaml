@@ -70,6 +70,8 @@ keypoints:
   overlays: 4             # overlay PNGs written per pedestrian (evenly spaced frames)
   left_right: box_heading # box_heading: relabel left/right where the 3D box heading says they are swapped | none
   min_good_share: 0.5     # the pedestrian fails when fewer than this share of its frames with a box have a good image
+  cameras: best           # best: the best-seen camera per frame | all: also every other usable camera (view_* arrays, docs/stages/keypoints.md)
+  min_view_share: 0.5     # cameras=all: a non-best view is used when at least this share of its box is inside the image
 
 pose3d:
   smoothing: 1.0       # weight of the robust (Charbonnier) penalty on joint accelerations in the IK fit (0 = none)

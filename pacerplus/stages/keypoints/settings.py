@@ -36,3 +36,5 @@ class KeypointsSettings:
     overlays: int = 4  # overlay PNGs per pedestrian (evenly spaced frames)
     left_right: str = "box_heading"  # box_heading: fix left/right swaps from the 3D box heading | none
     min_good_share: float = 0.5  # the pedestrian fails when fewer of its frames with a box have a good image
+    cameras: str = "best"  # best: the best-seen camera per frame | all: also every other usable camera (view_* arrays)
+    min_view_share: float = 0.5  # cameras=all: a non-best view needs this share of its box inside the image

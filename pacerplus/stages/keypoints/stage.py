@@ -19,7 +19,7 @@ fails only when fewer than `keypoints.min_good_share` of its frames with a box r
 from __future__ import annotations
 
 import logging
-from dataclasses import dataclass, replace
+from dataclasses import dataclass, field, replace
 
 import cv2
 import numpy as np
@@ -86,6 +86,24 @@ def choose_cameras(boxes: dict[str, np.ndarray], sizes: dict[int, tuple[int, int
         if score > 0 and (int(fi) not in best or key > (best[int(fi)][0], -best[int(fi)][1])):
             best[int(fi)] = (score, int(cam), box)
     return {fi: (cam, box) for fi, (_, cam, box) in best.items()}
+
+
+def other_views(boxes: dict[str, np.ndarray], sizes: dict[int, tuple[int, int]], min_height: float, min_share: float,
+                best: dict[int, tuple[int, np.ndarray]]) -> dict[int, list[tuple[int, np.ndarray]]]:
+    """frame_index -> [(camera_name, box)] of every usable camera but the best one (`best`, from
+    `choose_cameras`): tall enough, and at least `min_share` of the box inside the image; by camera."""
+    out: dict[int, list[tuple[int, np.ndarray]]] = {}
+    for fi, cam, u, v, w, h in zip(
+        boxes["frame_index"], boxes["camera_name"], boxes["center_u"], boxes["center_v"], boxes["width_px"], boxes["height_px"]
+    ):
+        fi, cam = int(fi), int(cam)
+        if not np.isfinite([u, v, w, h]).all() or h < min_height or cam not in sizes or fi not in best or best[fi][0] == cam:
+            continue
+        box = np.array([u - w / 2, v - h / 2, u + w / 2, v + h / 2])
+        area = max(w * h, 1e-9)
+        if box_score(box, *sizes[cam]) / area >= min_share ** 2 and all(c != cam for c, _ in out.get(fi, [])):
+            out.setdefault(fi, []).append((cam, box))
+    return {fi: sorted(v, key=lambda cb: cb[0]) for fi, v in out.items()}
 
 
 def why_never_usable(boxes: dict[str, np.ndarray], frame_index: np.ndarray, sizes: dict[int, tuple[int, int]],
@@ -157,6 +175,17 @@ def gather_crops(
             bad[k] = ("missing", "no image row")
     good = sorted(crops)
     return Gathered([crops[k] for k in good], pixels[good], backgrounds, good, bad)
+
+
+def split_gathered(g: Gathered, n: int) -> tuple[Gathered, Gathered]:
+    """`g` of choices [first n | the rest] as two Gathered, each indexed into its own part."""
+    first = [i for i, k in enumerate(g.good) if k < n]
+    rest = [i for i, k in enumerate(g.good) if k >= n]
+    a = Gathered([g.crops[i] for i in first], g.pixels[first], {k: v for k, v in g.backgrounds.items() if k < n},
+                 [g.good[i] for i in first], {k: v for k, v in g.bad.items() if k < n})
+    b = Gathered([g.crops[i] for i in rest], g.pixels[rest], {}, [g.good[i] - n for i in rest],
+                 {k - n: v for k, v in g.bad.items() if k >= n})
+    return a, b
 
 
 def check_good_frames(gathered: Gathered, choices: list[FrameChoice], where: str, ped: str, min_share: float) -> dict[str, int]:
@@ -274,6 +303,7 @@ class Frames:
     timestamps: np.ndarray  # [F] int64
     choices: list[FrameChoice]
     overlay_at: set[int]  # log frames that get an overlay picture
+    extra: list[FrameChoice] = field(default_factory=list)  # keypoints.cameras=all: the other usable views
 
 
 def choose_frames(inputs: Inputs, cfg: KeypointsSettings, ped: str) -> Frames:
@@ -291,7 +321,13 @@ def choose_frames(inputs: Inputs, cfg: KeypointsSettings, ped: str) -> Frames:
         reason = why_never_usable(boxes, frame_index, sizes, cfg.min_box_height)
         raise InputError(f"{inputs.boxes_path}: pedestrian {ped}: no usable camera frame in "
                          f"{len(frame_index)} track frames ({reason}); left out of keypoints and later stages")
-    return Frames(frame_index, timestamps, choices, set(overlay_frames([c.frame_index for c in choices], cfg.overlays)))
+    extra: list[FrameChoice] = []
+    if cfg.cameras == "all":
+        others = other_views(boxes, sizes, cfg.min_box_height, cfg.min_view_share, chosen)
+        extra = [FrameChoice(int(fi), int(ts), cam, box) for fi, ts in zip(frame_index, timestamps)
+                 for cam, box in others.get(int(fi), [])]
+    return Frames(frame_index, timestamps, choices, set(overlay_frames([c.frame_index for c in choices], cfg.overlays)),
+                  extra)
 
 
 def _sizes(cameras: list[dict]) -> dict[int, tuple[int, int]]:
@@ -305,7 +341,8 @@ def estimate(inputs: Inputs, frames: Frames, est: KeypointEstimator, reader: Seg
     sizes = _sizes(inputs.cameras)
     tracks = inputs.tracks
     frame_index, timestamps, choices, overlay_at = frames.frame_index, frames.timestamps, frames.choices, frames.overlay_at
-    gathered = gather_crops(reader, choices, est, cfg.margin, overlay_at, sizes)
+    gathered, gathered_extra = split_gathered(
+        gather_crops(reader, choices + frames.extra, est, cfg.margin, overlay_at, sizes), len(choices))
     image_problems = check_good_frames(gathered, choices, str(reader.path("camera_image")), ped, cfg.min_good_share)
     frames_with_box = len(choices)
     backgrounds = {gathered.good.index(k): bg for k, bg in gathered.backgrounds.items()}
@@ -361,12 +398,56 @@ def estimate(inputs: Inputs, frames: Frames, est: KeypointEstimator, reader: Seg
         "frames_left_right_swapped": int(swapped.sum()),
         "frames": F,
     }
+    if cfg.cameras == "all":
+        extra = [frames.extra[k] for k in gathered_extra.good]
+        kp_extra = est.run_crops(gathered_extra.crops, gathered_extra.pixels) if extra else None
+        if kp_extra is not None and cfg.left_right == "box_heading":
+            assert inputs.world_from_vehicle is not None
+            cams = {int(c["camera_name"]): c for c in inputs.cameras}
+            kp_extra, _ = resolve_left_right(kp_extra, est, extra, tracks, cams, inputs.world_from_vehicle)
+        if kp_extra is not None:
+            kp_extra = outside_image_unseen(kp_extra, [sizes[c.camera_name] for c in extra])
+        arrays.update(view_arrays(rows, choices, kp, extra, kp_extra, slot))
+        meta["cameras"] = "all"
+        meta["views"] = int(len(arrays["view_row"]))
+        meta["views_bad_image"] = len(gathered_extra.bad)
     overlays = {}
     for k, (bg, offset) in sorted(backgrounds.items()):
         big, f = enlarged(bg)
         overlays[choices[k].frame_index] = draw_skeleton(big, f * (kp.uv[k] - offset), kp.conf[k],
                                                          f * (choices[k].box - np.tile(offset, 2)))
     return Estimated(arrays, meta, overlays)
+
+
+def view_arrays(rows: np.ndarray, best: list[FrameChoice], kp: Keypoints, extra: list[FrameChoice],
+                kp_extra: Keypoints | None, slot: dict[int, int]) -> dict[str, np.ndarray]:
+    """The per-view arrays (V = every good view, the best ones included), ordered by frame row, then
+    camera: view_row [V] into the F frames, view_camera, view_best, view_uv, view_conf, view_box
+    and, with a 3D model, view_joints3d (the model's frame of that view's crop)."""
+    parts = [(rows, best, kp, True)]
+    if kp_extra is not None and extra:
+        parts.append((np.array([slot[c.frame_index] for c in extra], int), extra, kp_extra, False))
+    row = np.concatenate([p[0] for p in parts]).astype(np.int32) if best else np.zeros(0, np.int32)
+    cam = np.array([c.camera_name for p in parts for c in p[1]], np.int8)
+    order = np.lexsort((cam, row)) if len(row) else np.zeros(0, int)
+
+    def cat(get, shape: tuple[int, ...]) -> np.ndarray:
+        vals = [get(p[2]) for p in parts if len(p[1])]
+        return (np.concatenate(vals) if vals else np.zeros((0, *shape)))[order].astype(np.float32)
+
+    J = SKELETON.num_joints
+    out = {
+        "view_row": row[order],
+        "view_camera": cam[order],
+        "view_best": np.concatenate([np.full(len(p[1]), p[3]) for p in parts])[order] if len(row) else np.zeros(0, bool),
+        "view_uv": cat(lambda k: k.uv, (J, 2)),
+        "view_conf": np.clip(cat(lambda k: k.conf, (J,)), 0.0, 1.0),
+        "view_box": (np.concatenate([np.stack([c.box for c in p[1]]) for p in parts if len(p[1])])[order]
+                     .astype(np.float32) if len(row) else np.zeros((0, 4), np.float32)),
+    }
+    if all(p[2].joints3d is not None for p in parts):
+        out["view_joints3d"] = cat(lambda k: k.joints3d, (J, 3))
+    return out
 
 
 def run(ctx: StageContext) -> None:
