@@ -19,7 +19,7 @@ from pacerplus.io.waymo.schema import TYPE_PEDESTRIAN
 from pacerplus.synth import ego as ego_motion
 from pacerplus.synth import labels as lab
 from pacerplus.synth.lidar import TopLidar
-from pacerplus.synth.motion import pedestrian_clip
+from pacerplus.synth.motion import pedestrian_motions
 from pacerplus.synth.pedestrians import PosedClip, pose_pedestrian
 from pacerplus.synth.render import CameraRenderer, encode_jpeg
 from pacerplus.synth.scene import Scene, build_scene
@@ -68,12 +68,11 @@ def generate_segment(scenario: Scenario, segment: str, out_dir: Path, seed: int,
     t_log = (stamps - T0_MICROS) * 1e-6
     t0 = T0_MICROS * 1e-6
     ground = lambda x, y: terrain_height(scenario.terrain, x, y)  # noqa: E731
-    clips = [pedestrian_clip(p, float(t_log[-1]), t0, ground) for p in scenario.pedestrians]
-    posed = [PosedClip(c) for c in clips]
-    scene = build_scene(scenario)
+    clips, posed, bodies = pedestrian_motions(scenario, float(t_log[-1]), t0, ground)
+    scene = build_scene(scenario, [p.skeleton for p in posed])
     poses = ego_motion.world_from_vehicle(scenario.ego, t_log)
     ego_vel = ego_motion.velocity_world(scenario.ego, t_log)
-    lidar = TopLidar(scenario.lidar)
+    lidar = TopLidar(scenario.lidar, seed=(int(seed), scenario.name))
     cams = scenario.cameras
     intr = {c.name: intrinsic(c, scenario.width, scenario.height) for c in cams}
     extr = {c.name: vehicle_from_camera(c) for c in cams}
@@ -99,7 +98,8 @@ def generate_segment(scenario: Scenario, segment: str, out_dir: Path, seed: int,
             w.declare(folder)
     tic = clock()
     grid = height_grid(scenario.terrain, scenario.grid_extent, scenario.grid_cell)
-    write_ground_truth(out_dir, segment, scenario, clips, visible, stamps, grid, prov, preset)
+    write_ground_truth(out_dir, segment, scenario, clips, visible, stamps, grid, prov, preset,
+                       bodies=bodies, joints=[p.positions for p in posed])
     timings.add("ground_truth", tic)
     return timings
 
@@ -170,7 +170,7 @@ def _frame(scene: Scene, scenario: Scenario, posed: list[PosedClip], k: int, ts:
             obj = f"{ped_id}-{cam.name}"
             w.add("camera_box", ww.camera_box_row(ts, CAMERA_IDS[cam.name], obj, box[0], box[1], TYPE_PEDESTRIAN))
             w.add("camera_to_lidar_box_association", ww.association_row(ts, CAMERA_IDS[cam.name], obj, ped_id))
-            kp, kj, kn = lab.keypoints_world(jp, jr)
+            kp, kj, kn = lab.keypoints_world(jp, jr, head_scale(p))
             kuv, kfront = lab.project_world(kp, wfv, extr[cam.name], intr[cam.name])
             occluded = ~(lab.point_visibility(kuv, kfront, kj, seg_joint, **crop) & lab.facing(kp, kn, eye))
             inside = kfront & (kuv[:, 0] >= 0) & (kuv[:, 0] < scenario.width) & (kuv[:, 1] >= 0) & (kuv[:, 1] < scenario.height)
@@ -203,10 +203,16 @@ def _frame(scene: Scene, scenario: Scenario, posed: list[PosedClip], k: int, ts:
         w.add("lidar_box", ww.lidar_box_row(ts, ped_id, centre_v, box3.size, heading_v, TYPE_PEDESTRIAN,
                                             speed=vfw[:3, :3] @ v_world, acceleration=vfw[:3, :3] @ acc_world,
                                             num_lidar_points=n_pts))
-        kp, kj, _ = lab.keypoints_world(jp, jr)
+        kp, kj, _ = lab.keypoints_world(jp, jr, head_scale(p))
         occ = ~_lidar_sees(scene, origin, kp, kj, i)
         w.add("lidar_hkp", ww.lidar_hkp_row(ts, ped_id, lab.KEYPOINT_TYPES, kp @ vfw[:3, :3].T + vfw[:3, 3], occ))
     timings.add("labels", tic)
+
+
+def head_scale(posed: PosedClip) -> float:
+    """The pedestrian's head size relative to the mean skeleton's (1 for the mean skeleton)."""
+    head = SKELETON.index("Head")
+    return float(posed.skeleton.geoms[head]["sphere"]) / float(SKELETON.geoms[head]["sphere"])
 
 
 def _yaw(m: np.ndarray) -> float:

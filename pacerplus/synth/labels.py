@@ -31,13 +31,16 @@ KEYPOINT_TYPES = np.array(sorted(KEYPOINTS), dtype=int)
 MIN_BOX_PIXELS = 20  # a pedestrian covering fewer pixels gets no camera box
 
 
-def keypoints_world(joint_pos: np.ndarray, joint_rot: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-    """Waymo keypoints [K, 3] (world), their joint index [K] and outward normal [K, 3] (0 = inner)."""
+def keypoints_world(joint_pos: np.ndarray, joint_rot: np.ndarray, head_scale: float = 1.0
+                    ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """Waymo keypoints [K, 3] (world), their joint index [K] and outward normal [K, 3] (0 = inner).
+
+    `head_scale`: the head's size relative to the mean skeleton's (surface points move with it)."""
     pts, jidx, normals = [], [], []
     for t in KEYPOINT_TYPES:
         joint, offset, surface = KEYPOINTS[int(t)]
         j = SKELETON.index(joint)
-        off = quat_apply(joint_rot[j], np.asarray(offset, float))
+        off = quat_apply(joint_rot[j], np.asarray(offset, float) * head_scale)
         pts.append(joint_pos[j] + off)
         jidx.append(j)
         normals.append(off / np.linalg.norm(off) if surface else np.zeros(3))

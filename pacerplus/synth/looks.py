@@ -27,12 +27,59 @@ CAR = ((0.75, 0.08, 0.08), (0.10, 0.20, 0.55), (0.85, 0.85, 0.85), (0.12, 0.12, 
        (0.90, 0.75, 0.15), (0.15, 0.40, 0.25))
 
 
-def clothing(palette_seed: int) -> dict[str, tuple[float, float, float]]:
-    """Skin, shirt, trousers, shoes, hair colours chosen by a seed (deterministic)."""
+# Extra colours for textured clothing (`Scenario.textured_clothing`): muted, dark and pastel ones.
+SHIRT_MORE = ((0.30, 0.30, 0.32), (0.55, 0.55, 0.52), (0.70, 0.62, 0.50), (0.18, 0.22, 0.16), (0.85, 0.70, 0.72),
+              (0.60, 0.75, 0.85), (0.40, 0.15, 0.18), (0.05, 0.05, 0.07), (0.78, 0.80, 0.55), (0.50, 0.35, 0.25))
+TROUSERS_MORE = ((0.30, 0.40, 0.60), (0.55, 0.52, 0.45), (0.35, 0.30, 0.22), (0.60, 0.60, 0.62), (0.25, 0.32, 0.20),
+                 (0.45, 0.10, 0.12), (0.80, 0.78, 0.72))
+# Patterns (MuJoCo builtin texture, mark): plaid-like checks, a shaded gradient, speckled cloth,
+# seams on a plain cloth, a plain cloth
+PATTERNS = {"check": ("checker", "none"), "gradient": ("gradient", "none"), "speckle": ("flat", "random"),
+            "seams": ("flat", "edge"), "plain": ("flat", "none")}
+
+
+def clothing(palette_seed: int, varied: bool = False) -> dict:
+    """Skin, shirt, trousers, shoes, hair colours chosen by a seed (deterministic).
+
+    With `varied`, also from wider palettes with a per-person brightness / tint change, and
+    a second colour, a pattern and a pattern scale for the shirt and the trousers (the plain
+    palette's picks come first from the same stream, so they are unchanged)."""
     rng = np.random.default_rng(palette_seed)
     pick = lambda options: tuple(float(c) for c in options[rng.integers(len(options))])  # noqa: E731
-    return {"skin": pick(SKIN), "shirt": pick(SHIRT), "trousers": pick(TROUSERS),
-            "shoes": pick(SHOES), "hair": pick(HAIR), "sleeves": "long" if rng.random() < 0.5 else "short"}
+    out = {"skin": pick(SKIN), "shirt": pick(SHIRT), "trousers": pick(TROUSERS),
+           "shoes": pick(SHOES), "hair": pick(HAIR), "sleeves": "long" if rng.random() < 0.5 else "short"}
+    if not varied:
+        return out
+    tint = lambda c: tuple(float(v) for v in np.clip(np.asarray(c) * rng.uniform(0.75, 1.15) + rng.normal(0, 0.04, 3), 0, 1))  # noqa: E731
+    for part, more, base in (("shirt", SHIRT_MORE, SHIRT), ("trousers", TROUSERS_MORE, TROUSERS)):
+        colour = pick(base + more)
+        second = pick(base + more) if rng.random() < 0.5 else tuple(float(v) for v in np.asarray(colour) * 0.6)
+        out[part], out[f"{part}2"] = tint(colour), tint(second)
+        out[f"{part}_pattern"] = list(PATTERNS)[rng.integers(len(PATTERNS))]
+        out[f"{part}_repeat"] = float(rng.uniform(2.0, 8.0))
+        out[f"{part}_random"] = float(rng.uniform(0.05, 0.3))
+    out["skin"], out["shoes"], out["hair"] = tint(out["skin"]), tint(out["shoes"]), tint(out["hair"])
+    return out
+
+
+def add_clothing_materials(spec: mujoco.MjSpec, prefix: str, palette: dict) -> dict[str, str]:
+    """Per-person shirt and trousers materials with `palette`'s pattern textures (from
+    `clothing(..., varied=True)`); returns part -> material name."""
+    names = {}
+    for part in ("shirt", "trousers"):
+        builtin, mark = PATTERNS[palette[f"{part}_pattern"]]
+        rgb1, rgb2 = list(palette[part]), list(palette[f"{part}2"])
+        markrgb = list(np.clip(np.asarray(rgb1) * 0.7 + 0.1, 0, 1))
+        tex = spec.add_texture(name=f"{prefix}/tex_{part}", type=mujoco.mjtTexture.mjTEXTURE_CUBE,
+                               builtin=getattr(mujoco.mjtBuiltin, f"mjBUILTIN_{builtin.upper()}"),
+                               mark=getattr(mujoco.mjtMark, f"mjMARK_{mark.upper()}"), rgb1=rgb1,
+                               rgb2=rgb2 if builtin != "flat" else rgb1, markrgb=markrgb,
+                               random=palette[f"{part}_random"] if mark == "random" else 0.0, width=64, height=64)
+        rep = palette[f"{part}_repeat"]
+        mat = spec.add_material(name=f"{prefix}/mat_{part}", texrepeat=[rep, rep], texuniform=False)
+        mat.textures[mujoco.mjtTextureRole.mjTEXROLE_RGB] = tex.name
+        names[part] = mat.name
+    return names
 
 
 def add_materials(spec: mujoco.MjSpec) -> dict[str, str]:

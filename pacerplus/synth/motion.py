@@ -11,7 +11,9 @@ import numpy as np
 from pacerplus.motion import procedural
 from pacerplus.motion.clip import MotionClip
 from pacerplus.motion.gestures import Gesture
-from pacerplus.synth.spec import PedestrianSpec
+from pacerplus.synth.bodies import Body, fit_clip, scenario_bodies, skeleton_of
+from pacerplus.synth.pedestrians import PosedClip
+from pacerplus.synth.spec import PedestrianSpec, Scenario
 
 FPS = 30.0
 
@@ -47,3 +49,17 @@ def pedestrian_clip(spec: PedestrianSpec, duration: float, t0: float, ground) ->
     meta = {**clip.meta, "source": "pacerplus.motion.procedural", "style": spec.style,
             "gestures": [list(g) for g in spec.gestures]}
     return MotionClip(clip.root_pos, clip.local_quat, fps=clip.fps, t0=t0, meta=meta)
+
+
+def pedestrian_motions(scenario: Scenario, duration: float, t0: float, ground
+                       ) -> tuple[list[MotionClip], list[PosedClip], list[Body | None]]:
+    """Every pedestrian's clip on its own body (scenario.bodies; else the mean skeleton's clip),
+    posed on that body's skeleton, and the bodies (None = mean skeleton). Build the scene with
+    `[p.skeleton for p in posed]` so the shapes match."""
+    bodies = scenario_bodies(scenario)
+    clips = []
+    for spec, body in zip(scenario.pedestrians, bodies):
+        clip = pedestrian_clip(spec, duration, t0, ground)
+        clips.append(clip if body is None else fit_clip(clip, body, ground))
+    posed = [PosedClip(c, skeleton_of(b)) for c, b in zip(clips, bodies)]
+    return clips, posed, bodies

@@ -2,6 +2,9 @@
 
 The seed varies clothing, car colours, building heights and small offsets of the pedestrians'
 paths; the layout of each scenario (what hides whom, which terrain) is fixed by its design.
+`benchmark` also has honest sensors and people: a noisy LiDAR (spec.LidarNoise), each
+pedestrian's own body (spec.BodyVariation) and patterned clothing; `tiny` and `demo` have none
+of these (ideal LiDAR, every pedestrian the mean skeleton, flat colours).
 """
 
 from __future__ import annotations
@@ -14,7 +17,7 @@ import numpy as np
 from pacerplus.core.errors import InputError, UsageError
 from pacerplus.synth.layout import ROAD_HALF, street_props, street_terrain
 from pacerplus.synth.sensors import waymo_camera
-from pacerplus.synth.spec import EgoSpec, LidarSpec, PedestrianSpec, Prop, Scenario
+from pacerplus.synth.spec import BodyVariation, EgoSpec, LidarNoise, LidarSpec, PedestrianSpec, Prop, Scenario
 
 SIDEWALK_Y = ROAD_HALF + 1.0  # a walking line on the left sidewalk
 ROAD_EDGE_Y = ROAD_HALF - 0.25  # walking along the road edge, beside parked cars
@@ -73,8 +76,9 @@ def _bench(name: str, peds: list[PedestrianSpec], rng: np.random.Generator, seed
         name=name, duration=3.0, terrain=street_terrain(x, curb=curb, crossing_x=crossing, slope=slope, bump_x=bump),
         props=street_props(x, seed, parked=parked, extra=extra), pedestrians=_jitter(rng, peds, 0.15),
         ego=EgoSpec(x0=0.0, speeds=((0.0, ego_speed),)), cameras=_cams(("FRONT", "FRONT_LEFT")),
-        lidar=LidarSpec(columns=1024), width=640, height=427, terrain_kind=terrain_kind, occlusion=occlusion,
-        grid_extent=(0.0, 50.0, -9.0, 9.0) if name == "far_small" else (0.0, 24.0, -9.0, 9.0))
+        lidar=LidarSpec(columns=1024, noise=LidarNoise()), width=640, height=427, terrain_kind=terrain_kind,
+        occlusion=occlusion, grid_extent=(0.0, 50.0, -9.0, 9.0) if name == "far_small" else (0.0, 24.0, -9.0, 9.0),
+        bodies=BodyVariation(), textured_clothing=True)
 
 
 def _front_right_edge_y(x: float, ego: EgoSpec = EgoSpec(x0=0.0)) -> float:

@@ -7,7 +7,7 @@ from dataclasses import dataclass
 import mujoco
 import numpy as np
 
-from pacerplus.body.skeleton import SKELETON
+from pacerplus.body.skeleton import SKELETON, Skeleton
 from pacerplus.synth.looks import add_materials, add_sky_and_light
 from pacerplus.synth.pedestrians import add_pedestrian, pedestrian_mocap_ids
 from pacerplus.synth.props import add_props
@@ -44,7 +44,11 @@ class Scene:
         self.data.mocap_quat[self.ego_mocap] = [w, x, y, z]
 
 
-def build_spec(scenario: Scenario) -> mujoco.MjSpec:
+def build_spec(scenario: Scenario, skeletons: list[Skeleton] | None = None) -> mujoco.MjSpec:
+    """The scenario's MjSpec; pedestrians shaped as `skeletons` (default: every one the mean skeleton,
+    which fits clips posed on it; generate passes each one's own body, motion.pedestrian_motions)."""
+    if skeletons is None:
+        skeletons = [SKELETON] * len(scenario.pedestrians)
     spec = mujoco.MjSpec()
     spec.modelname = f"synth_{scenario.name}"
     spec.visual.global_.offwidth = max(scenario.width, 64)
@@ -57,8 +61,8 @@ def build_spec(scenario: Scenario) -> mujoco.MjSpec:
     add_sky_and_light(spec)
     add_terrain(spec, scenario.terrain, materials)
     add_props(spec, scenario.props, materials)
-    for ped in scenario.pedestrians:
-        add_pedestrian(spec, ped.ped_id, ped.palette_seed)
+    for ped, skeleton in zip(scenario.pedestrians, skeletons):
+        add_pedestrian(spec, ped.ped_id, ped.palette_seed, skeleton, textured=scenario.textured_clothing)
     ego = spec.worldbody.add_body(name=EGO_BODY, mocap=True)
     for cam in scenario.cameras:
         ego.add_camera(name=f"cam/{cam.name}", pos=list(cam.position), quat=mujoco_camera_quat(cam).tolist(),
@@ -66,8 +70,8 @@ def build_spec(scenario: Scenario) -> mujoco.MjSpec:
     return spec
 
 
-def build_scene(scenario: Scenario) -> Scene:
-    model = build_spec(scenario).compile()
+def build_scene(scenario: Scenario, skeletons: list[Skeleton] | None = None) -> Scene:
+    model = build_spec(scenario, skeletons).compile()
     data = mujoco.MjData(model)
     ped_ids = tuple(p.ped_id for p in scenario.pedestrians)
     owner = np.full(model.ngeom, OWNER_PROP, dtype=int)

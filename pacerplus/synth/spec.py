@@ -45,7 +45,7 @@ class PedestrianSpec:
     gestures: tuple[tuple[str, float, float], ...] = ()  # (gesture name, start s, end s)
     stops: tuple[tuple[float, float], ...] = ()  # (start s, duration s) pauses along the path
     start_time: float = 0.0  # s after the segment start when walking begins
-    palette_seed: int = 0  # picks skin / shirt / trousers / shoes colours
+    palette_seed: int = 0  # picks skin / shirt / trousers / shoes colours (and, when bodies vary, the body)
 
 
 @dataclass(frozen=True)
@@ -69,8 +69,31 @@ class CameraSpec:
 
 
 @dataclass(frozen=True)
+class LidarNoise:
+    """What makes a synthetic LiDAR return imperfect; the defaults are the `benchmark` preset's.
+
+    Each pixel's beam is `sub_rays` rays: its nominal direction plus a ring at half the full
+    `divergence` angle around it. Where at least half of them hit, the pixel returns the mean of
+    their ranges (so a beam straddling a person's edge returns a point between the person and the
+    background, like a real mixed return), else nothing. Then a return is dropped with probability
+    `dropout + dropout_grazing * (1 - |cos incidence|) + dropout_far * range / max_range`, and
+    Gaussian noise of `range_sigma` is added to the range of the rest. Random draws come from the
+    generation seed and the scenario name (deterministic).
+    """
+
+    range_sigma: float = 0.02  # m, Gaussian range noise (a few cm for automotive LiDARs)
+    dropout: float = 0.02  # share of returns lost at normal incidence, near range
+    dropout_grazing: float = 0.10  # extra loss share at grazing incidence (x (1 - |cos|))
+    dropout_far: float = 0.05  # extra loss share at max_range (linear in range)
+    divergence: float = 0.003  # rad, full beam divergence angle (0 = one ray per pixel)
+    sub_rays: int = 5  # rays per pixel: the nominal one + (sub_rays - 1) on the divergence ring
+
+
+@dataclass(frozen=True)
 class LidarSpec:
-    """A spinning top LiDAR: 64 beams between the inclination limits, `columns` azimuth bins."""
+    """A spinning top LiDAR: 64 beams between the inclination limits, `columns` azimuth bins.
+
+    `noise` None = ideal returns (exact range of one ray per pixel, no dropout)."""
 
     position: tuple[float, float, float] = (1.43, 0.0, 2.18)
     beams: int = 64
@@ -78,6 +101,26 @@ class LidarSpec:
     inclination_min: float = -0.3075  # rad (about -17.6 deg, Waymo TOP)
     inclination_max: float = 0.0436  # rad (about +2.5 deg)
     max_range: float = 75.0  # m
+    noise: LidarNoise | None = None
+
+
+@dataclass(frozen=True)
+class BodyVariation:
+    """Ranges (uniform) of each pedestrian's own body, drawn from its palette seed; see synth/bodies.py.
+
+    Factors multiply the mean skeleton's (pacerplus/body/smpl24_skeleton.yaml) segments before one
+    overall scale brings the body to its standing height (sole to the top of the head sphere; the
+    mean skeleton stands 1.65 m in its A-pose). Defaults are the `benchmark` preset's.
+    """
+
+    height: tuple[float, float] = (1.50, 1.95)  # m, standing height
+    legs: tuple[float, float] = (0.90, 1.10)  # thigh and shin length
+    arms: tuple[float, float] = (0.90, 1.10)  # upper arm, forearm and hand length
+    torso: tuple[float, float] = (0.92, 1.08)  # pelvis-to-neck length
+    shoulders: tuple[float, float] = (0.88, 1.12)  # collar-bone and shoulder width
+    hips: tuple[float, float] = (0.88, 1.15)  # hip joint spacing
+    girth: tuple[float, float] = (0.85, 1.30)  # capsule / sphere radii of the trunk and limbs
+    head: tuple[float, float] = (0.93, 1.07)  # head sphere radius and neck length
 
 
 @dataclass(frozen=True)
@@ -99,3 +142,5 @@ class Scenario:
     grid_cell: float = 0.02  # ground-truth HeightGrid cell (m)
     grid_extent: tuple[float, float, float, float] = (-5.0, 40.0, -8.0, 8.0)  # x0, x1, y0, y1
     tags: dict[str, str] = field(default_factory=dict)
+    bodies: BodyVariation | None = None  # None = every pedestrian is the mean skeleton
+    textured_clothing: bool = False  # shirt / trousers patterned (per-person textures) instead of flat colours
