@@ -104,3 +104,34 @@ def test_small_far_person_and_person_cut_by_the_border_are_tracked(tmp_path, nam
     s = score_log(tmp_path / "log", res.segment, truth)
     assert res.tracks == 1 and s.switches == 0
     assert s.visible == 30 and s.tracked >= min_share * s.visible, (s.tracked, s.visible)
+
+
+@pytest.mark.slow
+def test_a_child_fully_seen_is_placed_from_its_feet(tmp_path):
+    """A 1.2 m child walking ~10 m away under a 2.1 m camera. Rendered as walk_flat's person (the mean
+    skeleton, 1.65 m) under the FRONT camera raised 1.65 / 1.2 times: the same image as the whole
+    scene scaled by k = 1.2 / 1.65 about the ground below the camera, so it is imported with the
+    camera at 2.1 m and scored against the truth scaled by k. Its feet point lies 2.25x as far as
+    its head point at 1.70 m, which alone would place it from the head (7.8 m off); seen whole, it is
+    placed from the feet."""
+    from dataclasses import replace
+
+    from pacerplus.synth.presets import preset_scenarios
+    from pacerplus.video.importer import ImportOptions, import_video
+    from pacerplus.video.score import score_log
+    from pacerplus.video.synthetic import render_video, still_camera
+
+    k = 1.2 / 1.65
+    sc = still_camera(next(s for s in preset_scenarios("benchmark", 0) if s.name == "walk_flat"), 640, 360, duration=1.5)
+    front = next(c for c in sc.cameras if c.name == "FRONT")
+    raised = replace(front, position=(front.position[0], front.position[1], front.position[2] / k))
+    truth = render_video(replace(sc, cameras=(raised,)), tmp_path / "child.mp4")
+    truth = replace(truth, centre=truth.centre * k, camera=front)
+    res = import_video(tmp_path / "child.mp4", tmp_path / "log",
+                       ImportOptions(fov=float(np.degrees(front.hfov)), camera_height=front.position[2],
+                                     pitch=float(np.degrees(front.pitch))), say=lambda _: None)
+    s = score_log(tmp_path / "log", res.segment, truth)
+    assert res.tracks == 1 and s.tracked == s.visible == 45 and s.switches == 0
+    ranges = [r for r, _ in s.errors]
+    assert 8.0 < np.median(ranges) < 12.0
+    assert np.median([e for _, e in s.errors]) < 0.35

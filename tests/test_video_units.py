@@ -131,6 +131,12 @@ def test_boxes_inside_a_nearer_person_are_dropped():
     legs = [290.0, 500.0, 340.0, 640.0]  # inside the near person's box: their legs
     beside = [135.0, 380.0, 243.0, 537.0]  # a person beside them, farther away
     assert _inside_nearer(np.array([near, legs, beside])).tolist() == [False, True, False]
+    # wave_stand's first frame: the landmarks failed on one detection (its rough circle box, taller
+    # and reaching lower) and worked on the other (the person's tight box, inside it): the rough one goes
+    rough = [1060.0, 360.0, 1163.0, 637.0]
+    tight = [1091.0, 369.0, 1134.0, 551.0]
+    assert _inside_nearer(np.array([rough, tight]), np.array([False, True])).tolist() == [True, False]
+    assert _inside_nearer(np.array([rough, tight]), np.array([True, True])).tolist() == [False, True]
 
 
 def test_tracker_refuses_a_jump_to_another_persons_legs():
@@ -183,7 +189,7 @@ def test_ground_point_from_the_head_when_the_box_bottom_is_cut():
     whole = np.array([head[0] - 20, head[1], head[0] + 20, foot[1]])
     h_cut = car_edge[1] - face  # the landmark model's feet on the car's edge
     cut = np.array([head[0] - 20, face - HEAD_TOP * h_cut, head[0] + 20, car_edge[1] + SOLE * h_cut])
-    xy, placed, by_head = ground_xy(np.stack([whole, cut]), cam)
+    xy, placed, by_head = ground_xy(np.stack([whole, cut]), np.array([True, False]), cam)
     assert placed.all() and by_head.tolist() == [False, True]
     assert np.linalg.norm(xy[0] - centre) < 0.05  # the whole person: from the feet
     assert np.linalg.norm(xy[1] - centre) < 0.5  # the cut one: from the head, not ~9 m too far
@@ -191,3 +197,33 @@ def test_ground_point_from_the_head_when_the_box_bottom_is_cut():
     assert np.linalg.norm(feet_only[0, :2] - centre) > 5.0
     level = Camera(1377.0, 1377.0, 640.0, 360.0, 1280, 720, 1.75, 0.0)  # camera at head height
     assert not level.head_ground_points(np.array([640.0]), np.array([370.0]), 1.70)[1].any()
+
+
+def test_a_whole_child_is_placed_from_the_feet_not_the_head():
+    """A 1.2 m child fully seen under a 2.1 m camera: the feet point lies 2.25x as far as the head
+    point at 1.70 m (a hidden-legs adult's ratio), but the feet were seen and the box is inside the
+    image, so it is not cut: placed from the feet. The same box without feet seen, or at the image
+    border, is cut: placed from the head."""
+    from pacerplus.video.boxes import FEET_FAR_RATIO, NOMINAL_SIZE, cut_boxes, ground_xy
+
+    cam = Camera(1377.0, 1377.0, 640.0, 360.0, 1280, 720, 2.1, np.radians(1.7))
+    centre = np.array([10.0, 1.0])
+    near = centre * (1 - NOMINAL_SIZE[0] / 2 / np.linalg.norm(centre))
+    head = cam.project(np.array([[*centre, 1.2]]))[0]
+    foot = cam.project(np.array([[*near, 0.0]]))[0]
+    child = np.array([head[0] - 12, head[1], head[0] + 12, foot[1]])
+    feet_pt = cam.ground_points(np.array([head[0]]), np.array([child[3]]))[0][0, :2]
+    head_pt = cam.head_ground_points(np.array([head[0]]), np.array([child[1]]), NOMINAL_SIZE[2])[0][0, :2]
+    assert np.linalg.norm(feet_pt) / np.linalg.norm(head_pt) > FEET_FAR_RATIO  # the ratio alone would fire
+    boxes = np.stack([child] * 7)
+    xy, placed, by_head = ground_xy(boxes, np.ones(7, bool), cam, window=7)
+    assert placed.all() and not by_head.any()
+    assert np.linalg.norm(xy - centre, axis=1).max() < 0.05
+    _, _, by_head = ground_xy(boxes, np.zeros(7, bool), cam, window=7)  # no feet seen: cut
+    assert by_head.all()
+    # one frame of flickering feet evidence does not flip the running median
+    flicker = np.ones(7, bool)
+    flicker[3] = False
+    assert not ground_xy(boxes, flicker, cam, window=7)[2].any()
+    at_border = child + np.array([1280 - child[2] - 3, 0, 1280 - child[2] - 3, 0])  # right edge 3 px inside
+    assert cut_boxes(np.stack([child, at_border]), np.ones(2, bool), cam).tolist() == [False, True]

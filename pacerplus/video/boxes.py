@@ -3,7 +3,9 @@
 3D position: the bottom centre of the 2D box (the feet) back-projected onto flat ground, pushed
 back along the view by half a nominal body depth (the box bottom is the nearest foot); where that
 point lies much farther than the one from the head (the box top's ray meeting the plane at the
-nominal height: legs hidden by a car, the bottom is its edge) the head's is used. Interpolated
+nominal height) and the box is cut (the landmark model saw no feet, or the box reaches the image
+border: legs hidden by a car, the bottom is its edge) the head's is used; a whole, short person (a
+child) keeps the feet's. Interpolated
 over frames where neither the feet nor the head placed one, resampled to the ticks and smoothed
 (Savitzky-Golay over `SMOOTH_S`). Size: a nominal body (`NOMINAL_SIZE`). Heading: the direction of
 motion where the person moves faster than `MIN_SPEED`, held from the nearest such tick elsewhere
@@ -26,7 +28,8 @@ NOMINAL_SIZE = (0.6, 0.6, 1.70)  # length (along the heading), width, height (m)
 SMOOTH_S = 0.7  # s: smoothing window of the ground trajectory
 MIN_SPEED = 0.3  # m/s: slower than this, the heading is held
 FEET_FAR_RATIO = 1.65  # feet point this many times as far as the head point: placed from the head
-RATIO_FRAMES = 7  # ... that ratio's running median over this many detections of a track
+RATIO_FRAMES = 7  # ... that ratio's (and the cut evidence's) running median over this many detections
+BORDER_MARGIN = 0.15  # a box nearer the image border than this share of its height is cut by it
 
 
 @dataclass(frozen=True)
@@ -58,7 +61,7 @@ def track_boxes(track: Track, tick_frame: np.ndarray, tick_time: np.ndarray, fra
     bridged = ~np.isin(tick_frame[span], frames)
     # 3D: feet on the ground, then to the ticks' times, smoothed
     use = feet if feet.sum() >= 2 else np.ones(len(frames), bool)
-    xy_all, placed, by_head = ground_xy(boxes, cam, size, RATIO_FRAMES)
+    xy_all, placed, by_head = ground_xy(boxes, feet, cam, size, RATIO_FRAMES)
     ok = placed & (use | by_head)  # a point from the head needs no feet
     xy, t_ground = xy_all[ok], times[ok]
     if len(xy) == 0:  # feet above the horizon throughout: nothing on the ground to place
@@ -82,29 +85,43 @@ def track_boxes(track: Track, tick_frame: np.ndarray, tick_time: np.ndarray, fra
     return TrackBoxes(span, box2d, bridged, centre, heading, velocity)
 
 
-def ground_xy(boxes: np.ndarray, cam: Camera, size: tuple[float, float, float] = NOMINAL_SIZE,
+def ground_xy(boxes: np.ndarray, feet: np.ndarray, cam: Camera, size: tuple[float, float, float] = NOMINAL_SIZE,
               window: int = 1) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-    """Body centres [N, 2] on the ground from person boxes [N, 4], which boxes place one [N] and
-    which of those from the head [N].
+    """Body centres [N, 2] on the ground from person boxes [N, 4] (feet [N]: the landmark model saw
+    the feet), which boxes place one [N] and which of those from the head [N].
     From the feet: the box bottom's centre back-projected, pushed back half a body depth. From the
-    head instead where the feet point lies more than `FEET_FAR_RATIO` times as far as the head point
-    (the top's ray meeting the plane z = size[2]; the ratio's running median over `window` boxes, in
-    time order): the box bottom is then an occluder's edge."""
+    head instead where the box is cut (`cut_boxes`) and the feet point lies more than
+    `FEET_FAR_RATIO` times as far as the head point (the top's ray meeting the plane z = size[2]);
+    both the ratio and the cut evidence are running medians over `window` boxes, in time order.
+    The ratio alone does not tell a person whose legs an occluder hides from a whole one shorter
+    than size[2]: a 1.2 m child under a 2.1 m camera gives 2.25."""
     boxes = np.asarray(boxes, float).reshape(-1, 4)
     u = 0.5 * (boxes[:, 0] + boxes[:, 2])
-    feet, ok_feet = cam.ground_points(u, boxes[:, 3])
+    feet_pt, ok_feet = cam.ground_points(u, boxes[:, 3])
     head, ok_head = cam.head_ground_points(u, boxes[:, 1], size[2])
-    dist = np.linalg.norm(feet[:, :2], axis=1)
-    horiz = feet[:, :2] / np.maximum(dist, 1e-6)[:, None]
-    xy = feet[:, :2] + horiz * size[0] / 2
+    dist = np.linalg.norm(feet_pt[:, :2], axis=1)
+    horiz = feet_pt[:, :2] / np.maximum(dist, 1e-6)[:, None]
+    xy = feet_pt[:, :2] + horiz * size[0] / 2
     d_head = np.linalg.norm(np.nan_to_num(head[:, :2]), axis=1)
     ratio = np.where(ok_head, np.nan_to_num(dist, nan=np.inf) / np.maximum(d_head, 1e-6), 0.0)
+    cut = cut_boxes(boxes, feet, cam).astype(float)
     if window > 1:
         ratio = median_filter(ratio, size=window, mode="nearest")
-    from_head = ok_head & (~ok_feet | (ratio > FEET_FAR_RATIO))
+        cut = median_filter(cut, size=window, mode="nearest")
+    from_head = ok_head & (~ok_feet | ((ratio > FEET_FAR_RATIO) & (cut > 0.5)))
     if from_head.any():
         xy[from_head] = _head_xy(cam, u[from_head], boxes[from_head], size[2])
     return xy, ok_feet | from_head, from_head
+
+
+def cut_boxes(boxes: np.ndarray, feet: np.ndarray, cam: Camera) -> np.ndarray:
+    """[N] bool: the box may not show a whole person: its feet were not seen, or it lies within
+    `BORDER_MARGIN` of its height of the image's left, right or bottom border (the landmark model's
+    box of a person cut by the border ends short of it, on feet it guessed)."""
+    boxes = np.asarray(boxes, float).reshape(-1, 4)
+    m = BORDER_MARGIN * (boxes[:, 3] - boxes[:, 1])
+    border = (boxes[:, 0] <= m) | (boxes[:, 2] >= cam.width - m) | (boxes[:, 3] >= cam.height - m)
+    return ~np.asarray(feet, bool).reshape(-1) | border
 
 
 def _head_xy(cam: Camera, u: np.ndarray, boxes: np.ndarray, person: float, rounds: int = 3) -> np.ndarray:

@@ -244,7 +244,7 @@ class BoxRefiner:
         if not len(d):
             return Refined(np.zeros((0, 4)), np.zeros(0, bool), np.zeros(0))
         kp = self.estimator.predict(image, d.boxes, 0.25)
-        boxes, feet = d.boxes.copy(), np.zeros(len(d), bool)
+        boxes, feet, tight = d.boxes.copy(), np.zeros(len(d), bool), np.zeros(len(d), bool)
         for i, (uv, conf) in enumerate(zip(kp.landmarks_uv, kp.landmarks_conf)):
             ok = conf[:33] >= LANDMARK_CONF
             if ok.sum() < 6:
@@ -257,18 +257,23 @@ class BoxRefiner:
             boxes[i] = (pts[:, 0].min() - 0.04 * h, y_top - HEAD_TOP * h, pts[:, 0].max() + 0.04 * h,
                         y_feet + SOLE * h)
             feet[i] = bool(foot_ok.sum() >= 2)
+            tight[i] = True
         keep = np.sort(anc.nms(boxes, d.scores, DUPLICATE_IOU))
-        keep = keep[~_inside_nearer(boxes[keep])]
+        keep = keep[~_inside_nearer(boxes[keep], tight[keep])]
         return Refined(boxes[keep], feet[keep], d.scores[keep])
 
 
-def _inside_nearer(boxes: np.ndarray) -> np.ndarray:
-    """[N] bool: the box lies mostly (`CONTAINED`) inside a taller box reaching lower in the image
-    (a nearer person): a detection of that person's legs, or someone hidden behind them."""
+def _inside_nearer(boxes: np.ndarray, tight: np.ndarray | None = None) -> np.ndarray:
+    """[N] bool: the box lies mostly (`CONTAINED`) inside a taller tight box reaching lower in the
+    image (a nearer person): a detection of that person's legs, or someone hidden behind them. A
+    rough box (tight [N] False: the landmarks failed, the detector's circle is +-15 % off) holding a
+    tight one mostly inside it is dropped instead: it is that person, badly framed (kept, it would
+    drop the tight box and start the track on a wrong bottom)."""
     n = len(boxes)
     out = np.zeros(n, bool)
     if n < 2:
         return out
+    tight = np.ones(n, bool) if tight is None else np.asarray(tight, bool)
     x0 = np.maximum(boxes[:, None, 0], boxes[None, :, 0])
     y0 = np.maximum(boxes[:, None, 1], boxes[None, :, 1])
     x1 = np.minimum(boxes[:, None, 2], boxes[None, :, 2])
@@ -276,5 +281,7 @@ def _inside_nearer(boxes: np.ndarray) -> np.ndarray:
     inter = np.clip(x1 - x0, 0, None) * np.clip(y1 - y0, 0, None)
     area = np.maximum((boxes[:, 2] - boxes[:, 0]) * (boxes[:, 3] - boxes[:, 1]), 1e-9)
     h = boxes[:, 3] - boxes[:, 1]
-    nearer = (h[None, :] > 1.2 * h[:, None]) & (boxes[None, :, 3] >= boxes[:, None, 3])
-    return ((inter / area[:, None] >= CONTAINED) & nearer).any(axis=1)
+    nearer = (h[None, :] > 1.2 * h[:, None]) & (boxes[None, :, 3] >= boxes[:, None, 3]) & tight[None, :]
+    inside = inter / area[:, None] >= CONTAINED  # [i, j]: box i mostly inside box j
+    holds_tight = (inside.T & tight[None, :] & ~tight[:, None]).any(axis=1)  # rough i holds a tight j
+    return (inside & nearer).any(axis=1) | holds_tight
