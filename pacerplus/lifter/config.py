@@ -125,6 +125,8 @@ def load_lifter_config(path: str | Path | None = None) -> LifterConfig:
         source = str(path)
         validate(config, LIFTER_SCHEMA, source)
     cfg = from_section(LifterConfig, config, "")
+    if cfg.window % 2 == 0:
+        raise ConfigError(f"{source}: key 'window': must be odd (the centre frame is predicted), got {cfg.window}")
     for name in ("distance", "height", "pitch", "hfov", "width", "aspect", "speed"):
         lo, hi = getattr(cfg.camera, name)
         if lo > hi:

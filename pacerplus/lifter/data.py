@@ -124,9 +124,9 @@ def sample_windows(bank: MotionBank, cfg: LifterConfig, rng: np.random.Generator
     pos[:, :, 0] = root
     for j in range(1, J):
         p = PARENTS[j]
-        pos[:, :, j] = pos[:, :, p] + np.einsum("bwak,bk->bwa", Rw[:, :, p], offsets[:, j])
+        pos[:, :, j] = pos[:, :, p] + (Rw[:, :, p] @ offsets[:, None, j, :, None])[..., 0]
     marker = rng.standard_normal((B, J, 3)) * mc.marker_jitter
-    seen_pts = pos + np.einsum("bwjak,bjk->bwja", Rw, marker)
+    seen_pts = pos + (Rw @ marker[:, None, :, :, None])[..., 0]
     scale = factor[:, :1]  # [B, 1]
     head_top = pos[:, :, HEAD] + Rw[:, :, HEAD, :, 2] * (0.12 * scale[:, None])
     soles = pos[:, :, ANKLES].copy()
@@ -161,7 +161,7 @@ def sample_windows(bank: MotionBank, cfg: LifterConfig, rng: np.random.Generator
     C_t = C[:, None] + vel[:, None] * (0.1 * (np.arange(W) - h))[None, :, None]
 
     def project(points: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-        X = np.einsum("bak,bwjk->bwja", np.swapaxes(R_wc, 1, 2), points - C_t[:, :, None])
+        X = (points - C_t[:, :, None]) @ R_wc[:, None]  # optical-frame coordinates
         z = X[..., 2]
         zs = np.where(z > 0.1, z, np.nan)
         u = f_u[:, None, None] * X[..., 0] / zs + c_u[:, None, None]

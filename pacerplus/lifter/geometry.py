@@ -67,7 +67,7 @@ def normalise(uv: np.ndarray, conf: np.ndarray, box: np.ndarray, intrinsic: np.n
     f_u, f_v, c_u, c_v = (safe_in[..., i, None] for i in range(4))
     rays = np.stack([(uv[..., 0] - c_u) / f_u, (uv[..., 1] - c_v) / f_v, np.ones(uv.shape[:-1])], -1)
     rot = model_from_optical(safe_box, safe_in)  # [..., 3, 3]
-    m = np.einsum("...ab,...jb->...ja", rot, rays)
+    m = rays @ np.swapaxes(rot, -1, -2)
     scale = (safe_box[..., 3] - safe_box[..., 1]) / safe_in[..., 1]
     xy = m[..., :2] / m[..., 2:3] / scale[..., None, None]
     ok = ok_frame[..., None] & np.isfinite(xy).all(-1) & np.isfinite(conf) & (conf > 0) & (m[..., 2] > 0)

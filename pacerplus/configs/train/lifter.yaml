@@ -39,7 +39,7 @@ net:
   blocks: 2                    # residual blocks (two linear layers each)
   dropout: 0.1
 train:
-  steps: 16000                 # optimiser steps (batches): ~0.1 CPU s each (batch 256, one thread)
+  steps: 8000                  # optimiser steps (batches): ~0.1 CPU s each (batch 256, one thread)
   batch_size: 256
   lr: 1.0e-3                   # Adam step size at the first step ...
   lr_final: 2.0e-5             # ... decayed exponentially to this at the last
