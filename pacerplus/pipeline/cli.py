@@ -22,6 +22,7 @@ COMMAND_MODULES: tuple[str, ...] = (
     "stage",
     "synth",
     "import_video",
+    "convert",
     "motion",
     "track",
     "animate",

@@ -1,4 +1,8 @@
-"""`pacerplus inspect LOG [--check]`: summary of a Waymo v2 log; one clear line per problem and exit 3 on a bad log.
+"""`pacerplus inspect LOG [--check]`: summary of a Waymo log; one clear line per problem and exit 3 on a bad log.
+
+LOG is a v2 log folder, or Waymo v1 input (a .tfrecord file or a folder of them), which is
+converted to v2 in a temporary folder first (pacerplus.io.waymo_v1.detect.v2_view) and then
+summarised exactly like a v2 log.
 
 `--check` also validates the values `run` relies on (pacerplus.io.waymo.check) and prints
 the counts per problem and segment: exit 3 when an error-level problem is found, 0 with warnings.
@@ -14,11 +18,12 @@ from pathlib import Path
 from pacerplus.core.errors import EXIT_INPUT
 
 NAME = "inspect"
-HELP = "summarise a Waymo v2 log (segments, frames, cameras, LiDAR, pedestrians) and check it"
+HELP = "summarise a Waymo log (v2 folder or v1 .tfrecord: segments, frames, cameras, LiDAR, pedestrians) and check it"
 
 
 def add_arguments(p: argparse.ArgumentParser) -> None:
-    p.add_argument("log", type=Path, help="log root folder (<root>/<component>/<segment>.parquet)")
+    p.add_argument("log", type=Path, help="log root folder (<root>/<component>/<segment>.parquet), or a Waymo v1 "
+                                         ".tfrecord file or folder of them")
     p.add_argument("--json", action="store_true", help="print the summary as JSON")
     p.add_argument("--check", action="store_true",
                    help="also check the values run relies on: every image decodes cleanly at the calibrated size, "
@@ -27,10 +32,20 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
 
 
 def run(args: argparse.Namespace) -> int:
+    from pacerplus.io.waymo_v1.detect import is_v1, v2_view
+
+    if is_v1(args.log):
+        print(f"pacerplus inspect: {args.log}: Waymo v1 TFRecord input, converted to v2 in a temporary folder",
+              file=sys.stderr)
+    with v2_view(args.log) as log:
+        return _inspect(args, log)
+
+
+def _inspect(args: argparse.Namespace, log: Path) -> int:
     from pacerplus.io.waymo.summary import format_summary, summarise_log
 
-    summaries, problems = summarise_log(args.log)
-    checks = _check(args, summaries) if args.check else {}
+    summaries, problems = summarise_log(log)
+    checks = _check(args, log, summaries) if args.check else {}
     if args.json:
         from pacerplus.io.waymo.check import as_json
 
@@ -54,7 +69,7 @@ def run(args: argparse.Namespace) -> int:
     return EXIT_INPUT if problems or any(errors.values()) else 0
 
 
-def _check(args: argparse.Namespace, summaries: list[dict]) -> dict:
+def _check(args: argparse.Namespace, log: Path, summaries: list[dict]) -> dict:
     from pacerplus.core.config import load_config
     from pacerplus.io.waymo.check import check_values
     from pacerplus.io.waymo.plausibility import BoxLimits
@@ -62,4 +77,4 @@ def _check(args: argparse.Namespace, summaries: list[dict]) -> dict:
 
     ingest = load_config(args.config)["ingest"]
     limits = BoxLimits(ingest["max_box_size"], ingest["max_box_range"], ingest["max_box_speed"])
-    return {s["segment"]: check_values(SegmentReader(args.log, s["segment"]), limits) for s in summaries}
+    return {s["segment"]: check_values(SegmentReader(log, s["segment"]), limits) for s in summaries}

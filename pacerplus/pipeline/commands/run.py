@@ -1,4 +1,9 @@
-"""`pacerplus run LOG --out RUN`: the whole pipeline with Snakemake; ends with the main table and report path."""
+"""`pacerplus run LOG --out RUN`: the whole pipeline with Snakemake; ends with the main table and report path.
+
+LOG is a v2 log folder, or Waymo v1 input (a .tfrecord file or a folder of them): that is first
+converted into RUN/_v2_log/ (once: a rerun with the same input files converts nothing; see
+pacerplus.io.waymo_v1.detect.cached_v2_log), which the pipeline then reads as any v2 log.
+"""
 
 from __future__ import annotations
 
@@ -15,7 +20,8 @@ HELP = "run the pipeline (ingest -> ... -> report) on a log with Snakemake"
 
 
 def add_arguments(p: argparse.ArgumentParser) -> None:
-    p.add_argument("log", type=Path, help="log root folder (Waymo v2 layout <root>/<component>/<segment>.parquet)")
+    p.add_argument("log", type=Path, help="log root folder (Waymo v2 layout <root>/<component>/<segment>.parquet), "
+                                         "or a Waymo v1 .tfrecord file or folder of them (converted into RUN/_v2_log)")
     p.add_argument("--out", type=Path, required=True, help="run folder RUN (artefacts under RUN/<segment>/<stage>/)")
     p.add_argument("--cores", type=int, default=2, help="CPU cores Snakemake may use (jobs run in parallel)")
     p.add_argument("--config", type=Path, default=None, help="user config merged over the shipped default (`pacerplus config show`)")
@@ -31,7 +37,7 @@ def run(args: argparse.Namespace) -> int:
     from pacerplus.pipeline.snakemake_driver import Progress, RunOptions, run_workflow
 
     opts = RunOptions(
-        log=args.log, out=args.out, cores=args.cores, config_file=args.config, until=args.until,
+        log=_v2_log(args.log, args.out), out=args.out, cores=args.cores, config_file=args.config, until=args.until,
         pedestrians=tuple(p for p in args.pedestrians.split(",") if p), dry_run=args.dry_run,
         force=args.force, profile=args.profile, executor=args.executor,
     )
@@ -59,6 +65,28 @@ def run(args: argparse.Namespace) -> int:
     if not args.dry_run:
         _print_outputs(args.out, result.segments)
     return 0 if result.ok else 1
+
+
+def _v2_log(log: Path, run_dir: Path) -> Path:
+    """The v2 log the pipeline reads: LOG itself, or for v1 input its conversion in RUN/_v2_log/
+    (made under the run folder's lock, so two runs never convert into one folder at once)."""
+    from pacerplus.io.waymo_v1.detect import V2_CACHE, cached_v2_log, is_v1
+    from pacerplus.pipeline.run_process import RunFolderLock, folder_problem
+
+    if not is_v1(log):
+        return log
+    cache = run_dir / V2_CACHE
+
+    def said(done: object) -> None:
+        line = f"{done}: up to date in {cache}" if isinstance(done, str) else f"converted {done.line()}"
+        print(f"v1 input: {line}", flush=True)
+
+    try:
+        run_dir.mkdir(parents=True, exist_ok=True)
+    except OSError as exc:
+        raise folder_problem(exc, run_dir) from None
+    with RunFolderLock(run_dir.resolve()):
+        return cached_v2_log(log, cache, on_segment=said)
 
 
 def _print_outputs(run_dir: Path, segments: list[str]) -> None:
