@@ -35,7 +35,7 @@ def run(args: argparse.Namespace) -> int:
     from pacerplus.io.waymo_v1.detect import is_v1, v2_view
 
     if is_v1(args.log):
-        print(f"pacerplus inspect: {args.log}: Waymo v1 TFRecord input, converted to v2 in a temporary folder",
+        print(f"pacerplus inspect: {args.log}: read as Waymo v1 TFRecord input (converted to v2 in a temporary folder)",
               file=sys.stderr)
     with v2_view(args.log) as log:
         return _inspect(args, log)
