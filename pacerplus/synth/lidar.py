@@ -126,7 +126,9 @@ class TopLidar:
 
         Sub-rays are cast only where they can differ: pixels next to a change of static geom (or of
         hit / no hit) and the pixels towards the pedestrians; elsewhere the pixel's own ray stands for
-        all of them (one flat surface: their mean range is the centre's to ~1 mm)."""
+        all of them (inside one surface their mean range is the centre's within 5 mm for 99 % of the
+        pixels nearer than 25 m, tested; what this misses: an object thinner than the gap between
+        pixel centres that only a sub-ray meets, and the ground footprint's range spread far away)."""
         noise = self.spec.noise
         h, w = self.spec.beams, self.spec.columns
         rot, trans = world_from_vehicle[:3, :3], world_from_vehicle[:3, 3]
