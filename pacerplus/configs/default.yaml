@@ -80,6 +80,17 @@ pose3d:
   reprojection: 1.0    # weight of the IK term pulling the projected joints onto the 2D keypoints (0 = 3D only)
   heading: box         # root heading from the 3D box track (box) or from the fitted 3D keypoints (keypoints)
   threads: 1           # torch threads for the IK fit (0 = run.threads); 1 avoids thread spin on a busy machine
+  views: best          # best: the best camera's keypoints per frame | all: every view of keypoints.cameras=all (docs/stages/pose3d.md)
+  lidar: 0.0           # weight of the IK term pulling the LiDAR returns on the pedestrian onto the body's capsules (0 = off)
+  lidar_scale: 0.04    # m: robust (Geman-McClure) scale of that point-to-surface distance
+  lidar_max_points: 64 # LiDAR returns per frame used by the fit (evenly subsampled)
+  body_scale: false    # scale the skeleton to the pedestrian's height from its 3D boxes (joint_pos and meta body_scale)
+  root_xy: box         # root xy: the 3D box centre (box) or the box centre plus the fitted pelvis offset (fit)
+  root_z: ground       # root height: the lowest foot on the ground (ground) or the box centre plus the fitted offset (fit)
+  foot_prior: 0.0      # pull of the ankle and toe rotations towards a flat foot in the IK fit (0 = off)
+  lidar_confidence: 0.0          # confidence of a joint the LiDAR supports (rule in docs/stages/pose3d.md; 0 = off)
+  lidar_confidence_points: 3     # ... returns it needs on the shapes meeting at the joint
+  lidar_confidence_distance: 0.05  # ... within this distance (m) of their surface
   hmr:                 # optional human mesh recovery ONNX model with SMPL pose output (docs/stages/pose3d.md)
     path: ""           # .onnx file; "" = off (fit the keypoint model's 3D joints instead)
     sha256: ""         # checked at load ("" = skip)

@@ -21,7 +21,8 @@ import numpy as np
 from scipy.spatial.transform import Rotation
 
 from pacerplus.core.rotations import from_scipy, to_rotvec
-from pacerplus.body.skeleton import SKELETON, a_pose_local_quat, fk_torch, rest_local_quat
+from pacerplus.body.skeleton import SKELETON, Skeleton, a_pose_local_quat, fk_torch, rest_local_quat
+from pacerplus.stages.pose3d.surface import capsules, fk_rotations, geman_mcclure, surface_distance
 
 # Limbs used to scale targets to the skeleton (parent, child) by name.
 _SCALE_LIMBS = (("L_Hip", "L_Knee"), ("L_Knee", "L_Ankle"), ("R_Hip", "R_Knee"), ("R_Knee", "R_Ankle"),
@@ -35,15 +36,38 @@ SMOOTH_SCALE = 0.05
 
 @dataclass(frozen=True)
 class Reprojection:
-    """2D evidence for the fit: per frame the camera, the person's world anchor and 2D joints."""
+    """2D evidence for the fit: per view (one camera at one frame) the camera, the 2D joints and the
+    person's world anchor at that frame. `row` None: one view per frame (V = F), in frame order."""
 
     anchor: np.ndarray  # [F, 3] world position the pelvis is placed at (box centre), NaN = no camera
-    camera_from_world: np.ndarray  # [F, 4, 4] Waymo camera frame <- world
-    intrinsic: np.ndarray  # [F, 4] f_u, f_v, c_u, c_v
-    uv: np.ndarray  # [F, 24, 2] detected joints (px)
-    weights: np.ndarray  # [F, 24] their confidences (0 = unused)
-    height_px: np.ndarray  # [F] person box height (px): 2D errors are measured in box heights
+    camera_from_world: np.ndarray  # [V, 4, 4] Waymo camera frame <- world
+    intrinsic: np.ndarray  # [V, 4] f_u, f_v, c_u, c_v
+    uv: np.ndarray  # [V, 24, 2] detected joints (px)
+    weights: np.ndarray  # [V, 24] their confidences (0 = unused)
+    height_px: np.ndarray  # [V] person box height (px): 2D errors are measured in box heights
     person_height: float = 1.7  # m: turns box heights back into metres, like the 3D term
+    row: np.ndarray | None = None  # [V] the frame of each view
+
+    def rows(self) -> np.ndarray:
+        return np.arange(len(self.intrinsic)) if self.row is None else np.asarray(self.row, int)
+
+
+@dataclass(frozen=True)
+class LidarEvidence:
+    """LiDAR returns on the pedestrian, pulled onto the posed body's surface (surface.py)."""
+
+    anchor: np.ndarray  # [F, 3] world position the pelvis is placed at (box centre), every frame
+    row: np.ndarray  # [P] the frame of each return
+    xyz: np.ndarray  # [P, 3] world position (m)
+
+
+@dataclass(frozen=True)
+class FittedPose:
+    """What `fit_pose` gives."""
+
+    local_quat: np.ndarray  # [F, 24, 4] wxyz
+    offset: np.ndarray  # [F, 3] fitted pelvis offset from the anchor (0 without 2D or LiDAR evidence)
+    joints: np.ndarray  # [F, 24, 3] pelvis-relative FK joints of the (scaled) skeleton
 
 
 @dataclass(frozen=True)
@@ -57,11 +81,14 @@ class IKConfig:
     min_weight: float = 0.05  # confidences below this are ignored in the data term
     reprojection: float = 1.0  # weight of the 2D reprojection term (when 2D evidence is given)
     anchor_prior: float = 0.1  # pull of the per-frame pelvis offset from its anchor (per m^2)
+    lidar: float = 0.0  # weight of the LiDAR surface term (when LiDAR evidence is given; 0 = off)
+    lidar_scale: float = 0.04  # m: Geman-McClure scale of the point-to-surface distance
+    foot_prior: float = 0.0  # pull of the ankle and toe rotations towards rest (a flat foot), per rad^2
 
 
-def target_scale(targets: np.ndarray, weights: np.ndarray) -> float:
+def target_scale(targets: np.ndarray, weights: np.ndarray, skeleton: Skeleton = SKELETON) -> float:
     """Skeleton limb length / target limb length (weighted median over frames and limbs)."""
-    rest = SKELETON.rest_positions()
+    rest = skeleton.rest_positions()
     ratios, w = [], []
     for a, b in _SCALE_LIMBS:
         ia, ib = SKELETON.index(a), SKELETON.index(b)
@@ -100,14 +127,27 @@ def _limit_bounds() -> tuple[np.ndarray, np.ndarray]:
 
 
 def fit_rotations(targets: np.ndarray, weights: np.ndarray, cfg: IKConfig = IKConfig(), seed: int = 0,
-                  init_quat: np.ndarray | None = None, reproj: Reprojection | None = None) -> np.ndarray:
+                  init_quat: np.ndarray | None = None, reproj: Reprojection | None = None,
+                  lidar: LidarEvidence | None = None, skeleton: Skeleton = SKELETON) -> np.ndarray:
+    """Local rotations [F, 24, 4] (wxyz) of `fit_pose`."""
+    return fit_pose(targets, weights, cfg, seed, init_quat, reproj, lidar, skeleton).local_quat
+
+
+def fit_pose(targets: np.ndarray, weights: np.ndarray, cfg: IKConfig = IKConfig(), seed: int = 0,
+             init_quat: np.ndarray | None = None, reproj: Reprojection | None = None,
+             lidar: LidarEvidence | None = None, skeleton: Skeleton = SKELETON,
+             root_yaw: np.ndarray | None = None) -> FittedPose:
     """Local rotations [F, 24, 4] (wxyz) whose pelvis-relative FK best matches targets [F, 24, 3].
 
     `init_quat` [F, 24, 4] (e.g. an HMR model's pose) starts the fit; NaN rows fall back to the
-    default start (A-pose, pelvis from the hips and spine). With `reproj`, the joints placed at
-    each frame's anchor (plus a small fitted offset) are also projected into that frame's camera
-    and pulled towards the detected 2D joints: the (more accurate) 2D keypoints correct the 3D
-    guess across the view, while depth comes from the 3D guess and the fixed bone lengths."""
+    default start (A-pose, pelvis from the hips and spine, or turned to `root_yaw` [F] where a frame
+    has no 3D target). With `reproj`, the joints placed at each frame's anchor (plus a small fitted
+    offset) are also projected into each view's camera and pulled towards its detected 2D joints:
+    the (more accurate) 2D keypoints correct the 3D guess across each view, and two views fix the
+    depth too. With `lidar`, the returns on the pedestrian are pulled onto the surface of the posed
+    body's capsules at the same place (robust: a return far from the body costs at most
+    `lidar_scale`^2), which fixes the body's place and the limbs the returns fall on, also in frames
+    no camera sees. `skeleton` (e.g. surface.scaled_skeleton) gives the bone lengths and shapes."""
     import torch
     from kornia.geometry.conversions import axis_angle_to_quaternion
 
@@ -115,9 +155,12 @@ def fit_rotations(targets: np.ndarray, weights: np.ndarray, cfg: IKConfig = IKCo
     F, J = targets.shape[:2]
     w = np.where(np.isfinite(targets).all(-1) & (weights >= cfg.min_weight), weights, 0.0)
     tgt = np.nan_to_num(targets - targets[:, :1])  # pelvis-relative
-    tgt = tgt * target_scale(tgt, w)
-    init = np.broadcast_to(to_rotvec(a_pose_local_quat()), (F, J, 3)).copy()
+    tgt = tgt * target_scale(tgt, w, skeleton)
+    init = np.broadcast_to(to_rotvec(a_pose_local_quat(skeleton=skeleton)), (F, J, 3)).copy()
     init[:, 0] = initial_root(np.where(w[..., None] > 0, tgt, np.nan))
+    if root_yaw is not None:
+        blind = ~(w > 0).any(-1) & np.isfinite(root_yaw)
+        init[blind, 0] = np.stack([np.zeros(blind.sum()), np.zeros(blind.sum()), np.asarray(root_yaw)[blind]], -1)
     if init_quat is not None:
         given = np.isfinite(init_quat).all(axis=(1, 2))
         init[given] = to_rotvec(init_quat[given])
@@ -126,38 +169,63 @@ def fit_rotations(targets: np.ndarray, weights: np.ndarray, cfg: IKConfig = IKCo
     target_t = torch.tensor(tgt, dtype=dt)
     w_t = torch.tensor(w, dtype=dt)
     w_sum = w_t.sum().clamp_min(1e-6)
+    offsets = torch.tensor(skeleton.offsets, dtype=dt)
     lo, hi = (torch.tensor(b, dtype=dt) for b in _limit_bounds())
-    zeros = torch.zeros((F, 3), dtype=dt)
     eps = cfg.smooth_eps
     params = [rv]
-    use_2d = reproj is not None and cfg.reprojection > 0
+    use_2d = reproj is not None and cfg.reprojection > 0 and len(reproj.intrinsic) > 0
+    use_lidar = lidar is not None and cfg.lidar > 0 and len(lidar.xyz) > 0
+    anchor_np = lidar.anchor if use_lidar else (reproj.anchor if use_2d else np.zeros((F, 3)))
+    anchor = torch.tensor(np.nan_to_num(anchor_np), dtype=dt)
+    offset = torch.zeros((F, 3), dtype=dt, requires_grad=use_2d or use_lidar)
+    if use_2d or use_lidar:
+        params.append(offset)
     if use_2d:
-        ok = np.isfinite(reproj.anchor).all(-1) & np.isfinite(reproj.height_px) & (reproj.height_px > 0)
+        vrow = reproj.rows()
+        ok = (np.isfinite(reproj.anchor[vrow]).all(-1) & np.isfinite(reproj.height_px) & (reproj.height_px > 0)
+              & np.isfinite(reproj.intrinsic).all(-1))
         w2 = np.where(ok[:, None] & np.isfinite(reproj.uv).all(-1) & (reproj.weights >= cfg.min_weight), reproj.weights, 0.0)
         w2_t = torch.tensor(w2, dtype=dt)
         w2_sum = w2_t.sum().clamp_min(1e-6)
-        anchor = torch.tensor(np.nan_to_num(reproj.anchor), dtype=dt)
+        vrow_t = torch.tensor(vrow, dtype=torch.long)
         cfw = torch.tensor(np.nan_to_num(reproj.camera_from_world), dtype=dt)
         intr = torch.tensor(np.nan_to_num(reproj.intrinsic, nan=1.0), dtype=dt)
         uv_t = torch.tensor(np.nan_to_num(reproj.uv), dtype=dt)
         px_to_m = torch.tensor(reproj.person_height / np.where(ok, reproj.height_px, 1.0), dtype=dt)
-        offset = torch.zeros((F, 3), dtype=dt, requires_grad=True)
-        params.append(offset)
+    if use_lidar:
+        caps = capsules(skeleton)
+        prow = torch.tensor(np.asarray(lidar.row, int), dtype=torch.long)
+        pts = torch.tensor(np.asarray(lidar.xyz, float), dtype=dt)
+    zeros = torch.zeros((F, 3), dtype=dt)
+
+    def fk() -> tuple["torch.Tensor", "torch.Tensor | None"]:
+        if use_lidar:  # world rotation matrices for the shapes
+            return fk_rotations(rv, offsets, skeleton.parents)
+        return fk_torch(zeros, axis_angle_to_quaternion(rv), skeleton)[0], None
+
+    feet = [skeleton.index(n) for n in ("L_Ankle", "L_Toe", "R_Ankle", "R_Toe")]
     opt = torch.optim.Adam(params, lr=cfg.learning_rate)
     for _ in range(cfg.iterations):
         opt.zero_grad()
-        pos, _ = fk_torch(zeros, axis_angle_to_quaternion(rv))
+        pos, rot = fk()
         data = (w_t * ((pos - target_t) ** 2).sum(-1)).sum() / w_sum
         loss = data + cfg.prior * (rv[:, 1:] ** 2).sum(-1).mean()
+        if cfg.foot_prior > 0:
+            loss = loss + cfg.foot_prior * (rv[:, feet] ** 2).sum(-1).mean()
         if use_2d:
-            world = pos + (anchor + offset)[:, None]
+            world = pos[vrow_t] + (anchor + offset)[vrow_t][:, None]
             cam = torch.einsum("fab,fjb->fja", cfw[:, :3, :3], world) + cfw[:, None, :3, 3]
             depth = cam[..., 0].clamp_min(0.1)
             u = intr[:, None, 2] - intr[:, None, 0] * cam[..., 1] / depth
             v = intr[:, None, 3] - intr[:, None, 1] * cam[..., 2] / depth
             err2 = ((u - uv_t[..., 0]) ** 2 + (v - uv_t[..., 1]) ** 2) * px_to_m[:, None] ** 2
             loss = loss + cfg.reprojection * (w2_t * err2).sum() / w2_sum
+        if use_2d or use_lidar:
             loss = loss + cfg.anchor_prior * (offset ** 2).sum(-1).mean()
+        if use_lidar:
+            local = pts - (anchor + offset)[prow]
+            d, _ = surface_distance(local, pos[prow], rot[prow], caps)
+            loss = loss + cfg.lidar * geman_mcclure(d, cfg.lidar_scale).mean()
         if F >= 3 and cfg.smoothing > 0:
             acc = pos[2:] - 2 * pos[1:-1] + pos[:-2]
             robust = torch.sqrt((acc ** 2).sum(-1) + eps ** 2) - eps
@@ -168,7 +236,11 @@ def fit_rotations(targets: np.ndarray, weights: np.ndarray, cfg: IKConfig = IKCo
         loss.backward()
         opt.step()
     rvn = rv.detach().numpy()
-    return from_scipy(Rotation.from_rotvec(rvn.reshape(-1, 3)), (F, J))
+    with torch.no_grad():
+        pos, _ = fk()
+    return FittedPose(from_scipy(Rotation.from_rotvec(rvn.reshape(-1, 3)), (F, J)), offset.detach().numpy().copy(),
+                      pos.numpy())
 
 
-__all__ = ["IKConfig", "Reprojection", "fit_rotations", "initial_root", "rest_local_quat", "target_scale"]
+__all__ = ["FittedPose", "IKConfig", "LidarEvidence", "Reprojection", "fit_pose", "fit_rotations", "initial_root",
+           "rest_local_quat", "target_scale"]

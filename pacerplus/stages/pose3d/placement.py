@@ -7,7 +7,7 @@ import numpy as np
 from pacerplus.core.catalogue import HEIGHTGRID
 from pacerplus.core.heightgrid import HeightGrid
 from pacerplus.core.rotations import quat_mul, slerp_series, yaw_of, yaw_quat
-from pacerplus.body.skeleton import fk_numpy, foot_box_corners
+from pacerplus.body.skeleton import SKELETON, Skeleton, fk_numpy, foot_box_corners
 
 
 def with_heading(root_quat: np.ndarray, heading: np.ndarray) -> np.ndarray:
@@ -35,17 +35,18 @@ def resample_rotations(times: np.ndarray, local_quat: np.ndarray, new_times: np.
     return slerp_series(times, local_quat, new_times)
 
 
-def lowest_foot_points(root_pos: np.ndarray, local_quat: np.ndarray) -> np.ndarray:
+def lowest_foot_points(root_pos: np.ndarray, local_quat: np.ndarray, skeleton: Skeleton = SKELETON) -> np.ndarray:
     """[T, 3] the lowest corner of the foot boxes (ankle and toe geoms) per frame."""
-    pos, quat = fk_numpy(root_pos, local_quat)
-    corners = foot_box_corners(pos, quat).reshape(len(root_pos), -1, 3)  # [T, 4 x 8, 3]
+    pos, quat = fk_numpy(root_pos, local_quat, skeleton)
+    corners = foot_box_corners(pos, quat, skeleton).reshape(len(root_pos), -1, 3)  # [T, 4 x 8, 3]
     return corners[np.arange(len(corners)), corners[..., 2].argmin(axis=1)]
 
 
-def feet_on_ground(root_xy: np.ndarray, local_quat: np.ndarray, ground: "GroundModel") -> np.ndarray:
-    """[T, 3] root positions at `root_xy` whose lowest foot point touches the ground."""
+def feet_on_ground(root_xy: np.ndarray, local_quat: np.ndarray, ground: "GroundModel",
+                   skeleton: Skeleton = SKELETON) -> np.ndarray:
+    """[T, 3] root positions at `root_xy` whose lowest foot point (of `skeleton`) touches the ground."""
     root = np.concatenate([root_xy, np.zeros((len(root_xy), 1))], axis=1)
-    low = lowest_foot_points(root, local_quat)
+    low = lowest_foot_points(root, local_quat, skeleton)
     root[:, 2] = ground.height(low[:, :2], np.arange(len(root))) - low[:, 2]
     return root
 

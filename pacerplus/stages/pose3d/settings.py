@@ -37,4 +37,15 @@ class Pose3DSettings:
     reprojection: float = 1.0  # weight of the 2D reprojection term of the IK (0 = 3D only)
     heading: str = "box"  # root heading from the 3D box track (box) or the fitted keypoints (keypoints)
     threads: int = 1  # torch threads for the IK fit (0 = run.threads)
+    views: str = "best"  # best: the best camera's keypoints per frame | all: every view keypoints.cameras=all gives
+    lidar: float = 0.0  # weight of the LiDAR term pulling the returns on the pedestrian onto the body (0 = off)
+    lidar_scale: float = 0.04  # m: robust (Geman-McClure) scale of the point-to-surface distance
+    lidar_max_points: int = 64  # returns per frame used by the fit (evenly subsampled)
+    body_scale: bool = False  # scale the skeleton to the pedestrian's height from its 3D boxes (joint_pos, meta)
+    root_xy: str = "box"  # root xy: the 3D box centre (box) or box centre + the fitted pelvis offset (fit)
+    root_z: str = "ground"  # root height: lowest foot on the ground (ground) | box centre + fitted offset (fit)
+    foot_prior: float = 0.0  # pull of the ankle and toe rotations towards a flat foot in the IK fit (0 = off)
+    lidar_confidence: float = 0.0  # confidence given to a joint the LiDAR supports (0 = rule off)
+    lidar_confidence_points: int = 3  # ... returns it needs on the shapes meeting at the joint
+    lidar_confidence_distance: float = 0.05  # ... within this distance (m) of their surface
     hmr: HMRSettings = field(default_factory=HMRSettings)

@@ -21,7 +21,8 @@ import pyarrow.compute as pc
 
 from pacerplus.core.resources import job_threads
 from pacerplus.core.artefacts import provenance, read_json, read_npz, read_parquet, write_npz
-from pacerplus.core.catalogue import CAMERAS, EGO_POSES, HEIGHTGRID, KEYPOINTS, REFERENCE, TRACKS
+from pacerplus.core.catalogue import (CAMERAS, EGO_POSES, HEIGHTGRID, KEYPOINTS, PEDESTRIAN_POINTS, REFERENCE, TRACKS,
+                                      PedestrianPointSet, read_pedestrian_points)
 from pacerplus.core.config import validate
 from pacerplus.core.errors import InputError
 from pacerplus.core.heightgrid import HeightGrid
@@ -33,7 +34,9 @@ from pacerplus.io.waymo.schema import CAMERA
 from pacerplus.core.stage import StageContext
 from pacerplus.stages.pose3d.camera import world_from_model
 from pacerplus.stages.pose3d.hmr import HMRModel
-from pacerplus.stages.pose3d.ik import IKConfig, Reprojection, fit_rotations
+from pacerplus.stages.pose3d.confidence import lidar_supported
+from pacerplus.stages.pose3d.ik import IKConfig, LidarEvidence, Reprojection, fit_pose
+from pacerplus.stages.pose3d.surface import body_scale_from_boxes, scaled_skeleton
 from pacerplus.stages.pose3d.settings import Pose3DSettings
 from pacerplus.stages.pose3d.placement import (
     GroundModel,
@@ -72,6 +75,91 @@ def world_targets(kp: dict[str, np.ndarray], cameras: dict[int, dict[str, Any]],
         rel = j3d[f] - j3d[f, :1]
         out[f] = rel @ rot.T
     return out
+
+
+def keypoint_views(kp: dict[str, np.ndarray]) -> dict[str, np.ndarray]:
+    """The keypoints' views: its view_* arrays (keypoints.cameras=all), else one per seen frame
+    from the per-frame (best camera) arrays. Keys row, camera, uv, conf, box (and joints3d)."""
+    if "view_row" in kp:
+        out = {k: kp[f"view_{k}"] for k in ("row", "camera", "uv", "conf", "box")}
+        if "view_joints3d" in kp:
+            out["joints3d"] = kp["view_joints3d"]
+        return out
+    seen = np.flatnonzero(np.asarray(kp["camera"]) >= 0)
+    out = {"row": seen, **{k: kp[k][seen] for k in ("camera", "uv", "conf", "box")}}
+    if "joints3d" in kp:
+        out["joints3d"] = kp["joints3d"][seen]
+    return out
+
+
+def view_targets(views: dict[str, np.ndarray], frame_index: np.ndarray, cameras: dict[int, dict[str, Any]],
+                 world_from_vehicle: dict[int, np.ndarray]) -> tuple[np.ndarray, np.ndarray]:
+    """[F, 24, 3] pelvis-relative world joint vectors and [F, 24] confidences from every view: per
+    joint the confidence-weighted mean of the views' 3D guesses turned into the world, and the
+    highest confidence of any view (a joint one camera sees is seen)."""
+    F = len(frame_index)
+    num = np.zeros((F, SKELETON.num_joints, 3))
+    den = np.zeros((F, SKELETON.num_joints))
+    conf = np.zeros((F, SKELETON.num_joints))
+    j3d = views["joints3d"].astype(np.float64)
+    for v, (row, cam) in enumerate(zip(views["row"], views["camera"])):
+        fi = int(frame_index[row])
+        if not np.isfinite(j3d[v]).all() or fi not in world_from_vehicle or int(cam) not in cameras:
+            continue
+        c = cameras[int(cam)]
+        box = views["box"][v]
+        rot = world_from_model(np.array([(box[0] + box[2]) / 2, (box[1] + box[3]) / 2]),
+                               np.asarray(c["intrinsic_vector"], float), np.asarray(c["vehicle_from_camera"], float),
+                               world_from_vehicle[fi])
+        w = views["conf"][v].astype(np.float64) + 1e-6
+        num[row] += w[:, None] * ((j3d[v] - j3d[v, :1]) @ rot.T)
+        den[row] += w
+        conf[row] = np.maximum(conf[row], views["conf"][v])
+    out = np.where(den[..., None] > 0, num / np.maximum(den, 1e-12)[..., None], np.nan)
+    return out, conf
+
+
+def view_reprojection(views: dict[str, np.ndarray], frame_index: np.ndarray, cameras: dict[int, dict[str, Any]],
+                      world_from_vehicle: dict[int, np.ndarray], anchor: np.ndarray) -> Reprojection:
+    """The 2D joints of every view with its camera, for the IK's reprojection term."""
+    V = len(views["row"])
+    cfw = np.full((V, 4, 4), np.nan)
+    intr = np.full((V, 4), np.nan)
+    for v, (row, cam) in enumerate(zip(views["row"], views["camera"])):
+        fi = int(frame_index[row])
+        if fi not in world_from_vehicle or int(cam) not in cameras:
+            continue
+        c = cameras[int(cam)]
+        cfw[v] = np.linalg.inv(world_from_vehicle[fi] @ np.asarray(c["vehicle_from_camera"], float))
+        intr[v] = np.asarray(c["intrinsic_vector"], float)[:4]
+    ok = np.isfinite(intr).all(-1)
+    box = views["box"].astype(np.float64)
+    return Reprojection(
+        anchor=anchor, camera_from_world=cfw, intrinsic=intr, uv=views["uv"].astype(np.float64),
+        weights=np.where(ok[:, None], views["conf"], 0.0).astype(np.float64),
+        height_px=np.where(ok, box[:, 3] - box[:, 1], np.nan), row=np.asarray(views["row"], int),
+    )
+
+
+def lidar_evidence(points: PedestrianPointSet | None, frame_index: np.ndarray, anchor: np.ndarray,
+                   max_points: int) -> LidarEvidence | None:
+    """The returns on the pedestrian at its keypoint frames, at most `max_points` per frame (evenly
+    spaced in the artefact's order); None without any."""
+    if points is None or len(points.xyz) == 0:
+        return None
+    slot = {int(fi): k for k, fi in enumerate(frame_index)}
+    rows, xyz = [], []
+    for fi in np.unique(points.frame_index):
+        if int(fi) not in slot:
+            continue
+        sel = np.flatnonzero(points.frame_index == fi)
+        if len(sel) > max_points:
+            sel = sel[np.round(np.linspace(0, len(sel) - 1, max_points)).astype(int)]
+        rows.append(np.full(len(sel), slot[int(fi)]))
+        xyz.append(points.xyz[sel])
+    if not rows:
+        return None
+    return LidarEvidence(anchor=anchor, row=np.concatenate(rows), xyz=np.concatenate(xyz))
 
 
 IMAGE_COLUMN = "[CameraImageComponent].image"
@@ -145,34 +233,67 @@ class Fitted:
     t: np.ndarray  # [T] s
     ground: str  # GroundModel.source
     frames_with_pose: int
+    body_scale: float = 1.0  # the skeleton's scale (pose3d.body_scale)
+    joint_pos: np.ndarray | None = None  # [T, 24, 3] FK of the scaled skeleton (body_scale != 1), else None
+    frames_with_lidar: int = 0  # log frames with LiDAR returns used by the fit
+    joints_lidar_supported: int = 0  # joint-frames (10 Hz) whose confidence the LiDAR rule raised
 
 
 def fit_reference(kp: dict[str, np.ndarray], track: dict[str, np.ndarray], rows: list[int], targets: np.ndarray,
                   init: np.ndarray | None, reproj: Reprojection, grid: HeightGrid | None, cfg: Pose3DSettings,
-                  seed: int) -> Fitted:
-    """IK of the skeleton's rotations to the world joint `targets` [F, 24, 3] (10 Hz), resampled to
-    30 Hz, the root on the box track (`track` rows `rows` per keypoint frame), feet on the ground."""
-    conf = kp["conf"].astype(np.float64)
+                  seed: int, lidar: LidarEvidence | None = None, conf: np.ndarray | None = None) -> Fitted:
+    """IK of the skeleton's rotations to the world joint `targets` [F, 24, 3] (10 Hz; with the 2D
+    views of `reproj` and the LiDAR returns of `lidar`), resampled to 30 Hz, the root on the box
+    track (`track` rows `rows` per keypoint frame), feet on the ground. `conf` [F, 24]: the joints'
+    confidences (default the keypoints' `conf`)."""
+    conf = (kp["conf"] if conf is None else conf).astype(np.float64)
     weights = np.where(np.isfinite(targets).all(-1), conf, 0.0)
     ik_cfg = IKConfig(smoothing=cfg.smoothing, iterations=cfg.iterations, min_weight=cfg.min_confidence,
-                      reprojection=cfg.reprojection)
-    local = fit_rotations(targets, weights, ik_cfg, seed=seed, init_quat=init, reproj=reproj)
+                      reprojection=cfg.reprojection, lidar=cfg.lidar, lidar_scale=cfg.lidar_scale,
+                      foot_prior=cfg.foot_prior)
+    trk = {k: np.asarray(track[k], float)[rows] for k in ("center_x", "center_y", "center_z", "height", "heading")}
+    scale = body_scale_from_boxes(trk["height"]) if cfg.body_scale else 1.0
+    skeleton = scaled_skeleton(scale)
+    use_lidar = lidar is not None and cfg.lidar > 0
+    fitted = fit_pose(targets, weights, ik_cfg, seed=seed, init_quat=init, reproj=reproj,
+                      lidar=lidar if use_lidar else None, skeleton=skeleton,
+                      root_yaw=trk["heading"] if use_lidar else None)
+    local = fitted.local_quat
+    supported = 0
+    if cfg.lidar_confidence > 0 and lidar is not None:
+        sup = lidar_supported(fitted, lidar, skeleton, cfg.lidar_confidence_points, cfg.lidar_confidence_distance)
+        raise_to = sup & (conf < cfg.lidar_confidence)
+        supported = int(raise_to.sum())
+        conf = np.where(raise_to, cfg.lidar_confidence, conf)
 
     # 10 Hz -> 30 Hz on the pedestrian's own time base.
     times = kp["timestamp_micros"].astype(np.float64) / 1e6
     t30 = uniform_times(times[0], times[-1], FPS)
     local30 = resample_rotations(times, local, t30) if len(times) > 1 else np.repeat(local, len(t30), 0)
     conf30 = np.clip(resample_series(times, conf, t30), 0.0, 1.0)
-    trk = {k: np.asarray(track[k], float)[rows] for k in ("center_x", "center_y", "center_z", "height", "heading")}
     xy30 = resample_series(times, np.stack([trk["center_x"], trk["center_y"]], -1), t30)
+    if cfg.root_xy == "fit":
+        xy30 = xy30 + resample_series(times, fitted.offset[:, :2], t30)
     bottom30 = np.interp(t30, times, trk["center_z"] - trk["height"] / 2)
     if cfg.heading == "box":
         local30[:, 0] = with_heading(local30[:, 0], resample_heading(times, trk["heading"], t30))
 
     ground = GroundModel(grid, bottom30)
     root30 = feet_on_ground(xy30, local30, ground)
+    fit_z = None
+    if cfg.root_z == "fit":  # the fitted pelvis height (the LiDAR's, where it has returns)
+        fit_z = resample_series(times, trk["center_z"] + fitted.offset[:, 2], t30)
+        root30[:, 2] = fit_z
     clip = MotionClip(root30, local30, fps=FPS, t0=float(t30[0]))
-    return Fitted(clip, conf30, t30, ground.source, int(np.isfinite(targets).all(-1).any(-1).sum()))
+    joint_pos = None
+    if scale != 1.0:  # the pedestrian's own size, its feet on the same ground (simulate uses the clip's)
+        root_s = feet_on_ground(xy30, local30, ground, skeleton)
+        if fit_z is not None:
+            root_s[:, 2] = fit_z
+        joint_pos, _ = fk_numpy(root_s, local30, skeleton)
+    frames_lidar = int(len(np.unique(lidar.row))) if use_lidar and lidar is not None else 0
+    return Fitted(clip, conf30, t30, ground.source, int(np.isfinite(targets).all(-1).any(-1).sum()), scale, joint_pos,
+                  frames_lidar, supported)
 
 
 def run(ctx: StageContext) -> None:
@@ -207,19 +328,38 @@ def run(ctx: StageContext) -> None:
         raise InputError(f"{kp_path}: pedestrian {ped}: seen in no camera in {len(seen)} frames (camera all -1); "
                          "no reference can be fitted")
     init = None
+    conf = kp["conf"].astype(np.float64)
+    if cfg.views == "all" and "view_row" not in kp:
+        log.warning("%s: no view_* arrays (keypoints.cameras is not 'all'): pose3d.views=all uses the best views", kp_path)
+    views = keypoint_views(kp) if cfg.views == "all" and "view_row" in kp else None
     if cfg.hmr.enabled:
         targets, init = hmr_targets(ctx, HMRModel(cfg.hmr, threads), kp, cameras, wfv)
+    elif views is not None:
+        targets, conf = view_targets(views, kp["frame_index"], cameras, wfv)
     else:
         targets = world_targets(kp, cameras, wfv)
-    weights = np.where(np.isfinite(targets).all(-1), kp["conf"].astype(np.float64), 0.0)
+    weights = np.where(np.isfinite(targets).all(-1), conf, 0.0)
     if not ((weights >= cfg.min_confidence) & (weights > 0)).any():
         raise InputError(f"{kp_path}: pedestrian {ped}: no joint with confidence >= pose3d.min_confidence="
                          f"{cfg.min_confidence:g} in {len(seen)} frames; no reference can be fitted")
     anchor = np.stack([np.asarray(track[k], float)[rows] for k in ("center_x", "center_y", "center_z")], -1)
-    reproj = reprojection_evidence(kp, cameras, wfv, anchor)
+    if views is not None:
+        seen_rows = np.zeros(len(anchor), bool)
+        seen_rows[views["row"]] = True
+        reproj = view_reprojection(views, kp["frame_index"], cameras, wfv, np.where(seen_rows[:, None], anchor, np.nan))
+    else:
+        reproj = reprojection_evidence(kp, cameras, wfv, anchor)
+    lidar = None
+    if cfg.lidar > 0 or cfg.lidar_confidence > 0:
+        points = read_pedestrian_points(ctx.segment_dir, ped)
+        if points is None:
+            log.warning("%s not found: pose3d.lidar and pose3d.lidar_confidence have no returns to use",
+                        ctx.path(PEDESTRIAN_POINTS))
+        lidar = lidar_evidence(points, kp["frame_index"], anchor, cfg.lidar_max_points)
     grid_path = ctx.path(HEIGHTGRID)
     grid = HeightGrid.load(grid_path) if grid_path.exists() else None
-    fitted = fit_reference(kp, track, rows, targets, init, reproj, grid, cfg, ctx.seed)  # type: ignore[arg-type]
+    fitted = fit_reference(kp, track, rows, targets, init, reproj, grid, cfg, ctx.seed,  # type: ignore[arg-type]
+                           lidar=lidar, conf=conf)
 
     clip = fitted.clip
     meta = clip.to_meta({
@@ -232,6 +372,13 @@ def run(ctx: StageContext) -> None:
         "heading": cfg.heading,
         "frames_with_pose": fitted.frames_with_pose,
         "log_frames": int(len(kp["timestamp_micros"])),
+        **({} if cfg.views == "best" and cfg.lidar == 0 and not cfg.body_scale and cfg.lidar_confidence == 0 else {
+            "views": "all" if views is not None else "best",
+            "frames_with_lidar": fitted.frames_with_lidar,
+            "body_scale": fitted.body_scale,
+            "root_xy": cfg.root_xy,
+            "joints_lidar_supported": fitted.joints_lidar_supported,
+        }),
     })
     out = ctx.path(REFERENCE)
     validate(meta, str(REFERENCE.schema), str(out))
@@ -241,7 +388,7 @@ def run(ctx: StageContext) -> None:
         meta=meta,
         root_pos=clip.root_pos,
         local_quat=clip.local_quat,
-        joint_pos=clip.joint_positions().astype(np.float32),
+        joint_pos=(clip.joint_positions() if fitted.joint_pos is None else fitted.joint_pos).astype(np.float32),
         conf=fitted.conf.astype(np.float32),
         t=fitted.t,
     )
