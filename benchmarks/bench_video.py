@@ -6,7 +6,7 @@ tracked frame (goal <= 5 %), ground-plane position error by range (goal <= 0.3 m
 The camera is given (--camera-height / --pitch = the synthetic mount) for the goal figures; with
 --estimate-camera the importer fits height and pitch to the people instead (printed beside them).
 
-    python benchmarks/bench_video.py [--width 1280 --height 720] [--only a,b] [--estimate-camera]
+    python benchmarks/bench_video.py [--width 1280 --height 720] [--only a,b] [--estimate-camera] [--looks flat]
 """
 
 from __future__ import annotations
@@ -16,6 +16,7 @@ import os
 import shutil
 import tempfile
 import time
+from dataclasses import replace
 from pathlib import Path
 
 import numpy as np
@@ -30,6 +31,9 @@ def main() -> None:
     ap.add_argument("--seed", type=int, default=0)
     ap.add_argument("--only", default=None, help="comma-separated scenario names")
     ap.add_argument("--estimate-camera", action="store_true", help="also import with height/pitch estimated")
+    ap.add_argument("--looks", choices=("preset", "flat"), default="preset",
+                    help="preset: each pedestrian's own body and clothing as the preset draws them; flat: every one "
+                         "the mean skeleton in flat colours (the renders before the preset's honest people)")
     ap.add_argument("--keep", type=Path, default=None, help="keep videos and logs under this folder")
     args = ap.parse_args()
 
@@ -46,11 +50,17 @@ def main() -> None:
     total, total_est = Score(), Score()
     secs = 0.0
     frames = 0
+    if args.looks == "flat":
+        scenarios = [replace(sc, textured_clothing=False) for sc in scenarios]
+    own = args.looks == "preset"
+    looks = sorted({str(sc.textured_clothing) for sc in scenarios})
+    print(f"rendering (--looks {args.looks}): {'own bodies' if own else 'mean-skeleton people'}, textured clothing "
+          f"{'/'.join(looks)}, {args.width}x{args.height}")
     print(f"{'scenario':20s} {'visible':>7s} {'tracked':>7s} {'idsw':>4s} {'med err m':>9s} {'est h/pitch':>14s} {'s':>5s}")
     for sc in scenarios:
         s = still_camera(sc, args.width, args.height)
         video = work / f"{sc.name}.mp4"
-        truth = render_video(s, video)
+        truth = render_video(s, video, own_bodies=own)
         cam = truth.camera
         opts = ImportOptions(fov=float(np.degrees(cam.hfov)), camera_height=cam.position[2], pitch=float(np.degrees(cam.pitch)))
         log = work / f"log_{sc.name}"

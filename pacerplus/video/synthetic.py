@@ -51,14 +51,17 @@ def still_camera(scenario: Scenario, width: int, height: int, duration: float | 
 
 
 def render_video(scenario: Scenario, out: Path, camera: str = "FRONT", fps: float = 30.0,
-                 fourcc: str = "mp4v") -> VideoTruth:
-    """Render `camera` of a (still-ego) scenario to the video file `out`; returns its truth."""
+                 fourcc: str = "mp4v", own_bodies: bool = False) -> VideoTruth:
+    """Render `camera` of a (still-ego) scenario to the video file `out`; returns its truth.
+    Every pedestrian is the mean skeleton (about 1.61 m to the top of the head), unless
+    `own_bodies`: then each has the body `scenario.bodies` draws for it (synth/bodies.py; a
+    `BodyVariation(height=(1.2, 1.2))` is a child)."""
     import mujoco
 
     from pacerplus.synth import ego as ego_motion
     from pacerplus.synth import labels as lab
     from pacerplus.synth.generate import T0_MICROS
-    from pacerplus.synth.motion import pedestrian_clip
+    from pacerplus.synth.motion import pedestrian_clip, pedestrian_motions
     from pacerplus.synth.pedestrians import PosedClip, pose_pedestrian
     from pacerplus.synth.render import CameraRenderer
     from pacerplus.synth.scene import build_scene
@@ -71,8 +74,12 @@ def render_video(scenario: Scenario, out: Path, camera: str = "FRONT", fps: floa
     times = np.arange(n) / fps
     t0 = T0_MICROS * 1e-6
     ground = lambda x, y: terrain_height(scenario.terrain, x, y)  # noqa: E731
-    posed = [PosedClip(pedestrian_clip(p, float(times[-1]) + 0.1, t0, ground)) for p in scenario.pedestrians]
-    scene = build_scene(scenario)
+    if own_bodies:
+        posed = pedestrian_motions(scenario, float(times[-1]) + 0.1, t0, ground)[1]
+        scene = build_scene(scenario, [p.skeleton for p in posed])
+    else:
+        posed = [PosedClip(pedestrian_clip(p, float(times[-1]) + 0.1, t0, ground)) for p in scenario.pedestrians]
+        scene = build_scene(scenario)
     wfv = ego_motion.world_from_vehicle(scenario.ego, np.zeros(1))[0]
     scene.set_ego_pose(wfv)
     vfw = np.linalg.inv(wfv)
