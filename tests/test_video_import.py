@@ -112,7 +112,7 @@ def test_a_child_fully_seen_is_placed_from_its_feet(tmp_path):
     skeleton, 1.65 m) under the FRONT camera raised 1.65 / 1.2 times: the same image as the whole
     scene scaled by k = 1.2 / 1.65 about the ground below the camera, so it is imported with the
     camera at 2.1 m and scored against the truth scaled by k. Its feet point lies 2.25x as far as
-    its head point at 1.70 m, which alone would place it from the head (7.8 m off); seen whole, it is
+    its head point at 1.70 m, which alone would place it from the head (5.3 m off); seen whole, it is
     placed from the feet."""
     from dataclasses import replace
 
