@@ -266,6 +266,21 @@ def ground_truth_clip_path(log_dir: Path, segment: str, pedestrian: str) -> Path
     return Path(log_dir) / "ground_truth" / segment / "pedestrians" / f"{path_component(pedestrian, 'pedestrian id')}.npz"
 
 
+def read_ground_truth_joints(path: Path) -> "tuple[MotionClip, np.ndarray]":
+    """A ground-truth clip and its true world joints [T, 24, 3]: the file's stored `joint_pos` where the
+    pedestrian has a body of its own (metadata `body_file`: limbs unlike the skeleton's, so FK of the
+    rotations on the skeleton would be off), else FK on the skeleton (the stored copy is float32)."""
+    import numpy as np
+
+    from pacerplus.motion.clip import MotionClip
+
+    clip = MotionClip.load(path)
+    arrays, meta = read_npz(path)
+    if meta.get("body_file"):
+        return clip, arrays["joint_pos"].astype(np.float64)
+    return clip, clip.joint_positions()
+
+
 def ground_truth_terrain_path(log_dir: Path, segment: str) -> Path:
     """LOG/ground_truth/<segment>/terrain.npz: the scene's height grid in the log's frame."""
     return Path(log_dir) / "ground_truth" / segment / "terrain.npz"

@@ -27,6 +27,7 @@ from pacerplus.core.catalogue import (
     read_mask,
     read_reference,
     read_reference_conf,
+    read_ground_truth_joints,
     read_segment,
 )
 from pacerplus.core.errors import InputError
@@ -75,11 +76,15 @@ def origin_shift(seg_dir: Path) -> np.ndarray:
     return np.zeros(3) if shift is None else np.asarray(shift, dtype=float).reshape(3)
 
 
-def clip_track(clip: MotionClip, shift: np.ndarray | None = None) -> Track:
-    """A MotionClip as a 30 Hz track, moved by -`shift` (log frame -> run frame)."""
+def clip_track(clip: MotionClip, shift: np.ndarray | None = None, joints: np.ndarray | None = None) -> Track:
+    """A MotionClip as a 30 Hz track, moved by -`shift` (log frame -> run frame); `joints` [T, 24, 3]
+    (a 30 Hz clip only) replace the skeleton's FK positions (a ground truth with a body of its own)."""
     if abs(clip.fps - FPS) > 1e-6:
+        if joints is not None:
+            raise InputError(f"a clip at {clip.fps:g} Hz with its own joint positions cannot be resampled to {FPS:g} Hz")
         clip = clip.resample(FPS)
-    joints, rot = clip.fk()
+    fk_joints, rot = clip.fk()
+    joints = fk_joints if joints is None else joints
     if shift is not None:
         joints = joints - shift
     return Track(clip.times, joints, rot=rot)
@@ -170,7 +175,10 @@ def read_pedestrian(seg_dir: Path, log_dir: Path, segment: str, ped: str, prefer
         if sim_path.exists():
             sims[variant] = read_sim(sim_path)
     gt_path = ground_truth_clip_path(log_dir, segment, ped)
-    ground_truth = clip_track(MotionClip.load(gt_path), origin_shift(seg_dir)) if gt_path.exists() else None
+    ground_truth = None
+    if gt_path.exists():
+        gt_clip, gt_joints = read_ground_truth_joints(gt_path)
+        ground_truth = clip_track(gt_clip, origin_shift(seg_dir), gt_joints)
     hkp = None
     if prefer_reference == "lidar_hkp" or (prefer_reference == "auto" and ground_truth is None):
         hkp = read_lidar_hkp(seg_dir, ped)

@@ -21,6 +21,7 @@ from pacerplus.core.catalogue import (
     SIM,
     TRACKS,
     ground_truth_clip_path,
+    read_ground_truth_joints,
     read_segment,
 )
 from pacerplus.core.errors import InputError
@@ -139,8 +140,8 @@ def export_rerun(run_dir: Path, log_dir: Path | None, out: Path, max_points: int
                     _log_skeletons(rr, rec, f"{segment}/{ped}/sim_{variant}", sim["t"], sim["joint_pos"], COLOURS[f"sim_{variant}"])
             gt_path = None if log_dir is None else ground_truth_clip_path(log_dir, segment, name_of(ped, "pedestrian"))
             if gt_path is not None and gt_path.exists():
-                gt = MotionClip.load(gt_path)
-                gt_joints = gt.joint_positions() - origin_shift(seg_dir)
+                gt, gt_joints = read_ground_truth_joints(gt_path)
+                gt_joints = gt_joints - origin_shift(seg_dir)
                 _log_skeletons(rr, rec, f"{segment}/{ped}/ground_truth", gt.times, gt_joints, COLOURS["ground_truth"])
             counts["pedestrians"] += 1
     rec.flush()
