@@ -137,6 +137,12 @@ def test_boxes_inside_a_nearer_person_are_dropped():
     tight = [1091.0, 369.0, 1134.0, 551.0]
     assert _inside_nearer(np.array([rough, tight]), np.array([False, True])).tolist() == [True, False]
     assert _inside_nearer(np.array([rough, tight]), np.array([True, True])).tolist() == [False, True]
+    # legs_behind_car: both rough (the legs hidden, the landmarks failed twice): the inner one goes, as before
+    outer, inner = [979.0, 377.0, 1003.0, 441.0], [986.0, 388.0, 1000.0, 425.0]
+    assert _inside_nearer(np.array([outer, inner]), np.array([False, False])).tolist() == [False, True]
+    # ... and a tight box well below a rough one's top (the landmarks on the torso of a car-cut person) goes too
+    part = [972.0, 393.0, 993.0, 429.0]
+    assert _inside_nearer(np.array([[966.0, 364.0, 996.0, 446.0], part]), np.array([False, True])).tolist() == [False, True]
 
 
 def test_tracker_refuses_a_jump_to_another_persons_legs():

@@ -36,6 +36,7 @@ OVERHANG = 0.25  # share of a window that may lie past the image's border (black
 AROUND_SCALE = 2.0  # window around a tracked person / their height
 DUPLICATE_IOU = 0.6  # tight boxes overlapping more are the same person (the better detection kept)
 CONTAINED = 0.8  # a box with this share inside a nearer person's box is dropped (their legs)
+SAME_TOP = 0.15  # a tight box inside a rough one, tops this share of its height apart: one person
 EDGE_TOLERANCE = 0.15  # a detection may stick out of its window by this share of its radius
 
 
@@ -264,11 +265,13 @@ class BoxRefiner:
 
 
 def _inside_nearer(boxes: np.ndarray, tight: np.ndarray | None = None) -> np.ndarray:
-    """[N] bool: the box lies mostly (`CONTAINED`) inside a taller tight box reaching lower in the
-    image (a nearer person): a detection of that person's legs, or someone hidden behind them. A
+    """[N] bool: the box lies mostly (`CONTAINED`) inside a taller box reaching lower in the image
+    (a nearer person): a detection of that person's legs, or someone hidden behind them. A
     rough box (tight [N] False: the landmarks failed, the detector's circle is +-15 % off) holding a
-    tight one mostly inside it is dropped instead: it is that person, badly framed (kept, it would
-    drop the tight box and start the track on a wrong bottom)."""
+    tight one with its top within `SAME_TOP` of the rough box's height of its own is dropped
+    instead: that is the same person, badly framed (kept, it dropped the tight box and started the
+    track on a wrong bottom); a tight box lower down in a rough one is a part (legs hidden by a car:
+    the landmarks found on the torso) and goes as before."""
     n = len(boxes)
     out = np.zeros(n, bool)
     if n < 2:
@@ -281,7 +284,8 @@ def _inside_nearer(boxes: np.ndarray, tight: np.ndarray | None = None) -> np.nda
     inter = np.clip(x1 - x0, 0, None) * np.clip(y1 - y0, 0, None)
     area = np.maximum((boxes[:, 2] - boxes[:, 0]) * (boxes[:, 3] - boxes[:, 1]), 1e-9)
     h = boxes[:, 3] - boxes[:, 1]
-    nearer = (h[None, :] > 1.2 * h[:, None]) & (boxes[None, :, 3] >= boxes[:, None, 3]) & tight[None, :]
+    nearer = (h[None, :] > 1.2 * h[:, None]) & (boxes[None, :, 3] >= boxes[:, None, 3])
     inside = inter / area[:, None] >= CONTAINED  # [i, j]: box i mostly inside box j
-    holds_tight = (inside.T & tight[None, :] & ~tight[:, None]).any(axis=1)  # rough i holds a tight j
-    return (inside & nearer).any(axis=1) | holds_tight
+    # [i, j]: tight box i inside rough box j with its top at j's (the same head): one person
+    same = inside & tight[:, None] & ~tight[None, :] & (np.abs(boxes[:, None, 1] - boxes[None, :, 1]) <= SAME_TOP * h[None, :])
+    return (inside & nearer & ~same).any(axis=1) | same.any(axis=0)
