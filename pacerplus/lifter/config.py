@@ -43,6 +43,7 @@ class Camera:
     principal_jitter: float
     speed: tuple[float, float]
     min_box_height: float
+    across: float
 
 
 @dataclass(frozen=True)
@@ -57,6 +58,8 @@ class Keypoints:
     drop_frame: tuple[float, float]
     hidden_part: float
     hidden_guess: float
+    box_clip: bool
+    bad_frame: tuple[float, float]
 
 
 @dataclass(frozen=True)

@@ -8,7 +8,8 @@ body with randomly scaled bones, a camera (distance, height, yaw all round, pitc
 view, image size, principal point, translation), the 24 joints projected at 10 Hz (W frames), a
 person box, keypoint noise and outliers, confidences as BlazePose gives them (high when seen,
 lower on limbs behind the body, 0 outside the image) and occlusion (keypoints and whole frames
-dropped, a body part hidden for a while: confidence 0 or a low-confidence guess). Inputs are
+dropped, a body part hidden for a while: confidence 0 or a low-confidence guess; whole frames where
+the keypoint model fails), boxes clipped at the image border as label boxes are. Inputs are
 normalised by `geometry.normalise`; targets are the centre frame's root-relative joint positions
 and joint rotations in its box's model frame (`geometry` docstring).
 """
@@ -150,7 +151,7 @@ def sample_windows(bank: MotionBank, cfg: LifterConfig, rng: np.random.Generator
     C = pelvis + dist[:, None] * np.stack([np.cos(az), np.sin(az), np.zeros(B)], -1)
     C[:, 2] = ground + _u(rng, cam.height, B)
     to_p = pelvis - C
-    x_img = rng.uniform(-0.85, 0.85, B) * (width / 2) / f_u  # where the person lands across the image
+    x_img = rng.uniform(-1.0, 1.0, B) * cam.across * (width / 2) / f_u  # where the person lands across the image
     yaw = np.arctan2(to_p[:, 1], to_p[:, 0]) + np.arctan(x_img)
     elev = np.arctan2(-to_p[:, 2], np.hypot(to_p[:, 0], to_p[:, 1]))  # pelvis below the camera: positive
     half_v = np.arctan(height / 2 / f_v)
@@ -177,6 +178,10 @@ def sample_windows(bank: MotionBank, cfg: LifterConfig, rng: np.random.Generator
     box_w = np.maximum(size[..., 0], 0.35 * size[..., 1]) * box_h / np.maximum(size[..., 1], 1e-9)
     centre_uv = centre_uv + kc.box_shift * box_h[..., None] * rng.standard_normal((B, W, 2))
     box = np.concatenate([centre_uv - np.stack([box_w, box_h], -1) / 2, centre_uv + np.stack([box_w, box_h], -1) / 2], -1)
+    if kc.box_clip:  # label boxes end at the image border
+        box = np.stack([np.clip(box[..., 0], 0, width[:, None]), np.clip(box[..., 1], 0, height[:, None]),
+                        np.clip(box[..., 2], 0, width[:, None]), np.clip(box[..., 3], 0, height[:, None])], -1)
+        box_h = box[..., 3] - box[..., 1]
     seen = inside & np.isfinite(box).all(-1) & (box_h >= cam.min_box_height)
     seen[:, h] = np.isfinite(box[:, h]).all(-1)  # the centre frame is always seen (small boxes too)
 
@@ -212,6 +217,10 @@ def sample_windows(bank: MotionBank, cfg: LifterConfig, rng: np.random.Generator
                 uv[b][sel] += 0.1 * box_h[b, a:a + n, None, None] * rng.standard_normal((n, len(joints), 2))
             else:
                 conf[b][sel] = 0.0
+        if kc.bad_frame[1] > 0:  # the keypoint model fails on a frame: every keypoint doubtful and far off
+            bad = rng.uniform(size=(B, W)) < _u(rng, kc.bad_frame, (B, 1))
+            conf = np.where(bad[..., None], conf * rng.uniform(0.0, 0.3, (B, W, J)), conf)
+            uv = uv + np.where(bad[..., None, None], 0.15 * box_h[..., None, None] * rng.standard_normal((B, W, J, 2)), 0.0)
     conf = np.where(seen[..., None], conf, 0.0)
     uv = np.where((seen[..., None] & (conf > 0))[..., None], uv, np.nan)
     box = np.where(seen[..., None], box, np.nan)

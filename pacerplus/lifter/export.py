@@ -41,7 +41,8 @@ def load_model(path: Path) -> tuple[LifterNet, dict[str, Any]]:
     return net, meta
 
 
-def onnx_bytes(net: LifterNet, meta: dict[str, Any]) -> bytes:
+def onnx_bytes(net: LifterNet, meta: dict[str, Any], mean_pose: np.ndarray | None = None) -> bytes:
+    """The ONNX file's bytes; `mean_pose` [24, 3] (the training targets' mean, a baseline) goes into the metadata."""
     import onnx
 
     buf = io.BytesIO()
@@ -53,6 +54,8 @@ def onnx_bytes(net: LifterNet, meta: dict[str, Any]) -> bytes:
     model = onnx.load_from_string(buf.getvalue())
     props = {"format": FORMAT, "window": meta["window"], "joints": list(SKELETON.names), "fingerprint": meta["fingerprint"],
              "steps": meta["steps"], "normalizer": "folded"}
+    if mean_pose is not None:
+        props["mean_pose"] = np.round(np.asarray(mean_pose, float), 5).tolist()
     for key, value in props.items():
         p = model.metadata_props.add()
         p.key, p.value = key, value if key == "format" else json.dumps(value)
@@ -72,10 +75,13 @@ def compare(net: LifterNet, lifter: Lifter, n: int = 64, seed: int = 0) -> float
 
 def export(model_path: Path, out: Path) -> dict[str, Any]:
     """Write the ONNX file; its size, parameter count and the onnxruntime-vs-torch difference."""
+    from pacerplus.lifter.train import load_torch
+
     net, meta = load_model(model_path)
+    mean_pose = load_torch(Path(model_path)).get("mean_pose")
     out = Path(out)
     with atomic_path(out) as tmp:
-        tmp.write_bytes(onnx_bytes(net, meta))
+        tmp.write_bytes(onnx_bytes(net, meta, mean_pose))
     diff = compare(net, Lifter(out))
     return {"path": str(out), "bytes": out.stat().st_size, "parameters": int(sum(p.numel() for p in net.parameters())),
             "max_abs_diff": diff, "steps": meta["steps"]}

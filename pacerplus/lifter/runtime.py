@@ -49,6 +49,7 @@ class Lifter:
         self.path = path
         self.meta = meta
         self.window = int(meta["window"])
+        self.mean_pose = np.asarray(meta["mean_pose"], float) if "mean_pose" in meta else None  # [24, 3] model frame
 
     def run(self, x: np.ndarray, batch: int = 1024) -> tuple[np.ndarray, np.ndarray]:
         """Raw outputs for normalised windows x [B, W, 24, 3]."""
