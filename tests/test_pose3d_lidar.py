@@ -32,10 +32,13 @@ def known_pose(F: int = F) -> np.ndarray:
     return q
 
 
-def surface_points(local_quat: np.ndarray, per_shape: int, rng: np.random.Generator) -> tuple[np.ndarray, np.ndarray]:
-    """Rows [P] and world points [P, 3] on the capsules of the posed body at ANCHOR."""
+def surface_points(local_quat: np.ndarray, per_shape: int, rng: np.random.Generator, girth: float = 1.0,
+                   facing: np.ndarray | None = None) -> tuple[np.ndarray, np.ndarray]:
+    """Rows [P] and world points [P, 3] on the capsules (radii x `girth`) of the posed body at
+    ANCHOR; with `facing`, only the side whose outward normal points along it (a sensor's view)."""
     pos, quat = fk_numpy(np.repeat(ANCHOR[None], len(local_quat), 0), local_quat)
     caps = capsules()
+    caps = type(caps)(caps.a, caps.b, caps.r * girth)
     rows, pts = [], []
     for f in range(len(local_quat)):
         rot = Rotation.from_quat(quat[f][:, [1, 2, 3, 0]])
@@ -49,8 +52,9 @@ def surface_points(local_quat: np.ndarray, per_shape: int, rng: np.random.Genera
                 axis = axis / np.linalg.norm(axis)
                 d -= (d @ axis)[:, None] * axis
                 d /= np.linalg.norm(d, axis=1, keepdims=True)
-            pts.append(pos[f, j] + rot[j].apply(seg + caps.r[j] * d))
-            rows.append(np.full(per_shape, f))
+            keep = np.ones(per_shape, bool) if facing is None else rot[j].apply(d) @ facing > 0
+            pts.append(pos[f, j] + rot[j].apply(seg + caps.r[j] * d)[keep])
+            rows.append(np.full(int(keep.sum()), f))
     return np.concatenate(rows), np.concatenate(pts)
 
 
@@ -79,6 +83,36 @@ def test_lidar_term_pulls_a_perturbed_pose_back_onto_points_from_the_known_pose(
     assert _errors(on, truth) < 0.5 * _errors(off, truth)  # without the term only the prior acts
     # ... and the body's place: the pelvis offset undoes the anchor's 5 cm error
     np.testing.assert_allclose(on.offset.mean(0), [-0.05, 0.04, -0.03], atol=0.02)
+
+
+def test_box_term_places_the_body_in_its_labelled_box() -> None:
+    from pacerplus.stages.pose3d.ik import BoxEvidence
+
+    rng = np.random.default_rng(2)
+    truth = known_pose()
+    rows, pts = surface_points(truth, 6, rng)
+    first = rows == 0  # returns in the first frame only
+    pos, quat = fk_numpy(np.repeat(ANCHOR[None], F, 0), truth)
+    caps = capsules()
+    yaw = Rotation.from_quat(truth[:, 0][:, [1, 2, 3, 0]]).as_euler("ZYX")[:, 0]
+    centre, size = np.zeros((F, 3)), np.zeros((F, 3))
+    for f in range(F):  # the tight heading-aligned box of the body (as the labels are made)
+        axes = np.array([[np.cos(yaw[f]), np.sin(yaw[f]), 0], [-np.sin(yaw[f]), np.cos(yaw[f]), 0], [0, 0, 1.0]])
+        rot = Rotation.from_quat(quat[f][:, [1, 2, 3, 0]])
+        ends = np.concatenate([pos[f] + rot.apply(caps.a), pos[f] + rot.apply(caps.b)]) @ axes.T
+        r = np.tile(caps.r, 2)[:, None]
+        lo, hi = (ends - r).min(0), (ends + r).max(0)
+        centre[f], size[f] = ((lo + hi) / 2) @ axes, hi - lo
+    wrong = np.array([0.0, 0.08, 0.0])  # the anchor (e.g. a track's smoothed centre) 8 cm off
+    lidar = LidarEvidence(anchor=np.repeat((ANCHOR + wrong)[None], F, 0), row=rows[first], xyz=pts[first])
+    targets, _ = fk_numpy(np.zeros((F, 3)), truth)
+    common = dict(iterations=300, lidar=100.0, smoothing=0.0)
+    plain = fit_pose(targets, np.ones((F, 24)), IKConfig(**common), lidar=lidar)
+    boxed = fit_pose(targets, np.ones((F, 24)), IKConfig(**common, box=1.0), lidar=lidar,
+                     box=BoxEvidence(centre, size, yaw))
+    err = lambda fit: np.linalg.norm(fit.offset[1:] + wrong, axis=-1).mean()  # noqa: E731  frames without returns
+    assert np.linalg.norm(plain.offset[0] + wrong) < 0.02  # the returns place the first frame
+    assert err(plain) > 0.06 and err(boxed) < 0.5 * err(plain)  # the box places the others
 
 
 def _camera(position: np.ndarray, forward: np.ndarray) -> np.ndarray:

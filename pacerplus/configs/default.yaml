@@ -88,6 +88,7 @@ pose3d:
   root_xy: box         # root xy: the 3D box centre (box) or the box centre plus the fitted pelvis offset (fit)
   root_z: ground       # root height: the lowest foot on the ground (ground) or the box centre plus the fitted offset (fit)
   foot_prior: 0.0      # pull of the ankle and toe rotations towards a flat foot in the IK fit (0 = off)
+  box: 0.0             # with the LiDAR term: weight pulling the posed body's tight box onto the labelled 3D box (0 = off)
   lidar_confidence: 0.0          # confidence of a joint the LiDAR supports (rule in docs/stages/pose3d.md; 0 = off)
   lidar_confidence_points: 3     # ... returns it needs on the shapes meeting at the joint
   lidar_confidence_distance: 0.05  # ... within this distance (m) of their surface

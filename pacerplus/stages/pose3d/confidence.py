@@ -15,7 +15,7 @@ import numpy as np
 from pacerplus.body.skeleton import Skeleton
 from pacerplus.core.rotations import to_rotvec
 from pacerplus.stages.pose3d.ik import FittedPose, LidarEvidence
-from pacerplus.stages.pose3d.surface import capsules, fk_rotations, surface_distance
+from pacerplus.stages.pose3d.surface import capsule_ends, capsules, fk_rotations, surface_distance
 
 
 def lidar_supported(fitted: FittedPose, lidar: LidarEvidence, skeleton: Skeleton, points: int, distance: float) -> np.ndarray:
@@ -33,7 +33,9 @@ def lidar_supported(fitted: FittedPose, lidar: LidarEvidence, skeleton: Skeleton
         row = torch.tensor(np.asarray(lidar.row, int), dtype=torch.long)
         place = np.nan_to_num(lidar.anchor) + fitted.offset
         local = torch.tensor(np.asarray(lidar.xyz, float) - place[np.asarray(lidar.row, int)], dtype=torch.float64)
-        d, shape = surface_distance(local, pos[row], rot[row], capsules(skeleton))
+        caps = capsules(skeleton)
+        wa, wb = capsule_ends(pos, rot, caps)
+        d, shape = surface_distance(local, wa[row], wb[row], caps)
     near = np.abs(d.numpy()) <= distance
     rows, shapes = np.asarray(lidar.row, int)[near], shape.numpy()[near]
     np.add.at(counts, (rows, shapes), 1)  # a return on joint j's own shape supports j ...

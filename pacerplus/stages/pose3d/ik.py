@@ -22,7 +22,7 @@ from scipy.spatial.transform import Rotation
 
 from pacerplus.core.rotations import from_scipy, to_rotvec
 from pacerplus.body.skeleton import SKELETON, Skeleton, a_pose_local_quat, fk_torch, rest_local_quat
-from pacerplus.stages.pose3d.surface import capsules, fk_rotations, geman_mcclure, surface_distance
+from pacerplus.stages.pose3d.surface import capsule_ends, capsules, fk_rotations, geman_mcclure, surface_distance
 
 # Limbs used to scale targets to the skeleton (parent, child) by name.
 _SCALE_LIMBS = (("L_Hip", "L_Knee"), ("L_Knee", "L_Ankle"), ("R_Hip", "R_Knee"), ("R_Knee", "R_Ankle"),
@@ -62,6 +62,15 @@ class LidarEvidence:
 
 
 @dataclass(frozen=True)
+class BoxEvidence:
+    """The labelled 3D box per frame: the posed body's tight heading-aligned box is pulled onto it."""
+
+    centre: np.ndarray  # [F, 3] world (NaN = no box)
+    size: np.ndarray  # [F, 3] length (along heading), width, height
+    heading: np.ndarray  # [F] yaw (rad)
+
+
+@dataclass(frozen=True)
 class FittedPose:
     """What `fit_pose` gives."""
 
@@ -84,6 +93,7 @@ class IKConfig:
     lidar: float = 0.0  # weight of the LiDAR surface term (when LiDAR evidence is given; 0 = off)
     lidar_scale: float = 0.04  # m: Geman-McClure scale of the point-to-surface distance
     foot_prior: float = 0.0  # pull of the ankle and toe rotations towards rest (a flat foot), per rad^2
+    box: float = 0.0  # weight of the term pulling the posed body's tight box onto the labelled 3D box
 
 
 def target_scale(targets: np.ndarray, weights: np.ndarray, skeleton: Skeleton = SKELETON) -> float:
@@ -136,7 +146,7 @@ def fit_rotations(targets: np.ndarray, weights: np.ndarray, cfg: IKConfig = IKCo
 def fit_pose(targets: np.ndarray, weights: np.ndarray, cfg: IKConfig = IKConfig(), seed: int = 0,
              init_quat: np.ndarray | None = None, reproj: Reprojection | None = None,
              lidar: LidarEvidence | None = None, skeleton: Skeleton = SKELETON,
-             root_yaw: np.ndarray | None = None) -> FittedPose:
+             root_yaw: np.ndarray | None = None, box: BoxEvidence | None = None) -> FittedPose:
     """Local rotations [F, 24, 4] (wxyz) whose pelvis-relative FK best matches targets [F, 24, 3].
 
     `init_quat` [F, 24, 4] (e.g. an HMR model's pose) starts the fit; NaN rows fall back to the
@@ -147,7 +157,10 @@ def fit_pose(targets: np.ndarray, weights: np.ndarray, cfg: IKConfig = IKConfig(
     depth too. With `lidar`, the returns on the pedestrian are pulled onto the surface of the posed
     body's capsules at the same place (robust: a return far from the body costs at most
     `lidar_scale`^2), which fixes the body's place and the limbs the returns fall on, also in frames
-    no camera sees. `skeleton` (e.g. surface.scaled_skeleton) gives the bone lengths and shapes."""
+    no camera sees. With `box` (and `cfg.box` > 0), the tight heading-aligned box around the posed
+    shapes is pulled onto the labelled box (centre and size): it places the body where the returns
+    are few or missing. `skeleton` (e.g. surface.scaled_skeleton) gives the
+    bone lengths and shapes."""
     import torch
     from kornia.geometry.conversions import axis_angle_to_quaternion
 
@@ -175,6 +188,7 @@ def fit_pose(targets: np.ndarray, weights: np.ndarray, cfg: IKConfig = IKConfig(
     params = [rv]
     use_2d = reproj is not None and cfg.reprojection > 0 and len(reproj.intrinsic) > 0
     use_lidar = lidar is not None and cfg.lidar > 0 and len(lidar.xyz) > 0
+    use_box = box is not None and cfg.box > 0 and use_lidar
     anchor_np = lidar.anchor if use_lidar else (reproj.anchor if use_2d else np.zeros((F, 3)))
     anchor = torch.tensor(np.nan_to_num(anchor_np), dtype=dt)
     offset = torch.zeros((F, 3), dtype=dt, requires_grad=use_2d or use_lidar)
@@ -196,6 +210,17 @@ def fit_pose(targets: np.ndarray, weights: np.ndarray, cfg: IKConfig = IKConfig(
         caps = capsules(skeleton)
         prow = torch.tensor(np.asarray(lidar.row, int), dtype=torch.long)
         pts = torch.tensor(np.asarray(lidar.xyz, float), dtype=dt)
+    if use_box:
+        has_box = np.isfinite(box.centre).all(-1) & np.isfinite(box.size).all(-1) & np.isfinite(box.heading)
+        yaw = np.where(has_box, box.heading, 0.0)
+        axes_np = np.stack([np.stack([np.cos(yaw), np.sin(yaw), 0 * yaw], -1),
+                            np.stack([-np.sin(yaw), np.cos(yaw), 0 * yaw], -1),
+                            np.tile([0.0, 0.0, 1.0], (F, 1))], 1)  # [F, 3 axes, 3]
+        axes = torch.tensor(axes_np, dtype=dt)
+        box_c = torch.tensor(np.einsum("fab,fb->fa", axes_np, np.nan_to_num(box.centre)), dtype=dt)
+        box_s = torch.tensor(np.nan_to_num(box.size), dtype=dt)
+        box_w = torch.tensor(has_box.astype(float), dtype=dt)
+        radius = torch.tensor(caps.r, dtype=dt)
     zeros = torch.zeros((F, 3), dtype=dt)
 
     def fk() -> tuple["torch.Tensor", "torch.Tensor | None"]:
@@ -224,8 +249,17 @@ def fit_pose(targets: np.ndarray, weights: np.ndarray, cfg: IKConfig = IKConfig(
             loss = loss + cfg.anchor_prior * (offset ** 2).sum(-1).mean()
         if use_lidar:
             local = pts - (anchor + offset)[prow]
-            d, _ = surface_distance(local, pos[prow], rot[prow], caps)
+            wa, wb = capsule_ends(pos, rot, caps)
+            d, _ = surface_distance(local, wa[prow], wb[prow], caps)
             loss = loss + cfg.lidar * geman_mcclure(d, cfg.lidar_scale).mean()
+        if use_box:
+            place = (anchor + offset)[:, None]
+            ea = torch.einsum("fkc,fjc->fjk", axes, wa + place)  # [F, J, 3 axes]
+            eb = torch.einsum("fkc,fjc->fjk", axes, wb + place)
+            low = (torch.minimum(ea, eb) - radius[None, :, None]).min(1).values
+            high = (torch.maximum(ea, eb) + radius[None, :, None]).max(1).values
+            miss = (((low + high) / 2 - box_c) ** 2).sum(-1) + ((high - low - box_s) ** 2).sum(-1)
+            loss = loss + cfg.box * (box_w * miss).sum() / box_w.sum().clamp_min(1.0)
         if F >= 3 and cfg.smoothing > 0:
             acc = pos[2:] - 2 * pos[1:-1] + pos[:-2]
             robust = torch.sqrt((acc ** 2).sum(-1) + eps ** 2) - eps
@@ -242,5 +276,5 @@ def fit_pose(targets: np.ndarray, weights: np.ndarray, cfg: IKConfig = IKConfig(
                       pos.numpy())
 
 
-__all__ = ["FittedPose", "IKConfig", "LidarEvidence", "Reprojection", "fit_pose", "fit_rotations", "initial_root",
+__all__ = ["BoxEvidence", "FittedPose", "IKConfig", "LidarEvidence", "Reprojection", "fit_pose", "fit_rotations", "initial_root",
            "rest_local_quat", "target_scale"]

@@ -45,6 +45,7 @@ class Pose3DSettings:
     root_xy: str = "box"  # root xy: the 3D box centre (box) or box centre + the fitted pelvis offset (fit)
     root_z: str = "ground"  # root height: lowest foot on the ground (ground) | box centre + fitted offset (fit)
     foot_prior: float = 0.0  # pull of the ankle and toe rotations towards a flat foot in the IK fit (0 = off)
+    box: float = 0.0  # with the LiDAR term: weight pulling the posed body's tight box onto the 3D box (0 = off)
     lidar_confidence: float = 0.0  # confidence given to a joint the LiDAR supports (0 = rule off)
     lidar_confidence_points: int = 3  # ... returns it needs on the shapes meeting at the joint
     lidar_confidence_distance: float = 0.05  # ... within this distance (m) of their surface

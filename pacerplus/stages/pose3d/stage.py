@@ -35,7 +35,7 @@ from pacerplus.core.stage import StageContext
 from pacerplus.stages.pose3d.camera import world_from_model
 from pacerplus.stages.pose3d.hmr import HMRModel
 from pacerplus.stages.pose3d.confidence import lidar_supported
-from pacerplus.stages.pose3d.ik import IKConfig, LidarEvidence, Reprojection, fit_pose
+from pacerplus.stages.pose3d.ik import BoxEvidence, IKConfig, LidarEvidence, Reprojection, fit_pose
 from pacerplus.stages.pose3d.surface import body_scale_from_boxes, scaled_skeleton
 from pacerplus.stages.pose3d.settings import Pose3DSettings
 from pacerplus.stages.pose3d.placement import (
@@ -250,14 +250,17 @@ def fit_reference(kp: dict[str, np.ndarray], track: dict[str, np.ndarray], rows:
     weights = np.where(np.isfinite(targets).all(-1), conf, 0.0)
     ik_cfg = IKConfig(smoothing=cfg.smoothing, iterations=cfg.iterations, min_weight=cfg.min_confidence,
                       reprojection=cfg.reprojection, lidar=cfg.lidar, lidar_scale=cfg.lidar_scale,
-                      foot_prior=cfg.foot_prior)
-    trk = {k: np.asarray(track[k], float)[rows] for k in ("center_x", "center_y", "center_z", "height", "heading")}
+                      foot_prior=cfg.foot_prior, box=cfg.box)
+    trk = {k: np.asarray(track[k], float)[rows]
+           for k in ("center_x", "center_y", "center_z", "length", "width", "height", "heading")}
     scale = body_scale_from_boxes(trk["height"]) if cfg.body_scale else 1.0
     skeleton = scaled_skeleton(scale)
     use_lidar = lidar is not None and cfg.lidar > 0
     fitted = fit_pose(targets, weights, ik_cfg, seed=seed, init_quat=init, reproj=reproj,
                       lidar=lidar if use_lidar else None, skeleton=skeleton,
-                      root_yaw=trk["heading"] if use_lidar else None)
+                      root_yaw=trk["heading"] if use_lidar else None,
+                      box=BoxEvidence(np.stack([trk["center_x"], trk["center_y"], trk["center_z"]], -1),
+                                      np.stack([trk["length"], trk["width"], trk["height"]], -1), trk["heading"]))
     local = fitted.local_quat
     supported = 0
     if cfg.lidar_confidence > 0 and lidar is not None:

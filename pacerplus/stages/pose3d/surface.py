@@ -97,17 +97,23 @@ def fk_rotations(rv: "torch.Tensor", offsets: "torch.Tensor", parents: np.ndarra
     return torch.stack(poss, 1), torch.stack(rots, 1)
 
 
-def surface_distance(points: "torch.Tensor", pos: "torch.Tensor", rot: "torch.Tensor", caps: Capsules
-                     ) -> tuple["torch.Tensor", "torch.Tensor"]:
-    """Signed distance [P] of each point [P, 3] to the nearest capsule surface (negative inside) and
-    that capsule's joint [P]; `pos` [P, J, 3] and `rot` [P, J, 3, 3] are each point's frame's pose."""
+def capsule_ends(pos: "torch.Tensor", rot: "torch.Tensor", caps: Capsules) -> tuple["torch.Tensor", "torch.Tensor"]:
+    """World ends [F, J, 3] x 2 of every capsule from joint positions [F, J, 3] and rotations [F, J, 3, 3]."""
     import torch
 
-    a = torch.as_tensor(caps.a, dtype=points.dtype)
-    b = torch.as_tensor(caps.b, dtype=points.dtype)
+    a = torch.as_tensor(caps.a, dtype=pos.dtype)
+    b = torch.as_tensor(caps.b, dtype=pos.dtype)
+    return pos + torch.einsum("fjab,jb->fja", rot, a), pos + torch.einsum("fjab,jb->fja", rot, b)
+
+
+def surface_distance(points: "torch.Tensor", wa: "torch.Tensor", wb: "torch.Tensor", caps: Capsules
+                     ) -> tuple["torch.Tensor", "torch.Tensor"]:
+    """Signed distance [P] of each point [P, 3] to the nearest capsule surface (negative inside) and
+    that capsule's joint [P]; `wa`, `wb` [P, J, 3]: the capsules' ends in each point's frame
+    (`capsule_ends`, indexed by the points' frames)."""
+    import torch
+
     r = torch.as_tensor(caps.r, dtype=points.dtype)
-    wa = pos + torch.einsum("pjab,jb->pja", rot, a)
-    wb = pos + torch.einsum("pjab,jb->pja", rot, b)
     seg = wb - wa
     rel = points[:, None] - wa
     t = ((rel * seg).sum(-1) / (seg * seg).sum(-1).clamp_min(1e-12)).clamp(0.0, 1.0)
