@@ -22,7 +22,8 @@ from scipy.spatial.transform import Rotation
 
 from pacerplus.core.rotations import from_scipy, to_rotvec
 from pacerplus.body.skeleton import SKELETON, Skeleton, a_pose_local_quat, fk_torch, rest_local_quat
-from pacerplus.stages.pose3d.surface import capsule_ends, capsules, fk_rotations, geman_mcclure, surface_distance
+from pacerplus.stages.pose3d.surface import (capsule_ends, capsules, fk_rotations, geman_mcclure, nearest_capsules,
+                                             surface_distance)
 
 # Limbs used to scale targets to the skeleton (parent, child) by name.
 _SCALE_LIMBS = (("L_Hip", "L_Knee"), ("L_Knee", "L_Ankle"), ("R_Hip", "R_Knee"), ("R_Knee", "R_Ankle"),
@@ -32,6 +33,10 @@ _SCALE_LIMBS = (("L_Hip", "L_Knee"), ("L_Knee", "L_Ankle"), ("R_Hip", "R_Knee"),
 
 # m^2 per m: makes `smoothing` = 1 weigh 2 cm of jitter about like 1 cm of data error.
 SMOOTH_SCALE = 0.05
+# The LiDAR term measures each return against its NEAREST shapes only, chosen again every
+# NEAREST_EVERY iterations (all 24 every iteration cost twice the whole fit).
+NEAREST = 4
+NEAREST_EVERY = 20
 
 
 @dataclass(frozen=True)
@@ -230,7 +235,7 @@ def fit_pose(targets: np.ndarray, weights: np.ndarray, cfg: IKConfig = IKConfig(
 
     feet = [skeleton.index(n) for n in ("L_Ankle", "L_Toe", "R_Ankle", "R_Toe")]
     opt = torch.optim.Adam(params, lr=cfg.learning_rate)
-    for _ in range(cfg.iterations):
+    for it in range(cfg.iterations):
         opt.zero_grad()
         pos, rot = fk()
         data = (w_t * ((pos - target_t) ** 2).sum(-1)).sum() / w_sum
@@ -250,7 +255,10 @@ def fit_pose(targets: np.ndarray, weights: np.ndarray, cfg: IKConfig = IKConfig(
         if use_lidar:
             local = pts - (anchor + offset)[prow]
             wa, wb = capsule_ends(pos, rot, caps)
-            d, _ = surface_distance(local, wa[prow], wb[prow], caps)
+            if it % NEAREST_EVERY == 0:  # each return's nearest few shapes, chosen again now and then
+                with torch.no_grad():
+                    near = nearest_capsules(local, wa[prow], wb[prow], caps, NEAREST)
+            d, _ = surface_distance(local, wa[prow[:, None], near], wb[prow[:, None], near], caps, near)
             loss = loss + cfg.lidar * geman_mcclure(d, cfg.lidar_scale).mean()
         if use_box:
             place = (anchor + offset)[:, None]

@@ -106,11 +106,27 @@ def capsule_ends(pos: "torch.Tensor", rot: "torch.Tensor", caps: Capsules) -> tu
     return pos + torch.einsum("fjab,jb->fja", rot, a), pos + torch.einsum("fjab,jb->fja", rot, b)
 
 
-def surface_distance(points: "torch.Tensor", wa: "torch.Tensor", wb: "torch.Tensor", caps: Capsules
-                     ) -> tuple["torch.Tensor", "torch.Tensor"]:
+def surface_distance(points: "torch.Tensor", wa: "torch.Tensor", wb: "torch.Tensor", caps: Capsules,
+                     which: "torch.Tensor | None" = None) -> tuple["torch.Tensor", "torch.Tensor"]:
     """Signed distance [P] of each point [P, 3] to the nearest capsule surface (negative inside) and
-    that capsule's joint [P]; `wa`, `wb` [P, J, 3]: the capsules' ends in each point's frame
-    (`capsule_ends`, indexed by the points' frames)."""
+    that capsule's joint [P]; `wa`, `wb` [P, K, 3]: the capsules' ends in each point's frame
+    (`capsule_ends`, indexed by the points' frames), every capsule (K = J) or the capsules `which`
+    [P, K] of each point (`nearest_capsules`)."""
+    import torch
+
+    r = torch.as_tensor(caps.r, dtype=points.dtype)
+    r = r[which] if which is not None else r
+    seg = wb - wa
+    rel = points[:, None] - wa
+    t = ((rel * seg).sum(-1) / (seg * seg).sum(-1).clamp_min(1e-12)).clamp(0.0, 1.0)
+    d = torch.linalg.norm(rel - t[..., None] * seg, dim=-1) - r
+    best, k = d.min(dim=1)
+    return best, (k if which is None else which.gather(1, k[:, None])[:, 0])
+
+
+def nearest_capsules(points: "torch.Tensor", wa: "torch.Tensor", wb: "torch.Tensor", caps: Capsules, k: int
+                     ) -> "torch.Tensor":
+    """[P, k] the `k` capsules nearest each point (ends [P, J, 3] as in `surface_distance`)."""
     import torch
 
     r = torch.as_tensor(caps.r, dtype=points.dtype)
@@ -118,8 +134,7 @@ def surface_distance(points: "torch.Tensor", wa: "torch.Tensor", wb: "torch.Tens
     rel = points[:, None] - wa
     t = ((rel * seg).sum(-1) / (seg * seg).sum(-1).clamp_min(1e-12)).clamp(0.0, 1.0)
     d = torch.linalg.norm(rel - t[..., None] * seg, dim=-1) - r
-    best, joint = d.min(dim=1)
-    return best, joint
+    return torch.topk(d, min(k, d.shape[1]), dim=1, largest=False).indices
 
 
 def geman_mcclure(d: "torch.Tensor", scale: float) -> "torch.Tensor":
