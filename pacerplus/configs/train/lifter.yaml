@@ -1,6 +1,7 @@
 # The 2D -> 3D pose lifter (issue 28 item 5; docs/lifter.md). `pacerplus train lifter` reads this file;
 # a user file (--config) is merged over it and the result is validated against
-# data_schemas/train_lifter.schema.json. Every default of the lifter's training lives here.
+# data_schemas/train_lifter.schema.json. Every default of the lifter's training lives here; this file
+# as it is trains the shipped pacerplus/models/lifter/lifter.onnx (its MODEL_CARD.md).
 seed: 0                        # initial weights and every training batch: batch s is drawn from (seed, s) alone
 window: 9                      # frames per input window at 10 Hz (odd; the centre frame is predicted)
 motions:
@@ -23,7 +24,7 @@ camera:
   principal_jitter: 0.03       # principal point off the image centre, share of the size (std)
   speed: [0.0, 3.0]            # m/s, camera translation during the window (uniform; vehicle motion)
   min_box_height: 24.0         # px: frames with a smaller person box are unseen (keypoints.min_box_height)
-  across: 0.95                 # the centre frame's pelvis lands uniformly within this share of the half-width off the image centre
+  across: 0.85                 # the centre frame's pelvis lands uniformly within this share of the half-width off the image centre
 keypoints:
   noise: [0.004, 0.03]         # std of the 2D keypoint noise, box heights (per window, uniform)
   outliers: 0.03               # share of keypoints displaced by N(0, 0.12 box heights), at lower confidence
@@ -35,8 +36,8 @@ keypoints:
   drop_frame: [0.0, 0.15]      # share of frames unseen (confidence 0 everywhere)
   hidden_part: 0.4             # share of windows with a body part (legs, lower body, an arm, the head) hidden for a while
   hidden_guess: 0.5            # hidden keypoints: share given as a low-confidence guess (U(0, 0.5), 0.1 box heights off) rather than confidence 0
-  box_clip: true               # person boxes clipped at the image border (as the log's label boxes are)
-  bad_frame: [0.0, 0.1]        # share of frames where the keypoint model fails: confidences x U(0, 0.3), 0.15 box heights off
+  box_clip: false              # person boxes clipped at the image border (as the log's label boxes are); tried: no gain (docs/lifter.md)
+  bad_frame: [0.0, 0.0]        # share of frames where the keypoint model fails: confidences x U(0, 0.3), 0.15 box heights off; tried [0, 0.1] with box_clip: no gain
 net:
   hidden: 384                  # width of the residual MLP over the flattened window
   blocks: 2                    # residual blocks (two linear layers each)
