@@ -131,18 +131,6 @@ def test_boxes_inside_a_nearer_person_are_dropped():
     legs = [290.0, 500.0, 340.0, 640.0]  # inside the near person's box: their legs
     beside = [135.0, 380.0, 243.0, 537.0]  # a person beside them, farther away
     assert _inside_nearer(np.array([near, legs, beside])).tolist() == [False, True, False]
-    # wave_stand's first frame: the landmarks failed on one detection (its rough circle box, taller
-    # and reaching lower) and worked on the other (the person's tight box, inside it): the rough one goes
-    rough = [1060.0, 360.0, 1163.0, 637.0]
-    tight = [1091.0, 369.0, 1134.0, 551.0]
-    assert _inside_nearer(np.array([rough, tight]), np.array([False, True])).tolist() == [True, False]
-    assert _inside_nearer(np.array([rough, tight]), np.array([True, True])).tolist() == [False, True]
-    # legs_behind_car: both rough (the legs hidden, the landmarks failed twice): the inner one goes, as before
-    outer, inner = [979.0, 377.0, 1003.0, 441.0], [986.0, 388.0, 1000.0, 425.0]
-    assert _inside_nearer(np.array([outer, inner]), np.array([False, False])).tolist() == [False, True]
-    # ... and a tight box well below a rough one's top (the landmarks on the torso of a car-cut person) goes too
-    part = [972.0, 393.0, 993.0, 429.0]
-    assert _inside_nearer(np.array([[966.0, 364.0, 996.0, 446.0], part]), np.array([False, True])).tolist() == [False, True]
 
 
 def test_tracker_refuses_a_jump_to_another_persons_legs():

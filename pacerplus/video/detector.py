@@ -36,7 +36,6 @@ OVERHANG = 0.25  # share of a window that may lie past the image's border (black
 AROUND_SCALE = 2.0  # window around a tracked person / their height
 DUPLICATE_IOU = 0.6  # tight boxes overlapping more are the same person (the better detection kept)
 CONTAINED = 0.8  # a box with this share inside a nearer person's box is dropped (their legs)
-SAME_TOP = 0.15  # a tight box inside a rough one, tops this share of its height apart: one person
 EDGE_TOLERANCE = 0.15  # a detection may stick out of its window by this share of its radius
 
 
@@ -245,7 +244,7 @@ class BoxRefiner:
         if not len(d):
             return Refined(np.zeros((0, 4)), np.zeros(0, bool), np.zeros(0))
         kp = self.estimator.predict(image, d.boxes, 0.25)
-        boxes, feet, tight = d.boxes.copy(), np.zeros(len(d), bool), np.zeros(len(d), bool)
+        boxes, feet = d.boxes.copy(), np.zeros(len(d), bool)
         for i, (uv, conf) in enumerate(zip(kp.landmarks_uv, kp.landmarks_conf)):
             ok = conf[:33] >= LANDMARK_CONF
             if ok.sum() < 6:
@@ -258,25 +257,18 @@ class BoxRefiner:
             boxes[i] = (pts[:, 0].min() - 0.04 * h, y_top - HEAD_TOP * h, pts[:, 0].max() + 0.04 * h,
                         y_feet + SOLE * h)
             feet[i] = bool(foot_ok.sum() >= 2)
-            tight[i] = True
         keep = np.sort(anc.nms(boxes, d.scores, DUPLICATE_IOU))
-        keep = keep[~_inside_nearer(boxes[keep], tight[keep])]
+        keep = keep[~_inside_nearer(boxes[keep])]
         return Refined(boxes[keep], feet[keep], d.scores[keep])
 
 
-def _inside_nearer(boxes: np.ndarray, tight: np.ndarray | None = None) -> np.ndarray:
+def _inside_nearer(boxes: np.ndarray) -> np.ndarray:
     """[N] bool: the box lies mostly (`CONTAINED`) inside a taller box reaching lower in the image
-    (a nearer person): a detection of that person's legs, or someone hidden behind them. A
-    rough box (tight [N] False: the landmarks failed, the detector's circle is +-15 % off) holding a
-    tight one with its top within `SAME_TOP` of the rough box's height of its own is dropped
-    instead: that is the same person, badly framed (kept, it dropped the tight box and started the
-    track on a wrong bottom); a tight box lower down in a rough one is a part (legs hidden by a car:
-    the landmarks found on the torso) and goes as before."""
+    (a nearer person): a detection of that person's legs, or someone hidden behind them."""
     n = len(boxes)
     out = np.zeros(n, bool)
     if n < 2:
         return out
-    tight = np.ones(n, bool) if tight is None else np.asarray(tight, bool)
     x0 = np.maximum(boxes[:, None, 0], boxes[None, :, 0])
     y0 = np.maximum(boxes[:, None, 1], boxes[None, :, 1])
     x1 = np.minimum(boxes[:, None, 2], boxes[None, :, 2])
@@ -285,7 +277,4 @@ def _inside_nearer(boxes: np.ndarray, tight: np.ndarray | None = None) -> np.nda
     area = np.maximum((boxes[:, 2] - boxes[:, 0]) * (boxes[:, 3] - boxes[:, 1]), 1e-9)
     h = boxes[:, 3] - boxes[:, 1]
     nearer = (h[None, :] > 1.2 * h[:, None]) & (boxes[None, :, 3] >= boxes[:, None, 3])
-    inside = inter / area[:, None] >= CONTAINED  # [i, j]: box i mostly inside box j
-    # [i, j]: tight box i inside rough box j with its top at j's (the same head): one person
-    same = inside & tight[:, None] & ~tight[None, :] & (np.abs(boxes[:, None, 1] - boxes[None, :, 1]) <= SAME_TOP * h[None, :])
-    return (inside & nearer & ~same).any(axis=1) | same.any(axis=0)
+    return ((inter / area[:, None] >= CONTAINED) & nearer).any(axis=1)
