@@ -244,3 +244,23 @@ def test_another_onnx_file_is_refused_in_one_line():
         Lifter(MODELS_DIR / "policy" / "policy.onnx")
     with pytest.raises(InputError, match="not found"):
         Lifter(MODELS_DIR / "nope.onnx")
+
+
+def test_a_folder_of_another_config_is_refused(smoke_run, tmp_path):
+    from pacerplus.lifter.train import train
+
+    other = tmp_path / "other.yaml"
+    other.write_text(yaml.safe_dump({"train": {"lr": 1.0e-3}}))
+    with pytest.raises(InputError, match="another config"):
+        train(_merged(SMOKE, other), smoke_run)
+
+
+def _merged(*paths):
+    from pacerplus.core.config import deep_merge
+
+    data: dict = {}
+    for p in paths:
+        data = deep_merge(data, yaml.safe_load(p.read_text()))
+    merged = p.parent / "merged.yaml"
+    merged.write_text(yaml.safe_dump(data))
+    return load_lifter_config(merged)
