@@ -50,6 +50,8 @@ MODES: dict[str, dict] = {
     "all_lidar": {"pose3d": LIDAR},
     "all_lidar_scale": {"pose3d": {**LIDAR, "body_scale": True, "lidar_confidence": 0.6}},
     "all_lidar_scale_box": {"pose3d": {**LIDAR, "body_scale": True, "lidar_confidence": 0.6, "box": 1.0}},
+    "lifter": {"pose3d": {"target": "lifter"}},
+    "all_lidar_scale_lifter": {"pose3d": {**LIDAR, "body_scale": True, "lidar_confidence": 0.6, "target": "lifter"}},
 }
 SHARED = {"keypoints": {"cameras": "all"}}
 

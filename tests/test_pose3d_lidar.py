@@ -234,3 +234,44 @@ def test_pose3d_stage_with_every_view_the_lidar_and_the_body_scale(tiny_all) -> 
     np.testing.assert_allclose(leg(arrays["joint_pos"]) / leg(mean_size), meta["body_scale"], rtol=1e-4)
     assert (arrays["conf"] >= plain["conf"] - 1e-6).all()  # the LiDAR rule only raises confidences
     assert meta["joints_lidar_supported"] > 0
+
+
+def test_pose3d_target_lifter_fits_the_lifted_2d_keypoints(tiny_all, tmp_path) -> None:
+    """target: lifter lifts the best view's 2D keypoints (no joints3d needed) and says so in the metadata;
+    on the tiny log its reference is nearer the truth (root-relative) than BlazePose's joints3d's."""
+    import shutil
+
+    from pacerplus.core.artefacts import read_npz, write_npz
+    from pacerplus.core.catalogue import ground_truth_clip_path, read_ground_truth_joints
+
+    log, run, segment = tiny_all
+    blaze, blaze_meta = _pose3d(tiny_all, {})
+    lifted, meta = _pose3d(tiny_all, {"target": "lifter"})
+    assert "lifter" in meta["source"] and "lifter" not in blaze_meta["source"]
+    assert not np.allclose(lifted["joint_pos"], blaze["joint_pos"])
+    clip, truth = read_ground_truth_joints(ground_truth_clip_path(log, segment, "ped_0"))
+
+    def mpjpe(arrays: dict) -> float:
+        t = np.round(np.asarray(arrays["t"]) * 30).astype(int)
+        gt_t = np.round(clip.times * 30).astype(int)
+        both, ia, ib = np.intersect1d(t, gt_t, return_indices=True)
+        ref = arrays["joint_pos"][ia] - arrays["joint_pos"][ia, :1]
+        gt = truth[ib] - truth[ib, :1]
+        return float(np.linalg.norm(ref - gt, axis=-1).mean())
+
+    assert mpjpe(lifted) < mpjpe(blaze)
+    # a 2D-only keypoints file (no joints3d): blazepose's target is refused, the lifter's works
+    kp_path = run / segment / "keypoints" / "ped_0" / "keypoints.npz"
+    kept = tmp_path / "keypoints.npz"
+    shutil.copy(kp_path, kept)
+    try:
+        arrays, kp_meta = read_npz(kp_path)
+        write_npz(kp_path, meta=kp_meta, **{k: v for k, v in arrays.items() if k not in ("joints3d", "view_joints3d")})
+        again, _ = _pose3d(tiny_all, {"target": "lifter"})
+        np.testing.assert_allclose(again["joint_pos"], lifted["joint_pos"], atol=1e-6)
+        from pacerplus.core.errors import InputError
+
+        with pytest.raises(InputError, match="joints3d"):
+            _pose3d(tiny_all, {})
+    finally:
+        shutil.copy(kept, kp_path)

@@ -81,6 +81,7 @@ def test_every_shipped_file_is_in_the_wheel_with_its_bytes(wheel):
             SCHEMA_DIR / "config.schema.json", SCHEMA_DIR / "train.schema.json",
             MODELS_DIR / "NOTICE", MODELS_DIR / "blazepose_full.onnx", MODELS_DIR / "blazepose_lite.onnx",
             MODELS_DIR / "policy" / "policy.onnx", MODELS_DIR / "policy" / "MODEL_CARD.md",
+            MODELS_DIR / "lifter" / "lifter.onnx", MODELS_DIR / "lifter" / "MODEL_CARD.md",
             MOTIONS_DIR / "NOTICE", MOTIONS_DIR / "humanoid3d_walk.txt", MOTIONS_DIR / "humanoid3d_run.txt",
             SNAKEFILE, WORKFLOW_DIR / "rules" / "common.smk", WORKFLOW_DIR / "rules" / "stages.smk"]
     absent = [p.relative_to(PACKAGE_DIR.parent).as_posix() for p in must

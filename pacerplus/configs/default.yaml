@@ -80,6 +80,8 @@ pose3d:
   reprojection: 1.0    # weight of the IK term pulling the projected joints onto the 2D keypoints (0 = 3D only)
   heading: box         # root heading from the 3D box track (box) or from the fitted 3D keypoints (keypoints)
   threads: 1           # torch threads for the IK fit (0 = run.threads); 1 avoids thread spin on a busy machine
+  target: blazepose    # the IK's 3D target: the keypoint model's joints3d (blazepose) or the lifter on the 2D keypoints (lifter; docs/lifter.md)
+  lifter: models/lifter/lifter.onnx  # the lifter model (target: lifter)
   views: best          # best: the best camera's keypoints per frame | all: every view of keypoints.cameras=all (docs/stages/pose3d.md)
   lidar: 0.0           # weight of the IK term pulling the LiDAR returns on the pedestrian onto the body's capsules (0 = off)
   lidar_scale: 0.04    # m: robust (Geman-McClure) scale of that point-to-surface distance

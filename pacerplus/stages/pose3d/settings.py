@@ -37,6 +37,8 @@ class Pose3DSettings:
     reprojection: float = 1.0  # weight of the 2D reprojection term of the IK (0 = 3D only)
     heading: str = "box"  # root heading from the 3D box track (box) or the fitted keypoints (keypoints)
     threads: int = 1  # torch threads for the IK fit (0 = run.threads)
+    target: str = "blazepose"  # the IK's 3D target: the keypoint model's joints3d | lifter (the 2D -> 3D lifter)
+    lifter: str = "models/lifter/lifter.onnx"  # the lifter's .onnx (target: lifter); relative = shipped
     views: str = "best"  # best: the best camera's keypoints per frame | all: every view keypoints.cameras=all gives
     lidar: float = 0.0  # weight of the LiDAR term pulling the returns on the pedestrian onto the body (0 = off)
     lidar_scale: float = 0.04  # m: robust (Geman-McClure) scale of the point-to-surface distance
@@ -50,3 +52,6 @@ class Pose3DSettings:
     lidar_confidence_points: int = 3  # ... returns it needs on the shapes meeting at the joint
     lidar_confidence_distance: float = 0.05  # ... within this distance (m) of their surface
     hmr: HMRSettings = field(default_factory=HMRSettings)
+
+    def lifter_path(self) -> Path:
+        return resolve_shipped(self.lifter)

@@ -309,7 +309,7 @@ def run(ctx: StageContext) -> None:
     torch.set_num_threads(max(1, threads))
     kp_path = ctx.path(KEYPOINTS)
     kp, kp_meta = read_npz(kp_path)
-    if "joints3d" not in kp and not cfg.hmr.enabled:
+    if "joints3d" not in kp and not cfg.hmr.enabled and cfg.target == "blazepose":
         raise InputError(f"{kp_path}: no 'joints3d' array (the keypoint model gives no 3D landmarks; "
                          "use a 3D model such as blazepose)")
     cameras = {int(c["camera_name"]): c for c in read_json(ctx.path(CAMERAS))["cameras"]}
@@ -337,6 +337,11 @@ def run(ctx: StageContext) -> None:
     views = keypoint_views(kp) if cfg.views == "all" and "view_row" in kp else None
     if cfg.hmr.enabled:
         targets, init = hmr_targets(ctx, HMRModel(cfg.hmr, threads), kp, cameras, wfv)
+    elif cfg.target == "lifter":  # the best view's 2D keypoints lifted; every view still reprojects (views=all)
+        from pacerplus.lifter.runtime import Lifter
+        from pacerplus.lifter.targets import lifter_targets
+
+        targets, _ = lifter_targets(kp, cameras, wfv, Lifter(cfg.lifter_path(), threads))
     elif views is not None:
         targets, conf = view_targets(views, kp["frame_index"], cameras, wfv)
     else:
@@ -368,7 +373,8 @@ def run(ctx: StageContext) -> None:
     meta = clip.to_meta({
         **provenance(ctx.config, ctx.seed),
         "source": f"pose3d from the HMR model {cfg.hmr.path}" if cfg.hmr.enabled
-        else f"pose3d from {kp_meta.get('model', {}).get('kind', '?')} keypoints",
+        else f"pose3d from the lifter {cfg.lifter} on {kp_meta.get('model', {}).get('kind', '?')} keypoints"
+        if cfg.target == "lifter" else f"pose3d from {kp_meta.get('model', {}).get('kind', '?')} keypoints",
         "segment": ctx.segment,
         "pedestrian": ped,
         "ground": fitted.ground,
