@@ -44,7 +44,8 @@ def run(args: argparse.Namespace) -> int:
                          segment=args.segment)
     with _Progress() as progress:
         result = import_video(args.video, args.out, opts, progress=progress, say=progress.say)
-    print(f"{result.segment}: {result.frames} frames at 30 Hz, {result.tracks} people tracked "
+    people = "person" if result.tracks == 1 else "people"
+    print(f"{result.segment}: {result.frames} frames at 30 Hz, {result.tracks} {people} tracked "
           f"({result.seconds:.0f} s, {result.detector_calls} detector runs)")
     print("no LiDAR in this log: terrain falls back to flat ground; 3D boxes are estimated from the video")
     print(f"wrote {args.out} (metadata: {result.metadata})")
