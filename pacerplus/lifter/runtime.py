@@ -15,6 +15,7 @@ import numpy as np
 
 from pacerplus.body.skeleton import SKELETON
 from pacerplus.core.errors import InputError
+from pacerplus.core.onnx import custom_metadata, open_session
 from pacerplus.core.paths import MODELS_DIR
 from pacerplus.lifter.geometry import normalise, sixd_to_matrix
 
@@ -28,19 +29,9 @@ class Lifter:
     """Normalised windows [B, W, 24, 3] float32 -> (positions [B, 24, 3], 6D rotations [B, 24, 6])."""
 
     def __init__(self, path: str | Path = SHIPPED, threads: int = 1):
-        import onnxruntime as ort
-
         path = Path(path)
-        if not path.is_file():
-            raise InputError(f"{path}: lifter model not found (train one: `pacerplus train lifter`)")
-        opts = ort.SessionOptions()
-        opts.intra_op_num_threads = opts.inter_op_num_threads = max(1, int(threads))
-        opts.log_severity_level = 3
-        try:
-            self.session = ort.InferenceSession(str(path), sess_options=opts, providers=["CPUExecutionProvider"])
-        except Exception as exc:  # noqa: BLE001 - onnxruntime raises its own types for a bad file
-            raise InputError(f"{path}: not a readable ONNX model ({type(exc).__name__}: {exc})".splitlines()[0]) from exc
-        props = self.session.get_modelmeta().custom_metadata_map
+        self.session = open_session(path, threads, "lifter model not found (train one: `pacerplus train lifter`)")
+        props = custom_metadata(self.session)
         if props.get("format") != FORMAT:
             raise InputError(f"{path}: not a pacerplus lifter (metadata format {props.get('format')!r}, expected {FORMAT!r})")
         meta: dict[str, Any] = {k: json.loads(v) for k, v in props.items() if k != "format"}

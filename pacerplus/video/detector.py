@@ -20,7 +20,7 @@ from pathlib import Path
 import cv2
 import numpy as np
 
-from pacerplus.core.errors import InputError
+from pacerplus.core.onnx import open_session
 from pacerplus.core.paths import MODELS_DIR
 from pacerplus.video import anchors as anc
 
@@ -95,18 +95,8 @@ class PersonDetector:
     """onnxruntime session of the detector; `detect(image, windows)` -> Detections."""
 
     def __init__(self, model: str | Path = DETECTOR_MODEL, threads: int = 1, min_score: float = MIN_SCORE) -> None:
-        import onnxruntime as ort
-
-        path = Path(model)
-        if not path.exists():
-            raise InputError(f"{path}: person detector model not found (scripts/convert_blazepose_detector.sh makes it)")
-        opts = ort.SessionOptions()
-        opts.intra_op_num_threads = max(int(threads), 1)
-        opts.inter_op_num_threads = 1
-        try:
-            self.session = ort.InferenceSession(str(path), opts, providers=["CPUExecutionProvider"])
-        except Exception as exc:  # onnxruntime raises its own exception types
-            raise InputError(f"{path}: not a loadable ONNX model: {exc}") from exc
+        self.session = open_session(model, threads, "person detector model not found "
+                                    "(scripts/convert_blazepose_detector.sh makes it)")
         self.input_name = self.session.get_inputs()[0].name
         self.anchors = anc.ssd_anchors()
         self.min_score = float(min_score)

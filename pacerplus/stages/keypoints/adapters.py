@@ -25,6 +25,7 @@ import numpy as np
 
 from pacerplus.core.artefacts import file_sha256
 from pacerplus.core.errors import InputError
+from pacerplus.core.onnx import open_session
 from pacerplus.core.settings import from_section
 from pacerplus.stages.keypoints.landmarks import LANDMARK_SETS
 from pacerplus.stages.keypoints.settings import ModelSettings
@@ -37,20 +38,6 @@ class ModelOutput:
     uv: np.ndarray  # [N, L, 2] crop pixels
     conf: np.ndarray  # [N, L] in [0, 1]
     xyz: np.ndarray | None = None  # [N, L, 3] metres, model frame (BlazePose: hip-centred)
-
-
-def _session(path: Path, threads: int) -> Any:
-    import onnxruntime as ort
-
-    opts = ort.SessionOptions()
-    opts.intra_op_num_threads = max(1, int(threads))
-    opts.inter_op_num_threads = 1
-    opts.execution_mode = ort.ExecutionMode.ORT_SEQUENTIAL
-    opts.log_severity_level = 3
-    try:
-        return ort.InferenceSession(str(path), opts, providers=["CPUExecutionProvider"])
-    except Exception as exc:  # onnxruntime raises its own Fail/InvalidProtobuf types
-        raise InputError(f"{path}: not a loadable ONNX model ({str(exc).splitlines()[0]})") from exc
 
 
 def _dim(d: Any) -> int | None:
@@ -81,7 +68,7 @@ class KeypointModel:
                 raise InputError(
                     f"{self.path}: sha256 {got} does not match keypoints.model.sha256 {cfg.sha256}"
                 )
-        self.session = _session(self.path, threads)
+        self.session = open_session(self.path, threads, "keypoint model file not found (keypoints.model.path)")
         self.input_name = self._check_input()
         self.fixed_batch = _dim(self.session.get_inputs()[0].shape[0])
         self._check_outputs()

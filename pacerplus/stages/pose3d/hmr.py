@@ -44,9 +44,8 @@ class HMRModel:
     """An HMR ONNX model checked against the expected tensors."""
 
     def __init__(self, cfg: HMRSettings, threads: int = 1) -> None:
-        import onnxruntime as ort
-
         from pacerplus.core.artefacts import file_sha256
+        from pacerplus.core.onnx import open_session
 
         self.cfg = cfg
         self.path = cfg.resolved_path()
@@ -54,13 +53,7 @@ class HMRModel:
             raise InputError(f"{self.path}: HMR model file not found (pose3d.hmr.path)")
         if cfg.sha256 and file_sha256(self.path) != cfg.sha256.lower():
             raise InputError(f"{self.path}: sha256 {file_sha256(self.path)} does not match pose3d.hmr.sha256 {cfg.sha256}")
-        opts = ort.SessionOptions()
-        opts.intra_op_num_threads = max(1, threads)
-        opts.log_severity_level = 3
-        try:
-            self.session = ort.InferenceSession(str(self.path), opts, providers=["CPUExecutionProvider"])
-        except Exception as exc:
-            raise InputError(f"{self.path}: not a loadable ONNX model ({str(exc).splitlines()[0]})") from exc
+        self.session = open_session(self.path, threads, "HMR model file not found (pose3d.hmr.path)")
         self._check()
 
     def _fail(self, what: str) -> InputError:

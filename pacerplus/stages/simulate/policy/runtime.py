@@ -15,6 +15,7 @@ from typing import Any
 import numpy as np
 
 from pacerplus.core.errors import InputError
+from pacerplus.core.onnx import custom_metadata, open_session
 from pacerplus.stages.simulate.policy.observations import OBS_DIM, layout_signature
 
 FORMAT = "pacerplus-policy-onnx"
@@ -25,19 +26,10 @@ class OnnxPolicy:
     """A callable net for `PolicyController`: float32 observations [B, OBS_DIM] -> actions [B, 69]."""
 
     def __init__(self, path: str | Path, threads: int = 1):
-        import onnxruntime as ort
-
         path = Path(path)
-        if not path.is_file():
-            raise InputError(f"{path}: policy model not found (train and export one: `pacerplus train fit`, `pacerplus train export`)")
-        opts = ort.SessionOptions()
-        opts.intra_op_num_threads = opts.inter_op_num_threads = int(threads)
-        opts.log_severity_level = 3
-        try:
-            self.session = ort.InferenceSession(str(path), sess_options=opts, providers=["CPUExecutionProvider"])
-        except Exception as exc:  # noqa: BLE001 - onnxruntime raises its own types for a bad file
-            raise InputError(f"{path}: not a readable ONNX model ({type(exc).__name__}: {exc})".splitlines()[0]) from exc
-        props = self.session.get_modelmeta().custom_metadata_map
+        self.session = open_session(path, threads, "policy model not found (train and export one: "
+                                    "`pacerplus train fit`, `pacerplus train export`)")
+        props = custom_metadata(self.session)
         if props.get("format") != FORMAT:
             raise InputError(f"{path}: not a pacerplus policy (metadata format {props.get('format')!r}, expected {FORMAT!r})")
         layout = json.loads(props.get("layout", "null"))
