@@ -158,3 +158,29 @@ def test_a_body_lying_on_the_flat_ground_is_a_fall_with_the_pelvis_up() -> None:
         assert fall_reason(search.sim, d, 0.0, 0.5) == "body_contact"
     finally:
         search.close()
+
+
+def test_a_blown_up_state_is_a_fall() -> None:
+    """A pelvis 3 m above the ground, one moving faster than 20 m/s, or a non-finite state is no
+    pedestrian's (the physics diverged; a guarded run once flew a body 230 km): both fall tests call it
+    a fall ("diverged"), so it is reset to the reference instead of written out."""
+    from pacerplus.stages.simulate.runner import _fallen
+    from pacerplus.stages.simulate.search import DIVERGED_HEIGHT, DIVERGED_SPEED, diverged
+
+    search = _search(HeightGrid.flat((0.0, 0.0), 4.0, 0.1, z=0.0))
+    m = search.sim.model
+    flags = np.zeros(m.ngeom + 1, bool)
+    ground, feet = flags.copy(), flags.copy()
+    ground[search.sim.ground_geom_ids] = True
+    feet[search.sim.foot_geom_ids] = True
+    assert _reason(search, np.array([0.0, 0.0, STAND])) is None
+    assert _reason(search, np.array([0.0, 0.0, STAND + DIVERGED_HEIGHT])) == "diverged"
+    d = mujoco.MjData(m)
+    d.qpos[:] = qpos_from_pose(np.array([0.0, 0.0, STAND]), LQ)
+    assert not _fallen(m, d, 0.0, 0.5, ground, feet)
+    d.qvel[0] = DIVERGED_SPEED + 1.0
+    assert _fallen(m, d, 0.0, 0.5, ground, feet) and diverged(d.qpos, d.qvel, 0.0)
+    d.qvel[0] = DIVERGED_SPEED - 1.0
+    assert not _fallen(m, d, 0.0, 0.5, ground, feet)
+    d.qpos[5] = np.nan
+    assert _fallen(m, d, 0.0, 0.5, ground, feet)

@@ -25,7 +25,7 @@ from pacerplus.core.rotations import yaw_of
 from pacerplus.stages.simulate.interface import Controller, Goal
 from pacerplus.stages.simulate.model import SimModel, qpos_from_pose
 from pacerplus.stages.simulate.recorder import applied_force
-from pacerplus.stages.simulate.search import BeamSearch, SearchConfig, fall_reason
+from pacerplus.stages.simulate.search import BeamSearch, SearchConfig, diverged, fall_reason
 from pacerplus.stages.simulate.target import TrackingTarget
 
 
@@ -77,24 +77,36 @@ def reference_state(sim: SimModel, target: TrackingTarget, k: int, terrain: Heig
     return state
 
 
+def _blown_up(search: BeamSearch, scratch: mujoco.MjData, state: np.ndarray) -> bool:
+    """`diverged` for a full-physics state vector (set into `scratch`)."""
+    if not np.isfinite(state).all():
+        return True
+    mujoco.mj_setState(search.sim.model, scratch, state, mujoco.mjtState.mjSTATE_FULLPHYSICS)
+    return diverged(scratch.qpos, scratch.qvel, float(search.ground_z(scratch.qpos[None, :2])[0]))
+
+
 def _recover(search: BeamSearch, sim: SimModel, target: TrackingTarget, terrain: HeightGrid | None, d: mujoco.MjData,
              states: np.ndarray, ctrl: np.ndarray, fall: np.ndarray, k: int, n_delay: int, falls: list[dict],
              resets: list[int]) -> int:
     """After a fall at frame k: record it, go on under the search's plain controller for `n_delay` control
-    steps (frames flagged `fall`), then reset to the reference state (`sim`'s model); the frame reached."""
+    steps (frames flagged `fall`; none, or no more, once the state has `diverged`), then reset to the
+    reference state (`sim`'s model); the frame reached."""
     T = target.num_frames
     mujoco.mj_setState(search.sim.model, d, states[k], mujoco.mjtState.mjSTATE_FULLPHYSICS)
     mujoco.mj_forward(search.sim.model, d)
     reason = fall_reason(search.sim, d, search.ground_z(d.qpos[None, :2])[0], search.cfg.fall_height) or "cost"
     falls.append({"frame": int(k), "t": float(target.t[k]), "reason": reason})
     x = states[k][None]
-    for _ in range(min(n_delay, T - 1 - k)):
+    scratch = mujoco.MjData(search.sim.model)
+    for _ in range(0 if reason == "diverged" else min(n_delay, T - 1 - k)):
         fall[k] = True
         u = search.targets(x, k, np.zeros(len(search.hinges)))
         x, _ = search.step(x, u, k)
         ctrl[k] = u[0]
         k += 1
         states[k] = x[0]
+        if _blown_up(search, scratch, x[0]):
+            break  # reset now: a blown-up body is not a fall to watch for reset_delay
     fall[k] = True
     if k < T - 1:
         states[k] = reference_state(sim, target, k, terrain)
@@ -265,7 +277,7 @@ def _fallen(m: mujoco.MjModel, d: mujoco.MjData, ground_z: float, fall_height: f
     """`fall_reason(...) is not None` for the state in `d`, computing only what it reads (kinematics and contacts,
     not a full mj_forward), over the contacts as arrays (`is_ground`, `is_foot`: [ngeom + 1] flags by geom id,
     the last entry False for "no geom")."""
-    if d.qpos[2] - ground_z < fall_height:
+    if d.qpos[2] - ground_z < fall_height or diverged(d.qpos, d.qvel, ground_z):
         return True
     mujoco.mj_kinematics(m, d)
     mujoco.mj_collision(m, d)

@@ -354,8 +354,22 @@ def _ankle_hinges() -> np.ndarray:
     return np.concatenate([3 * (SKELETON.index(n) - 1) + np.arange(3) for n in ("L_Ankle", "R_Ankle")])
 
 
+DIVERGED_HEIGHT = 3.0  # m: a pelvis this far above the ground under it has left the ground (the physics blew up)
+DIVERGED_SPEED = 20.0  # m/s: a pelvis faster than this (a sprinter reaches ~12) likewise
+
+
+def diverged(qpos: np.ndarray, qvel: np.ndarray, ground_z: float) -> bool:
+    """The state is no pedestrian's: non-finite, or the pelvis far above the ground or too fast; a fall
+    (reset to the reference), since neither fall rule below would ever see it."""
+    if not (np.isfinite(qpos).all() and np.isfinite(qvel).all()):
+        return True
+    return bool(qpos[2] - ground_z > DIVERGED_HEIGHT or np.linalg.norm(qvel[:3]) > DIVERGED_SPEED)
+
+
 def fall_reason(sim: SimModel, data: mujoco.MjData, ground_z: float, fall_height: float) -> str | None:
     """Why the humanoid in `data` (after mj_forward) counts as fallen, or None."""
+    if diverged(data.qpos, data.qvel, ground_z):
+        return "diverged"
     if data.qpos[2] - ground_z < fall_height:
         return "pelvis_low"
     ground = set(sim.ground_geom_ids.tolist())
