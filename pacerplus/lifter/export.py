@@ -19,6 +19,7 @@ import torch
 from pacerplus.body.skeleton import SKELETON
 from pacerplus.core.artefacts import atomic_path
 from pacerplus.core.errors import InputError
+from pacerplus.core.torch_files import load_fitted
 from pacerplus.lifter.net import FORMAT as MODEL_FORMAT, LifterNet, build_net
 from pacerplus.lifter.runtime import FORMAT, INPUT, OUTPUTS, Lifter
 
@@ -26,19 +27,17 @@ OPSET = 17
 
 
 def load_model(path: Path) -> tuple[LifterNet, dict[str, Any]]:
-    from pacerplus.lifter.train import load_torch
+    """The fitted module and its metadata."""
+    net, meta, _ = _load_saved(path)
+    return net, meta
 
+
+def _load_saved(path: Path) -> tuple[LifterNet, dict[str, Any], dict[str, Any]]:
+    """`load_model` and the whole saved dict (its `mean_pose` goes into the ONNX file)."""
     path = Path(path)
     if not path.is_file():
         raise InputError(f"{path}: no lifter model (run `pacerplus train lifter` first)")
-    saved = load_torch(path)
-    meta = saved.get("meta", {}) if isinstance(saved, dict) else {}
-    if meta.get("format") != MODEL_FORMAT:
-        raise InputError(f"{path}: not a pacerplus lifter model (format {meta.get('format')!r})")
-    net = build_net(meta)
-    net.load_state_dict(saved["state_dict"])
-    net.eval()
-    return net, meta
+    return load_fitted(path, MODEL_FORMAT, "lifter", build_net)
 
 
 def onnx_bytes(net: LifterNet, meta: dict[str, Any], mean_pose: np.ndarray | None = None) -> bytes:
@@ -75,10 +74,8 @@ def compare(net: LifterNet, lifter: Lifter, n: int = 64, seed: int = 0) -> float
 
 def export(model_path: Path, out: Path) -> dict[str, Any]:
     """Write the ONNX file; its size, parameter count and the onnxruntime-vs-torch difference."""
-    from pacerplus.lifter.train import load_torch
-
-    net, meta = load_model(model_path)
-    mean_pose = load_torch(Path(model_path)).get("mean_pose")
+    net, meta, saved = _load_saved(model_path)
+    mean_pose = saved.get("mean_pose")
     out = Path(out)
     with atomic_path(out) as tmp:
         tmp.write_bytes(onnx_bytes(net, meta, mean_pose))

@@ -23,6 +23,7 @@ import torch
 
 from pacerplus.core.artefacts import atomic_path, write_csv, write_json
 from pacerplus.core.errors import InputError
+from pacerplus.core.torch_files import load_torch, save_torch
 from pacerplus.lifter.config import LifterConfig
 from pacerplus.lifter.data import Batch, MotionBank, build_bank, sample_windows
 from pacerplus.lifter.net import FORMAT, LifterNet, fk_matrices, sixd_to_matrix
@@ -127,18 +128,6 @@ def held_out_sets(cfg: LifterConfig, bank: MotionBank, n: int | None = None) -> 
     n = int(n or cfg.train.eval_windows)
     return {"clean": sample_windows(bank, cfg, np.random.default_rng([cfg.motions.held_out_seed, 1]), n, occlusion=False),
             "occluded": sample_windows(bank, cfg, np.random.default_rng([cfg.motions.held_out_seed, 2]), n, occlusion=True)}
-
-
-def save_torch(path: Path, obj: Any) -> None:
-    with atomic_path(path) as tmp:
-        torch.save(obj, tmp)
-
-
-def load_torch(path: Path) -> Any:
-    try:
-        return torch.load(path, map_location="cpu", weights_only=False)
-    except Exception as exc:  # noqa: BLE001 - a damaged file of any kind is one line
-        raise InputError(f"{path}: not a readable torch file ({type(exc).__name__}: {exc})".splitlines()[0]) from exc
 
 
 def model_meta(cfg: LifterConfig, fp: str, steps: int) -> dict[str, Any]:

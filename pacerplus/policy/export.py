@@ -20,7 +20,8 @@ import torch
 
 from pacerplus.core.artefacts import atomic_path
 from pacerplus.core.errors import InputError
-from pacerplus.policy.fit import FORMAT as MODEL_FORMAT, load_torch
+from pacerplus.core.torch_files import load_fitted
+from pacerplus.policy.fit import FORMAT as MODEL_FORMAT
 from pacerplus.policy.net import PolicyMLP, build_net
 from pacerplus.stages.simulate.policy.runtime import FORMAT, INPUT, OUTPUT, OnnxPolicy
 
@@ -32,13 +33,7 @@ def load_model(model_dir: Path) -> tuple[PolicyMLP, dict[str, Any]]:
     path = Path(model_dir) / "model.pt"
     if not path.is_file():
         raise InputError(f"{model_dir}: no model.pt (run `pacerplus train fit --out {model_dir}` first)")
-    saved = load_torch(path)
-    meta = saved.get("meta", {}) if isinstance(saved, dict) else {}
-    if meta.get("format") != MODEL_FORMAT:
-        raise InputError(f"{path}: not a pacerplus policy model (format {meta.get('format')!r})")
-    net = build_net(meta)
-    net.load_state_dict(saved["state_dict"])
-    net.eval()
+    net, meta, _ = load_fitted(path, MODEL_FORMAT, "policy", build_net)
     return net, meta
 
 

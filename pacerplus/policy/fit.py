@@ -26,6 +26,7 @@ import torch
 
 from pacerplus.core.artefacts import atomic_path, write_csv, write_json
 from pacerplus.core.errors import InputError
+from pacerplus.core.torch_files import load_torch, save_torch
 from pacerplus.policy.fitdata import FitData, layout_hash, load_fit_data
 from pacerplus.policy.net import PolicyMLP
 from pacerplus.stages.simulate.policy.observations import OBS_DIM, ObsNormalizer, layout_signature
@@ -73,18 +74,6 @@ def _evaluate(net: PolicyMLP, obs: torch.Tensor, act: torch.Tensor, size: int = 
             se_r += float((((pred_n * net.act_std + net.act_mean) - act[i:i + size]) ** 2).sum())
     count = act.numel()
     return se_n / count, float(np.sqrt(se_r / count))
-
-
-def save_torch(path: Path, obj: Any) -> None:
-    with atomic_path(path) as tmp:
-        torch.save(obj, tmp)
-
-
-def load_torch(path: Path) -> Any:
-    try:
-        return torch.load(path, map_location="cpu", weights_only=False)
-    except Exception as exc:  # noqa: BLE001 - a damaged file of any kind is one line
-        raise InputError(f"{path}: not a readable torch file ({type(exc).__name__}: {exc})".splitlines()[0]) from exc
 
 
 def write_curves(model_dir: Path, curves: list[dict[str, float]]) -> None:
