@@ -28,6 +28,7 @@ import argparse
 import os
 import sys
 import time
+from dataclasses import dataclass
 from pathlib import Path
 
 import numpy as np
@@ -36,6 +37,7 @@ os.environ.setdefault("MUJOCO_GL", "osmesa")
 os.environ.setdefault("PYOPENGL_PLATFORM", "osmesa")
 
 from pacerplus.core.artefacts import read_json, read_npz, read_parquet  # noqa: E402
+from pacerplus.core.catalogue import ground_truth_clip_path, read_ground_truth_joints  # noqa: E402
 from pacerplus.core.config import deep_merge, load_config  # noqa: E402
 from pacerplus.core.stage import StageContext  # noqa: E402
 from pacerplus.io.waymo.reader import list_segments  # noqa: E402
@@ -127,44 +129,46 @@ def procrustes_errors(pred: np.ndarray, truth: np.ndarray) -> np.ndarray:
     return out
 
 
-def truth_joints(log: Path, seg: str, ped: str) -> tuple[np.ndarray, np.ndarray]:
-    """Times and true world joints of a pedestrian (its own body's, where the log gives it one)."""
-    arrays, meta = read_npz(log / "ground_truth" / seg / "pedestrians" / f"{ped}.npz")
-    if "joint_pos" in arrays:
-        n = int(meta["num_frames"])
-        return float(meta["t0"]) + np.arange(n) / float(meta["fps"]), arrays["joint_pos"].astype(np.float64)
-    from pacerplus.motion.clip import MotionClip
+@dataclass(frozen=True)
+class Truth:
+    """A pedestrian's true world joints (its own body's where it has one), run frame, and its visibility."""
 
-    gt = MotionClip.load(log / "ground_truth" / seg / "pedestrians" / f"{ped}.npz")
-    return gt.times, gt.joint_positions()
+    t: np.ndarray  # [T] s
+    joints: np.ndarray  # [T, 24, 3], origin-shifted like the run
+    visible: np.ndarray  # [N, cameras, 24] bool, per log frame
+    camera: dict[str, int]  # camera name -> column of `visible`
+    row: dict[int, int]  # timestamp (us) -> row of `visible`
+
+
+def read_truth(log: Path, shared: Path, seg: str, ped: str) -> Truth:
+    shift = np.asarray(read_json(shared / seg / "ingest" / "segment.json")["origin_shift"], float)
+    clip, joints = read_ground_truth_joints(ground_truth_clip_path(log, seg, ped))
+    vis, vmeta = read_npz(log / "ground_truth" / seg / "visibility" / f"{ped}.npz")
+    return Truth(clip.times, joints - shift, vis["visible"], {str(n): i for i, n in enumerate(vmeta["camera_names"])},
+                 {int(ts): i for i, ts in enumerate(vis["timestamp_micros"])})
 
 
 def keypoint_metrics(log: Path, shared: Path, seg: str, ped: str) -> dict[str, np.ndarray]:
     """2D error, box height, visibility and confidence of the best-view keypoints, per joint-frame."""
     ingest = shared / seg / "ingest"
-    shift = np.asarray(read_json(ingest / "segment.json")["origin_shift"], float)
     cams = {int(c["camera_name"]): c for c in read_json(ingest / "cameras.json")["cameras"]}
     ego = read_parquet(ingest / "ego_poses.parquet", ["frame_index", "world_from_vehicle"])
     wfv = {int(f): np.asarray(m, float).reshape(4, 4) for f, m in
            zip(ego.column("frame_index").to_pylist(), ego.column("world_from_vehicle").to_pylist())}
-    gt_t, gt_joints = truth_joints(log, seg, ped)
-    gt_joints = gt_joints - shift
-    vis, vmeta = read_npz(log / "ground_truth" / seg / "visibility" / f"{ped}.npz")
-    vis_cam = {str(n): i for i, n in enumerate(vmeta["camera_names"])}
-    vis_row = {int(ts): i for i, ts in enumerate(vis["timestamp_micros"])}
+    truth = read_truth(log, shared, seg, ped)
     kp, _ = read_npz(shared / seg / "keypoints" / ped / "keypoints.npz")
     err, height, visible, conf = [], [], [], []
     for f in range(len(kp["timestamp_micros"])):
         cam, ts = int(kp["camera"][f]), int(kp["timestamp_micros"][f])
-        if cam < 0 or ts not in vis_row:
+        if cam < 0 or ts not in truth.row:
             continue
-        j = interp_joints(gt_t, gt_joints, np.array([ts / 1e6]))[0]
+        j = interp_joints(truth.t, truth.joints, np.array([ts / 1e6]))[0]
         uv = project(j, wfv[int(kp["frame_index"][f])], np.asarray(cams[cam]["vehicle_from_camera"], float),
                      np.asarray(cams[cam]["intrinsic_vector"], float))
         err.append(np.linalg.norm(kp["uv"][f] - uv, axis=-1))
         box = kp["box"][f]
         height.append(np.full(24, box[3] - box[1]))
-        visible.append(vis["visible"][vis_row[ts], vis_cam[CAMERA_NAMES[cam]]])
+        visible.append(truth.visible[truth.row[ts], truth.camera[CAMERA_NAMES[cam]]])
         conf.append(kp["conf"][f])
     return {k: np.array(v).reshape(-1) for k, v in (("err", err), ("height", height), ("visible", visible), ("conf", conf))}
 
@@ -173,23 +177,19 @@ def reference_metrics(log: Path, run: Path, mode: str, seg: str, ped: str) -> di
     """MPJPE, G-MPJPE and PA-MPJPE (m) of a mode's reference on the joint-frames visible in the
     chosen camera of the nearest log frame (the same joints in every mode), and G-MPJPE on all."""
     shared = run / "shared"
-    shift = np.asarray(read_json(shared / seg / "ingest" / "segment.json")["origin_shift"], float)
-    gt_t, gt_joints = truth_joints(log, seg, ped)
-    gt_joints = gt_joints - shift
-    vis, vmeta = read_npz(log / "ground_truth" / seg / "visibility" / f"{ped}.npz")
-    vis_cam = {str(n): i for i, n in enumerate(vmeta["camera_names"])}
-    vis_row = {int(ts): i for i, ts in enumerate(vis["timestamp_micros"])}
+    truth = read_truth(log, shared, seg, ped)
+    gt_t = truth.t
     kp, _ = read_npz(shared / seg / "keypoints" / ped / "keypoints.npz")
     ref, _ = read_npz(run / mode / seg / "pose3d" / ped / "reference.npz")
     t = ref["t"]
     pred = ref["joint_pos"].astype(np.float64)
-    g = interp_joints(gt_t, gt_joints, t)
+    g = interp_joints(gt_t, truth.joints, t)
     near = np.abs(t[:, None] - kp["timestamp_micros"][None] / 1e6).argmin(1)
     vis30 = np.zeros((len(t), 24), bool)
     for k, f in enumerate(near):
         cam, ts = int(kp["camera"][f]), int(kp["timestamp_micros"][f])
-        if cam >= 0 and ts in vis_row:
-            vis30[k] = vis["visible"][vis_row[ts], vis_cam[CAMERA_NAMES[cam]]]
+        if cam >= 0 and ts in truth.row:
+            vis30[k] = truth.visible[truth.row[ts], truth.camera[CAMERA_NAMES[cam]]]
     inside = (t >= gt_t[0]) & (t <= gt_t[-1])
     vis30 &= inside[:, None]
     rel = np.linalg.norm((pred - pred[:, :1]) - (g - g[:, :1]), axis=-1)
